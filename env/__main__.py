@@ -1,0 +1,7 @@
+"""Entry point of `python -m env`."""
+
+import sys
+
+from env.cli import main
+
+sys.exit(main())

@@ -1,0 +1,95 @@
+"""Command line: `python -m env collect | record | check`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from env.task import TaskConfig
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        print(f"error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def fail(message: str) -> None:
+    """Print a one-line error and exit with status 1."""
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(1)
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {value}")
+    return value
+
+
+def seed_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value <= 999:
+        raise argparse.ArgumentTypeError(f"seed must be in [0, 999], got {value}")
+    return value
+
+
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(prog="python -m env", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+
+    collect = sub.add_parser("collect", help="write expert demos and unlabeled trajectories")
+    collect.add_argument("--out", required=True, type=Path, help="output directory")
+    collect.add_argument("--seed", type=seed_int, default=0, help="dataset seed (0-999)")
+    collect.add_argument("--experts", type=positive_int, default=10)
+    collect.add_argument("--unlabeled", type=positive_int, default=100)
+    collect.add_argument("--trajectory", choices=["square", "spline"], default="square")
+
+    record = sub.add_parser("record", help="log one episode of a policy to a rerun .rrd file")
+    record.add_argument("--out", required=True, type=Path, help="output .rrd file")
+    record.add_argument("--policy", choices=["expert", "zero", "random"], default="expert")
+    record.add_argument("--episode-seed", type=int, default=2_000_000)
+    record.add_argument("--image-size", type=positive_int, default=128)
+    record.add_argument("--trajectory", choices=["square", "spline"], default="square")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    task = TaskConfig(trajectory=args.trajectory)
+    if args.command == "collect":
+        from env.collect import collect
+
+        if args.out.exists() and not args.out.is_dir():
+            fail(f"--out {args.out} exists and is not a directory")
+        paths = collect(
+            args.out, args.seed, args.experts, args.unlabeled, task, progress=print
+        )
+        for name, path in paths.items():
+            print(f"{name}: {path}")
+        return 0
+    if args.command == "record":
+        from env.record import record_episode, reference_policy
+
+        if args.out.suffix != ".rrd":
+            fail(f"--out must end in .rrd, got {args.out}")
+        summary = record_episode(
+            reference_policy(args.policy, task, seed=args.episode_seed),
+            args.episode_seed,
+            args.out,
+            task=task,
+            image_size=args.image_size,
+            name=args.policy,
+        )
+        print(f"{args.out}: {summary['length']} steps, return {summary['return']:.1f}")
+        return 0
+    return 2

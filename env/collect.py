@@ -1,0 +1,150 @@
+"""Roll out the expert and the behaviour mixture and write D4RL-style datasets."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from env.atomic import save_json, save_npz
+from env.batched import BatchedActiveTrack
+from env.behaviour import MIXTURE, BehaviourPolicy, BehaviourSpec
+from env.expert import ExpertConfig, expert_action
+from env.seeds import expert_seeds, unlabeled_seeds
+from env.task import OBS_NAMES, TaskConfig
+
+DATASET_KEYS = (
+    "observations",
+    "actions",
+    "next_observations",
+    "terminals",
+    "timeouts",
+    "episode_ids",
+    "env_rewards",
+)
+
+
+def run_episode(
+    policy: Callable[[np.ndarray], np.ndarray], seed: int, task: TaskConfig
+) -> dict[str, np.ndarray]:
+    """One episode's transitions as flat arrays."""
+    sim = BatchedActiveTrack(1, task)
+    obs = sim.reset(np.array([seed]))[0]
+    rows: dict[str, list] = {k: [] for k in ("obs", "act", "next", "rew", "term", "trunc")}
+    while sim.active[0]:
+        action = np.asarray(policy(obs), dtype=np.float32).reshape(3)
+        action = np.clip(action, -1.0, 1.0)
+        next_obs, reward, terminated, truncated, _ = sim.step(action[None])
+        rows["obs"].append(obs)
+        rows["act"].append(action)
+        rows["next"].append(next_obs[0])
+        rows["rew"].append(reward[0])
+        rows["term"].append(terminated[0])
+        rows["trunc"].append(truncated[0])
+        obs = next_obs[0]
+    return {
+        "observations": np.array(rows["obs"], dtype=np.float32),
+        "actions": np.array(rows["act"], dtype=np.float32),
+        "next_observations": np.array(rows["next"], dtype=np.float32),
+        "env_rewards": np.array(rows["rew"], dtype=np.float32),
+        "terminals": np.array(rows["term"], dtype=bool),
+        "timeouts": np.array(rows["trunc"], dtype=bool),
+    }
+
+
+def stack_episodes(episodes: list[dict[str, np.ndarray]], seeds: np.ndarray) -> dict:
+    """Concatenate episodes into flat arrays with `episode_ids` and per-episode seeds."""
+    flat = {k: np.concatenate([e[k] for e in episodes]) for k in episodes[0]}
+    flat["episode_ids"] = np.concatenate(
+        [np.full(len(e["actions"]), i, dtype=np.int64) for i, e in enumerate(episodes)]
+    )
+    flat["episode_seeds"] = np.asarray(seeds, dtype=np.int64)
+    return flat
+
+
+def episode_summary(flat: dict) -> dict:
+    """Per-episode return, length and normalised return."""
+    ids = flat["episode_ids"]
+    n = int(ids.max()) + 1
+    returns = np.bincount(ids, weights=flat["env_rewards"], minlength=n)
+    lengths = np.bincount(ids, minlength=n)
+    return {
+        "returns": returns.round(6).tolist(),
+        "lengths": lengths.tolist(),
+        "normalized_returns": (returns / 500.0).round(6).tolist(),
+    }
+
+
+def mixture_plan(n_unlabeled: int) -> list[BehaviourSpec]:
+    """Behaviour spec of each unlabeled trajectory; the mixture scaled to `n_unlabeled`."""
+    total = sum(count for _, count in MIXTURE)
+    plan: list[BehaviourSpec] = []
+    for spec, count in MIXTURE:
+        plan += [spec] * count
+    if n_unlabeled == total:
+        return plan
+    picks = np.floor(np.arange(n_unlabeled) * total / n_unlabeled).astype(int)
+    return [plan[i] for i in picks]
+
+
+def collect(
+    out_dir: str | Path,
+    seed: int = 0,
+    n_experts: int = 10,
+    n_unlabeled: int = 100,
+    task: TaskConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Path]:
+    """Write experts.npz, unlabeled.npz and their JSON sidecars into `out_dir`."""
+    task = task or TaskConfig()
+    out_dir = Path(out_dir)
+    start = time.perf_counter()
+    expert_config = ExpertConfig()
+
+    def expert(obs: np.ndarray) -> np.ndarray:
+        return expert_action(obs, task, expert_config)[0]
+
+    e_seeds = expert_seeds(seed, n_experts)
+    experts = stack_episodes([run_episode(expert, int(s), task) for s in e_seeds], e_seeds)
+    if progress:
+        progress(f"{n_experts} expert demonstrations")
+
+    u_seeds = unlabeled_seeds(seed, n_unlabeled)
+    plan = mixture_plan(n_unlabeled)
+    episodes = []
+    for i, (episode_seed, spec) in enumerate(zip(u_seeds, plan, strict=True)):
+        rng = np.random.default_rng([seed, i, 7])
+        episodes.append(run_episode(BehaviourPolicy(spec, task, rng), int(episode_seed), task))
+    unlabeled = stack_episodes(episodes, u_seeds)
+    if progress:
+        progress(f"{n_unlabeled} unlabeled trajectories")
+
+    common = {
+        "seed": seed,
+        "task": asdict(task),
+        "observation_names": list(OBS_NAMES),
+        "expert": asdict(expert_config),
+        "generation_seconds": round(time.perf_counter() - start, 2),
+    }
+    paths = {"experts": out_dir / "experts.npz", "unlabeled": out_dir / "unlabeled.npz"}
+    save_npz(paths["experts"], **experts)
+    save_json(
+        out_dir / "experts.json",
+        {**common, "kind": "expert", "episode_seeds": e_seeds.tolist(), **episode_summary(experts)},
+    )
+    save_npz(paths["unlabeled"], **unlabeled)
+    save_json(
+        out_dir / "unlabeled.json",
+        {
+            **common,
+            "kind": "unlabeled",
+            "episode_seeds": u_seeds.tolist(),
+            "behaviour": [spec.as_dict() for spec in plan],
+            "mixture": [{**spec.as_dict(), "count": c} for spec, c in MIXTURE],
+            **episode_summary(unlabeled),
+        },
+    )
+    return paths

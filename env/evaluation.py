@@ -1,0 +1,164 @@
+"""The evaluation protocol shared by every method, and its result-record schema.
+
+A policy is evaluated on held-out episodes (`env.seeds.evaluation_seeds`), all stepped
+together in one `BatchedActiveTrack`. Results are written as JSON lines, one record per
+(method, seed, training step), in the schema of `eval_record`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from env.batched import BatchedActiveTrack
+from env.seeds import evaluation_seeds
+from env.task import TaskConfig
+
+SCHEMA_VERSION = 1
+Policy = Callable[[np.ndarray], np.ndarray]
+
+__all__ = [
+    "RolloutResult",
+    "append_jsonl",
+    "eval_record",
+    "evaluation_seeds",
+    "read_jsonl",
+    "rollout_batch",
+]
+
+
+@dataclass
+class RolloutResult:
+    """Outcome of a batch of episodes laid out as [G groups, E episodes]."""
+
+    returns: np.ndarray  # float64 [G, E]
+    lengths: np.ndarray  # int64 [G, E]
+    max_steps: int
+    paths: list[list[dict[str, np.ndarray]]] = field(default_factory=list)
+
+    @property
+    def normalized(self) -> np.ndarray:
+        """Return divided by the maximum attainable return (1 per step for max_steps)."""
+        return self.returns / self.max_steps
+
+
+def rollout_batch(
+    policy: Policy,
+    episode_seeds: np.ndarray,
+    *,
+    keep_paths: int = 0,
+    task: TaskConfig | None = None,
+) -> RolloutResult:
+    """Run one episode per seed with `policy` until every episode has ended.
+
+    `episode_seeds` has shape [G, E]; `policy` gets observations [G, E, obs_dim] (float32)
+    and returns actions [G, E, 3]. Actions of finished episodes are ignored. With
+    `keep_paths = k`, the cube's xy path and the camera's aim point on the cube plane are
+    kept for the first k episodes of each group.
+    """
+    seeds = np.asarray(episode_seeds, dtype=np.int64)
+    if seeds.ndim != 2:
+        raise ValueError(f"episode_seeds must have shape [G, E], got {seeds.shape}")
+    groups, episodes = seeds.shape
+    sim = BatchedActiveTrack(groups * episodes, task)
+    obs = sim.reset(seeds.reshape(-1))
+    returns = np.zeros(groups * episodes)
+    lengths = np.zeros(groups * episodes, dtype=np.int64)
+    kept = [i * episodes + j for i in range(groups) for j in range(min(keep_paths, episodes))]
+    cube_xy: list[list[np.ndarray]] = [[] for _ in kept]
+    aim_xy: list[list[np.ndarray]] = [[] for _ in kept]
+
+    def record(state: dict[str, np.ndarray], mask: np.ndarray) -> None:
+        from env.geometry import aim_point
+
+        if not kept:
+            return
+        aims = aim_point(state["eye"], state["rotation"][:, :, 2], sim.task.cube_height)
+        for slot, env_index in enumerate(kept):
+            if mask[env_index]:
+                cube_xy[slot].append(state["cube"][env_index, :2].copy())
+                aim_xy[slot].append(aims[env_index, :2].copy())
+
+    record(sim.observe(), np.ones(len(returns), dtype=bool))
+    while sim.active.any():
+        running = sim.active.copy()
+        actions = np.asarray(policy(obs.reshape(groups, episodes, -1)), dtype=np.float32)
+        obs, rewards, _, _, state = sim.step(actions.reshape(groups * episodes, -1))
+        returns += np.where(running, rewards, 0.0)
+        lengths += running
+        record(state, running)
+
+    paths: list[list[dict[str, np.ndarray]]] = [[] for _ in range(groups)]
+    for slot, env_index in enumerate(kept):
+        paths[env_index // episodes].append(
+            {"cube_xy": np.array(cube_xy[slot]), "aim_xy": np.array(aim_xy[slot])}
+        )
+    return RolloutResult(
+        returns=returns.reshape(groups, episodes),
+        lengths=lengths.reshape(groups, episodes),
+        max_steps=sim.task.max_steps,
+        paths=paths if kept else [],
+    )
+
+
+def eval_record(
+    method: str,
+    seed: int,
+    step: int,
+    returns: Sequence[float] | np.ndarray,
+    lengths: Sequence[int] | np.ndarray,
+    *,
+    max_steps: int = 500,
+    **extra: object,
+) -> dict:
+    """One evaluation as a JSON-serialisable record of the shared schema."""
+    returns = [float(r) for r in np.asarray(returns).reshape(-1)]
+    lengths = [int(n) for n in np.asarray(lengths).reshape(-1)]
+    if len(returns) != len(lengths):
+        raise ValueError("returns and lengths must have the same number of episodes")
+    record = {
+        "schema": SCHEMA_VERSION,
+        "method": method,
+        "seed": int(seed),
+        "step": int(step),
+        "returns": returns,
+        "lengths": lengths,
+        "normalized_returns": [r / max_steps for r in returns],
+    }
+    for key, value in extra.items():
+        record[key] = _jsonable(value)
+    return record
+
+
+def _jsonable(value: object) -> object:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def append_jsonl(path: str | Path, records: Sequence[dict]) -> None:
+    """Append records to a JSON-lines file (flushed and fsynced)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a") as handle:
+        for record in records:
+            handle.write(json.dumps(record, sort_keys=True) + "\n")
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def read_jsonl(path: str | Path) -> list[dict]:
+    """Read every record of a JSON-lines file."""
+    with Path(path).open() as handle:
+        return [json.loads(line) for line in handle if line.strip()]

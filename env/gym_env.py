@@ -1,0 +1,91 @@
+"""Gymnasium interface of ActiveTrack: one episode on top of the batched array maths."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from env import geometry as geo
+from env.batched import BatchedActiveTrack
+from env.task import ACT_DIM, OBS_HIGH, OBS_LOW, TaskConfig
+
+
+class ActiveTrackEnv(gym.Env):
+    """Keep a moving red cube centred in the endoscope image of a 4-DoF ECM.
+
+    Rendering (SAPIEN) is created lazily on the first `render()` call, so stepping needs
+    no render device.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 7}
+
+    def __init__(
+        self,
+        trajectory: str = "square",
+        render_mode: str | None = None,
+        image_size: int = 256,
+        task: TaskConfig | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unsupported render_mode {render_mode!r}")
+        if task is None:
+            task = TaskConfig(trajectory=trajectory)  # type: ignore[arg-type]
+        self.task = task
+        self.render_mode = render_mode
+        self.image_size = image_size
+        self.observation_space = gym.spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), dtype=np.float32)
+        self.sim = BatchedActiveTrack(1, task)
+        self._renderer: Any = None
+
+    def _info(self, state: dict[str, np.ndarray]) -> dict[str, Any]:
+        return {
+            "cube_uv": state["uv"][0].copy(),
+            "in_view": bool(state["in_view"][0]),
+            "misorientation": float(state["theta"][0]),
+            "aim_point": geo.aim_point(
+                state["eye"], state["rotation"][:, :, 2], self.task.cube_height
+            )[0],
+            "episode_seed": int(self.sim.seeds[0]),
+        }
+
+    def aim_point(self) -> np.ndarray:
+        """Where the optical axis meets the cube's plane (world xyz)."""
+        return self.sim.aim_points()[0]
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode. With `seed`, the episode is the one that seed defines."""
+        super().reset(seed=seed)
+        episode_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+        self.sim.reset(np.array([episode_seed]))
+        state = self.sim.observe()
+        return state["obs"][0], self._info(state)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs, r, terminated, truncated, state = self.sim.step(np.asarray(action)[None])
+        return obs[0], float(r[0]), bool(terminated[0]), bool(truncated[0]), self._info(state)
+
+    def render(self) -> np.ndarray | None:
+        """The endoscope view as an RGB uint8 image (square, `image_size` pixels)."""
+        if self.render_mode is None:
+            return None
+        return self.renderer.endoscope_rgb(self.sim, 0)
+
+    def render_third_person(self, width: int = 640, height: int = 480) -> np.ndarray:
+        """An outside view of the whole scene as an RGB uint8 image."""
+        return self.renderer.third_person_rgb(self.sim, 0, width, height)
+
+    @property
+    def renderer(self) -> Any:
+        if self._renderer is None:
+            from env.scene import SceneRenderer
+
+            self._renderer = SceneRenderer(self.task, self.image_size)
+        return self._renderer
+
+    def close(self) -> None:
+        self._renderer = None

@@ -1,0 +1,91 @@
+"""Dataset schema, determinism and the collect CLI."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from env.collect import DATASET_KEYS, collect, mixture_plan
+from env.seeds import evaluation_seeds, expert_seeds, unlabeled_seeds
+from env.task import OBS_DIM, TaskConfig
+
+
+@pytest.fixture(scope="module")
+def small_dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("data")
+    task = TaskConfig(max_steps=60)
+    collect(out, seed=3, n_experts=2, n_unlabeled=8, task=task)
+    return out, task
+
+
+def test_schema(small_dataset):
+    out, task = small_dataset
+    for name, n_episodes in (("experts", 2), ("unlabeled", 8)):
+        data = np.load(out / f"{name}.npz")
+        assert set(DATASET_KEYS) <= set(data.files)
+        n = len(data["actions"])
+        assert data["observations"].shape == (n, OBS_DIM)
+        assert data["next_observations"].shape == (n, OBS_DIM)
+        assert data["actions"].shape == (n, 3) and data["actions"].dtype == np.float32
+        assert data["observations"].dtype == np.float32
+        assert data["terminals"].dtype == bool and data["timeouts"].dtype == bool
+        ids = data["episode_ids"]
+        assert np.all(np.diff(ids) >= 0) and set(ids) == set(range(n_episodes))
+        assert np.all(np.abs(data["actions"]) <= 1.0)
+        for episode in range(n_episodes):
+            rows = np.nonzero(ids == episode)[0]
+            ends = data["terminals"][rows] | data["timeouts"][rows]
+            assert ends[-1] and not ends[:-1].any()
+            assert not (data["terminals"][rows[-1]] and data["timeouts"][rows[-1]])
+            if data["timeouts"][rows[-1]]:
+                assert len(rows) == task.max_steps
+            np.testing.assert_array_equal(
+                data["observations"][rows[1:]], data["next_observations"][rows[:-1]]
+            )
+        meta = json.loads((out / f"{name}.json").read_text())
+        assert len(meta["episode_seeds"]) == n_episodes and meta["seed"] == 3
+        assert meta["task"]["max_steps"] == task.max_steps
+
+
+def test_collect_is_deterministic(small_dataset, tmp_path):
+    out, task = small_dataset
+    collect(tmp_path, seed=3, n_experts=2, n_unlabeled=8, task=task)
+    for name in ("experts", "unlabeled"):
+        a, b = np.load(out / f"{name}.npz"), np.load(tmp_path / f"{name}.npz")
+        for key in a.files:
+            np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_seed_ranges_are_disjoint():
+    dataset = set(expert_seeds(0, 1000)) | set(unlabeled_seeds(999, 1000))
+    dataset |= {int(s) for k in range(1000) for s in expert_seeds(k, 10)}
+    dataset |= {int(s) for k in range(1000) for s in unlabeled_seeds(k, 100)}
+    evaluation = {int(s) for k in range(1000) for s in evaluation_seeds(k, 10)}
+    assert not dataset & evaluation
+
+
+def test_mixture_plan_covers_every_behaviour():
+    plan = mixture_plan(100)
+    assert len(plan) == 100 and len({spec.name for spec in plan}) == 8
+    assert len(mixture_plan(10)) == 10
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["collect"],
+        ["collect", "--out", "X", "--experts", "0"],
+        ["collect", "--out", "X", "--seed", "1000"],
+        ["collect", "--out", "X", "--trajectory", "circle"],
+        ["record", "--out", "x.txt"],
+        ["launch"],
+    ],
+)
+def test_cli_bad_arguments(args, tmp_path):
+    args = [a.replace("X", str(tmp_path / "out")) for a in args]
+    proc = subprocess.run([sys.executable, "-m", "env", *args], capture_output=True, text=True)
+    assert proc.returncode != 0
+    assert proc.stderr.strip().count("\n") == 0 and proc.stderr.startswith("error:")
+    assert not (tmp_path / "out").exists()
