@@ -70,6 +70,7 @@ class BatchedActiveTrack:
         self.t = np.zeros(num_envs, dtype=np.int64)
         self.active = np.zeros(num_envs, dtype=bool)
         self.seeds = np.zeros(num_envs, dtype=np.int64)
+        self._rcm_axes: np.ndarray | None = None  # rcm_rotation(joints), cached by observe()
 
     # --- state ----------------------------------------------------------------------------
     def reset(self, seeds: np.ndarray) -> np.ndarray:
@@ -83,6 +84,7 @@ class BatchedActiveTrack:
         self.joints = np.tile(geo.START_JOINTS, (self.num_envs, 1))
         self.t = np.zeros(self.num_envs, dtype=np.int64)
         self.active = np.ones(self.num_envs, dtype=bool)
+        self._rcm_axes = None
         return self.observe()["obs"]
 
     def camera(self) -> tuple[np.ndarray, np.ndarray]:
@@ -103,7 +105,8 @@ class BatchedActiveTrack:
 
     def observe(self) -> dict[str, np.ndarray]:
         """Observation and the derived quantities that reward and termination use."""
-        rotation = geo.camera_rotation(self.joints)
+        self._rcm_axes = geo.rcm_rotation(self.joints)
+        rotation = geo.WORLD_R_RCM @ self._rcm_axes
         back = rotation[:, :, 2]
         eye = geo.eye_position(self.joints, back)
         theta = geo.misorientation(self.joints)
@@ -138,12 +141,17 @@ class BatchedActiveTrack:
         task = self.task
         a = np.minimum(np.maximum(np.reshape(actions, (self.num_envs, 3)), -1.0), 1.0)
         rate = task.pan_tilt_rate
-        new = geo.joints_after_turn(self.joints, rate * a[:, 0], rate * a[:, 1], task.roll_gain)
+        if self._rcm_axes is None:
+            self._rcm_axes = geo.rcm_rotation(self.joints)
+        new = geo.joints_after_turn(
+            self.joints, rate * a[:, 0], rate * a[:, 1], task.roll_gain, self._rcm_axes
+        )
         new[:, 2] = np.minimum(
             np.maximum(new[:, 2] - task.insertion_rate * a[:, 2], geo.JOINT_LOW[2]),
             geo.JOINT_HIGH[2],
         )
         self.joints = np.where(self.active[:, None], new, self.joints)
+        self._rcm_axes = None
 
     def step(
         self, actions: np.ndarray

@@ -123,15 +123,22 @@ def local_turn(pan: np.ndarray, tilt: np.ndarray) -> np.ndarray:
 
 
 def joints_after_turn(
-    joints: np.ndarray, pan: np.ndarray, tilt: np.ndarray, roll_gain: float
+    joints: np.ndarray,
+    pan: np.ndarray,
+    tilt: np.ndarray,
+    roll_gain: float,
+    rcm_axes: np.ndarray | None = None,
 ) -> np.ndarray:
     """Joint values after turning the camera about the RCM, then correcting the roll.
 
     The new yaw and pitch point the optical axis where the turn took it; the roll is the
     one that keeps the turned right axis, after which the automatic controller removes
-    `roll_gain` times the roll error relative to a level horizon.
+    `roll_gain` times the roll error relative to a level horizon. `rcm_axes` may pass
+    `rcm_rotation(joints)` when the caller has it already.
     """
-    turned = rcm_rotation(joints) @ local_turn(pan, tilt)
+    if rcm_axes is None:
+        rcm_axes = rcm_rotation(joints)
+    turned = rcm_axes @ local_turn(pan, tilt)
     forward = -turned[:, :, 2]
     pitch = -np.arcsin(np.minimum(np.maximum(forward[:, 1], -1.0), 1.0))
     yaw = np.arctan2(forward[:, 0], -forward[:, 2])
