@@ -156,3 +156,19 @@ def joints_after_turn(
     out = joints.copy()
     out[:, 0], out[:, 1], out[:, 3] = yaw, pitch, roll
     return out
+
+
+def joints_looking_at(points: np.ndarray, insertion: float = START_JOINTS[2]) -> np.ndarray:
+    """Joints [B, 4] whose optical axis passes through world points [B, 3], horizon level.
+
+    The eye lies on the ray from the RCM along the optical axis, so pointing that axis from
+    the RCM towards a point makes the point project exactly onto the image centre.
+    """
+    direction = points - RCM_POSITION
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    local = direction @ WORLD_R_RCM
+    pitch = -np.arcsin(np.clip(local[:, 1], -1.0, 1.0))
+    yaw = np.arctan2(local[:, 0], -local[:, 2])
+    joints = np.stack([yaw, pitch, np.full_like(yaw, insertion), np.zeros_like(yaw)], 1)
+    joints[:, 3] = level_roll(yaw, pitch)
+    return joints

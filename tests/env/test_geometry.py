@@ -99,3 +99,14 @@ def test_view_limits():
     uv = np.array([[1.09, -1.09], [1.11, 0.0], [0.0, -1.2], [0.0, 0.0]])
     depth = np.array([1.0, 1.0, 1.0, -0.1])
     np.testing.assert_array_equal(lost_from_view(uv, depth, 1.1), [False, True, True, True])
+
+
+def test_looking_at_a_point_centres_it_with_reward_one():
+    points = np.array([[0.1, 0.2, 0.05], [-0.2, -0.3, 0.05], [0.3, 0.0, 0.05]])
+    joints = geo.joints_looking_at(points)
+    rotation = geo.camera_rotation(joints)
+    uv, depth = geo.project(points, geo.eye_position(joints, rotation[:, :, 2]), rotation)
+    np.testing.assert_allclose(uv, 0.0, atol=1e-12)
+    assert np.all(depth > 0)
+    theta = geo.misorientation(joints)
+    np.testing.assert_allclose(reward(uv, theta, 0.1), 1.0, atol=1e-12)

@@ -1,0 +1,1 @@
+"""The reproduction pipeline: profiles, aggregation of run results, claims and checks."""
