@@ -1,0 +1,65 @@
+"""Execute a numbered notebook (jupytext percent source) headless for one profile.
+
+The committed sources stay clean `.py` files; executed copies go to
+results/<profile>/notebooks/<name>.ipynb so a reader sees the outputs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+from pipeline.report import ROOT, results_dir
+
+
+def execute(source: Path, profile: str) -> Path:
+    """Run `source` with papermill (parameter `profile`) and return the executed notebook."""
+    import jupytext
+    import papermill
+
+    notebook = jupytext.read(source)
+    notebook.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
+                                       "language": "python"}
+    out = results_dir(profile) / "notebooks" / f"{source.stem}.ipynb"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        raw = Path(tmp) / f"{source.stem}.ipynb"
+        jupytext.write(notebook, raw)
+        executed = Path(tmp) / "executed.ipynb"
+        papermill.execute_notebook(
+            str(raw), str(executed), parameters={"profile": profile}, cwd=str(ROOT),
+            kernel_name="python3", progress_bar=False, request_save_on_cell_execute=False,
+        )
+        _strip_volatile(executed)
+        executed.replace(out)
+    return out
+
+
+def _strip_volatile(path: Path) -> None:
+    """Drop execution timestamps so re-running gives the same file."""
+    import nbformat
+
+    nb = nbformat.read(path, as_version=4)
+    nb.metadata.pop("papermill", None)
+    for cell in nb.cells:
+        cell.metadata.pop("papermill", None)
+        cell.metadata.pop("execution", None)
+    nbformat.write(nb, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipeline.notebooks")
+    parser.add_argument("notebook", type=Path)
+    parser.add_argument("--profile", required=True)
+    args = parser.parse_args(argv)
+    if not args.notebook.exists():
+        print(f"error: no notebook {args.notebook}", file=sys.stderr)
+        return 1
+    print(execute(args.notebook, args.profile))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,61 @@
+"""Writers for the figures (PNG + PDF) and tables (Markdown + LaTeX) the notebooks produce."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from env.atomic import atomic_open
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def results_dir(profile: str) -> Path:
+    """results/<profile>/ of the repository."""
+    return ROOT / "results" / profile
+
+
+def data_dir(profile: str) -> Path:
+    """data/<profile>/ (generated, not committed)."""
+    return ROOT / "data" / profile
+
+
+def save_figure(fig, profile: str, name: str) -> list[Path]:
+    """Save a matplotlib figure as results/<profile>/figures/<name>.{png,pdf}."""
+    out = results_dir(profile) / "figures"
+    paths = []
+    for ext in ("png", "pdf"):
+        path = out / f"{name}.{ext}"
+        with atomic_open(path, "wb") as handle:
+            fig.savefig(handle, format=ext, dpi=150, bbox_inches="tight",
+                        metadata={"CreationDate": None} if ext == "pdf" else None)
+        paths.append(path)
+    return paths
+
+
+def _latex_escape(text: str) -> str:
+    for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"),
+                 ("#", r"\#"), ("±", r"$\pm$"), ("σ", r"$\sigma$"), ("–", "--")):
+        text = text.replace(a, b)
+    return text
+
+
+def save_table(
+    header: Sequence[str], rows: Sequence[Sequence[object]], profile: str, name: str
+) -> list[Path]:
+    """Save a table as results/<profile>/tables/<name>.{md,tex} (booktabs tabular)."""
+    out = results_dir(profile) / "tables"
+    cells = [[str(c) for c in row] for row in rows]
+    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    md += ["| " + " | ".join(row) + " |" for row in cells]
+    tex = [r"\begin{tabular}{" + "l" * len(header) + "}", r"\toprule",
+           " & ".join(_latex_escape(h) for h in header) + r" \\", r"\midrule"]
+    tex += [" & ".join(_latex_escape(c) for c in row) + r" \\" for row in cells]
+    tex += [r"\bottomrule", r"\end{tabular}"]
+    paths = []
+    for ext, lines in (("md", md), ("tex", tex)):
+        path = out / f"{name}.{ext}"
+        with atomic_open(path, "w") as handle:
+            handle.write("\n".join(lines) + "\n")
+        paths.append(path)
+    return paths
