@@ -1,0 +1,92 @@
+"""Aggregate evaluation records (the shared JSON-lines schema) into curves and final scores.
+
+A *group* is one method under one setting (e.g. OTR+IQL with 10 demos): every `*.jsonl`
+file under its directory is read, and records are keyed by (seed, step).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from env.evaluation import read_jsonl
+from pipeline.stats import iqm, summarise
+
+
+@dataclass
+class GroupResults:
+    """Evaluation results of one group: arrays over [seed, evaluation step]."""
+
+    name: str
+    seeds: list[int]
+    steps: list[int]
+    normalized: np.ndarray  # [seeds, steps] mean normalised return over the episodes
+    lengths: np.ndarray  # [seeds, steps] mean episode length
+    full_length: np.ndarray  # [seeds, steps] fraction of episodes that ran to the limit
+    episodes: int
+    wall_s: dict[int, float]
+
+    @property
+    def final(self) -> np.ndarray:
+        """Per-seed normalised return at the last evaluation."""
+        return self.normalized[:, -1]
+
+
+def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupResults:
+    """Read every record under `directory`; a missing (seed, step) cell is an error."""
+    records = [r for path in sorted(Path(directory).rglob("*.jsonl")) for r in read_jsonl(path)]
+    if not records:
+        raise FileNotFoundError(f"no evaluation records under {directory}")
+    seeds = sorted({r["seed"] for r in records})
+    steps = sorted({r["step"] for r in records})
+    shape = (len(seeds), len(steps))
+    normalized, lengths, full = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
+    wall: dict[int, float] = {}
+    episodes = 0
+    for r in records:
+        i, j = seeds.index(r["seed"]), steps.index(r["step"])
+        normalized[i, j] = np.mean(r["normalized_returns"])
+        lengths[i, j] = np.mean(r["lengths"])
+        full[i, j] = np.mean(np.asarray(r["lengths"]) >= max_steps)
+        episodes = max(episodes, len(r["lengths"]))
+        for key in ("wall_s", "wall_time_s", "wall_seconds"):
+            if key in r:
+                wall[r["seed"]] = max(wall.get(r["seed"], 0.0), float(r[key]))
+    if np.isnan(normalized).any():
+        missing = [(seeds[i], steps[j]) for i, j in zip(*np.nonzero(np.isnan(normalized)))]
+        raise ValueError(f"{name}: missing evaluations (seed, step) {missing[:5]}")
+    return GroupResults(name, seeds, steps, normalized, lengths, full, episodes, wall)
+
+
+def curve_summary(group: GroupResults) -> dict[str, list[float]]:
+    """Mean ± std over seeds (as the paper plots) and the IQM, per evaluation step."""
+    n = group.normalized
+    return {
+        "steps": group.steps,
+        "mean": n.mean(0).tolist(),
+        "std": n.std(0, ddof=1).tolist() if len(group.seeds) > 1 else [0.0] * len(group.steps),
+        "iqm": iqm(n, axis=0).tolist(),
+        "length_mean": group.lengths.mean(0).tolist(),
+        "length_std": group.lengths.std(0, ddof=1).tolist()
+        if len(group.seeds) > 1
+        else [0.0] * len(group.steps),
+    }
+
+
+def group_summary(group: GroupResults) -> dict:
+    """Final-score statistics, the learning curve and provenance of one group."""
+    return {
+        "seeds": group.seeds,
+        "episodes_per_evaluation": group.episodes,
+        "final_step": group.steps[-1],
+        "final_per_seed": group.final.tolist(),
+        "final": summarise(group.final),
+        "final_full_length": float(group.full_length[:, -1].mean()),
+        "final_full_length_per_seed": group.full_length[:, -1].tolist(),
+        "curve_per_seed": group.normalized.tolist(),
+        "final_length_mean": float(group.lengths[:, -1].mean()),
+        "curve": curve_summary(group),
+        "wall_s_per_seed": group.wall_s,
+    }
