@@ -69,10 +69,11 @@ def record_episode(
                 aim_path.append(aim)
             rec.log("endoscope", rr.Image(renderer.endoscope_rgb(sim, 0)))
             rec.log("world/cube", rr.Points3D([cube], colors=[[230, 25, 75]], radii=0.02))
-            rec.log("world/cube_path", rr.LineStrips3D([np.array(cube_path)], colors=[[0, 90, 255]]))
+            blue, red = [[0, 90, 255]], [[255, 0, 0]]
+            rec.log("world/cube_path", rr.LineStrips3D([np.array(cube_path)], colors=blue))
             if aim_path:
-                rec.log("world/aim", rr.Points3D([aim_path[-1]], colors=[[255, 0, 0]], radii=0.01))
-                rec.log("world/aim_path", rr.LineStrips3D([np.array(aim_path)], colors=[[255, 0, 0]]))
+                rec.log("world/aim", rr.Points3D([aim_path[-1]], colors=red, radii=0.01))
+                rec.log("world/aim_path", rr.LineStrips3D([np.array(aim_path)], colors=red))
             if not sim.active[0]:
                 break
             action = np.asarray(policy(obs), dtype=np.float32).reshape(3)

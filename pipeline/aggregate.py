@@ -42,7 +42,7 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupR
     seeds = sorted({r["seed"] for r in records})
     steps = sorted({r["step"] for r in records})
     shape = (len(seeds), len(steps))
-    normalized, lengths, full = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
+    normalized, lengths, full = (np.full(shape, np.nan) for _ in range(3))
     wall: dict[int, float] = {}
     episodes = 0
     for r in records:
@@ -55,7 +55,8 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupR
             if key in r:
                 wall[r["seed"]] = max(wall.get(r["seed"], 0.0), float(r[key]))
     if np.isnan(normalized).any():
-        missing = [(seeds[i], steps[j]) for i, j in zip(*np.nonzero(np.isnan(normalized)))]
+        rows, cols = np.nonzero(np.isnan(normalized))
+        missing = [(seeds[i], steps[j]) for i, j in zip(rows, cols, strict=True)]
         raise ValueError(f"{name}: missing evaluations (seed, step) {missing[:5]}")
     return GroupResults(name, seeds, steps, normalized, lengths, full, episodes, wall)
 

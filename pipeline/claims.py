@@ -6,7 +6,6 @@ import argparse
 import json
 import sys
 import tomllib
-from pathlib import Path
 
 import numpy as np
 
@@ -36,7 +35,8 @@ def per_seed_statistic(group: dict, statistic: str) -> np.ndarray:
 def judge(claim: dict, groups: dict) -> dict:
     """The claim with our estimate, its 95 % CI and a computed verdict."""
     kind = claim["kind"]
-    missing = [g for g in (claim.get("group"), claim.get("a"), claim.get("b")) if g and g not in groups]
+    names = (claim.get("group"), claim.get("a"), claim.get("b"))
+    missing = [g for g in names if g and g not in groups]
     if missing:
         return {**claim, "ours": None, "verdict": UNSURE, "note": f"no results for {missing}"}
     if kind == "band":
@@ -78,7 +78,9 @@ def claims_markdown(results: list[dict], profile: str) -> str:
         "|---|---|---|---|",
     ]
     for r in results:
-        ours = "n/a" if r["ours"] is None else f"{r['ours']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
+        ours = "n/a"
+        if r["ours"] is not None:
+            ours = f"{r['ours']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
         lines.append(f"| {r['text']} | {r['paper']} | {ours} | **{r['verdict']}** |")
     return "\n".join(lines) + "\n"
 

@@ -66,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     save_json(results_dir(args.profile) / "summary.json", summary)
     for name, g in summary["groups"].items():
         f = g["final"]
-        print(f"{name:12s} final {f['mean']:.3f} ± {f['std']:.3f} (n={f['n']}, step {g['final_step']})")
+        print(f"{name:12s} final {f['mean']:.3f} ± {f['std']:.3f} "
+              f"(n={f['n']}, step {g['final_step']})")
     if summary["missing"]:
         print(f"missing groups: {', '.join(summary['missing'])}")
     return 0

@@ -19,7 +19,13 @@ def renderer():
 
 @pytest.mark.parametrize(
     "seed,steps,offset",
-    [(1, 0, (0, 0)), (2, 40, (0, 0)), (3, 80, (0.6, 0.0)), (4, 150, (-0.4, 0.5)), (5, 10, (0, -0.7))],
+    [
+        (1, 0, (0, 0)),
+        (2, 40, (0, 0)),
+        (3, 80, (0.6, 0.0)),
+        (4, 150, (-0.4, 0.5)),
+        (5, 10, (0, -0.7)),
+    ],
 )
 def test_projected_centre_matches_segmentation_centroid(renderer, seed, steps, offset):
     """Track with the expert for `steps`, then turn off-centre for 8 steps and compare."""

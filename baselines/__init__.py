@@ -1,0 +1,9 @@
+"""SAC and DDPG baselines (stable-baselines3) and reference policies on ActiveTrack.
+
+Every method is evaluated with the shared protocol of `env.evaluation` and writes records of
+its schema; see `python -m baselines --help`.
+"""
+
+from baselines.config import DDPGConfig, RunConfig, SACConfig, default_hyperparameters
+
+__all__ = ["DDPGConfig", "RunConfig", "SACConfig", "default_hyperparameters"]

@@ -1,0 +1,92 @@
+"""Resumable checkpoints of one SB3 run, written at every evaluation.
+
+A checkpoint is three files named by its step (the SB3 model zip, the pickled replay buffer,
+and the pickled training env with every RNG state) plus `state.json`, which names them and
+is written last: replacing `state.json` atomically commits the checkpoint. Restoring it
+continues training exactly as if the run had not been interrupted.
+"""
+
+from __future__ import annotations
+
+import pickle
+import random
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+from baselines.run_state import STATE, read_state
+from env.atomic import atomic_open, save_json
+
+
+def _tag(step: int) -> str:
+    return f"step{step:09d}"
+
+
+def _rng_state(model: OffPolicyAlgorithm) -> dict[str, Any]:
+    return {
+        "torch": torch.get_rng_state(),
+        "numpy": np.random.get_state(),  # noqa: NPY002 - SB3 samples with the global RNG
+        "python": random.getstate(),
+        "action_space": model.action_space.np_random.bit_generator.state,
+    }
+
+
+def _set_rng_state(model: OffPolicyAlgorithm, state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])  # noqa: NPY002
+    random.setstate(state["python"])
+    model.action_space.np_random.bit_generator.state = state["action_space"]
+
+
+def save(directory: Path, model: OffPolicyAlgorithm, state: dict[str, Any]) -> None:
+    """Write a checkpoint of `model` at `state["step"]` and commit `state` with it.
+
+    Must be called between `learn` calls (the env is then between two steps). Files of
+    earlier checkpoints are removed once the new one is committed.
+    """
+    tag = _tag(int(state["step"]))
+    with atomic_open(directory / f"{tag}.model.zip") as handle:
+        model.save(handle)
+    with atomic_open(directory / f"{tag}.replay.pkl") as handle:
+        model.save_replay_buffer(handle)
+    with atomic_open(directory / f"{tag}.extra.pkl") as handle:
+        extra = {"env": model.get_env(), "rng": _rng_state(model)}
+        pickle.dump(extra, handle, protocol=pickle.HIGHEST_PROTOCOL)
+    save_json(directory / STATE, {**state, "tag": tag})
+    for path in directory.glob("step*"):
+        if not path.name.startswith(f"{tag}."):
+            path.unlink()
+
+
+def load(directory: Path, algorithm: type[OffPolicyAlgorithm]) -> tuple[OffPolicyAlgorithm, dict]:
+    """The model, replay buffer, env and RNG states of the committed checkpoint."""
+    state = read_state(directory)
+    if state is None:
+        raise FileNotFoundError(f"no checkpoint in {directory}")
+    tag = state["tag"]
+    # Without an env, `load` seeds nothing but the global RNGs, which are restored below.
+    model = algorithm.load(directory / f"{tag}.model.zip", env=None, device="cpu")
+    model.load_replay_buffer(directory / f"{tag}.replay.pkl")
+    with (directory / f"{tag}.extra.pkl").open("rb") as handle:
+        extra = pickle.load(handle)
+    model.set_env(extra["env"], force_reset=False)
+    _set_rng_state(model, extra["rng"])
+    return model, state
+
+
+def model_path(directory: Path) -> Path | None:
+    """The model zip of the committed checkpoint."""
+    state = read_state(directory)
+    return None if state is None else directory / f"{state['tag']}.model.zip"
+
+
+def drop_training_state(directory: Path) -> None:
+    """Keep only the committed model of a finished run (drop replay buffer, env and RNGs)."""
+    state = read_state(directory)
+    if state is None:
+        return
+    for part in ("replay.pkl", "extra.pkl"):
+        (directory / f"{state['tag']}.{part}").unlink(missing_ok=True)

@@ -1,0 +1,173 @@
+"""Command line: `python -m baselines train | reference | speed`.
+
+train sac|ddpg --seeds 0-9 --steps 100000 --eval-every 10000 --out DIR [--workers 2]
+reference zero random expert --seeds 0-9 --out DIR
+speed sac ddpg --steps 3000 [--out FILE.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from baselines.config import METHODS, RunConfig
+from baselines.reference import REFERENCE_POLICIES
+from baselines.run_state import SettingsMismatch, check_runs
+from env.cli import OneLineParser, fail, positive_int
+from env.seeds import MAX_SEED
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """Seeds from '0-9', '3' or '0,2,5-7' (sorted; each in [0, MAX_SEED], none twice)."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        lo, sep, hi = part.strip().partition("-")
+        try:
+            first, last = int(lo), int(hi if sep else lo)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"bad seed range {text!r}") from None
+        if first > last:
+            raise argparse.ArgumentTypeError(f"empty seed range {part.strip()!r}")
+        if first < 0 or last > MAX_SEED:
+            raise argparse.ArgumentTypeError(f"seeds must be in [0, {MAX_SEED}], got {part!r}")
+        seeds.extend(range(first, last + 1))
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"a seed appears twice in {text!r}")
+    return tuple(sorted(seeds))
+
+
+def _add_task_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--seeds", type=parse_seeds, default=parse_seeds("0-9"), help="e.g. 0-9 or 0,3,5-7"
+    )
+    parser.add_argument("--eval-episodes", type=positive_int, default=10)
+    parser.add_argument(
+        "--max-episode-steps", type=positive_int, default=500, help="500 in the paper"
+    )
+    parser.add_argument("--trajectory", choices=["square", "spline"], default="square")
+
+
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(prog="python -m baselines", description="SAC / DDPG baselines")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+
+    train = sub.add_parser("train", help="train SB3 SAC or DDPG, one process per seed")
+    train.add_argument("method", choices=METHODS)
+    _add_task_args(train)
+    train.add_argument("--steps", type=positive_int, default=100_000, help="env steps per run")
+    train.add_argument("--eval-every", type=positive_int, default=10_000)
+    train.add_argument("--workers", type=positive_int, default=2, help="seeds run at once")
+    train.add_argument("--out", type=Path, required=True, help="output directory")
+
+    reference = sub.add_parser("reference", help="evaluate the zero, random or expert policy")
+    reference.add_argument("policies", nargs="+", choices=REFERENCE_POLICIES)
+    _add_task_args(reference)
+    reference.add_argument("--out", type=Path, required=True, help="output directory")
+
+    speed = sub.add_parser("speed", help="measure training env steps per second")
+    speed.add_argument("methods", nargs="*", choices=METHODS, help="default: sac ddpg")
+    speed.add_argument("--steps", type=positive_int, default=3000, help="steps after warm-up")
+    speed.add_argument("--out", type=Path, help="also write the measurements to this JSON file")
+    return parser
+
+
+def _check_out_dir(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        fail(f"--out {out} exists and is not a directory")
+
+
+def _run_config(args: argparse.Namespace) -> RunConfig:
+    try:
+        return RunConfig(
+            steps=getattr(args, "steps", 1),
+            eval_every=getattr(args, "eval_every", 1),
+            eval_episodes=args.eval_episodes,
+            max_episode_steps=args.max_episode_steps,
+            trajectory=args.trajectory,
+        )
+    except ValueError as error:
+        fail(str(error))
+        raise
+
+
+def _train(args: argparse.Namespace) -> int:
+    _check_out_dir(args.out)
+    run = _run_config(args)
+    try:
+        status = check_runs(args.method, args.seeds, run, args.out)
+    except SettingsMismatch as error:
+        fail(str(error))
+    from baselines.sb3_runs import train_seeds
+
+    todo = [s for s, state in status.items() if state != "finished"]
+    at_once = min(args.workers, max(len(todo), 1))
+    print(
+        f"{args.method}: {len(args.seeds)} seeds, {len(todo)} to run, {at_once} at a time, "
+        f"{run.steps} steps each",
+        flush=True,
+    )
+    try:
+        results = train_seeds(args.method, args.seeds, run, args.out, args.workers)
+    except KeyboardInterrupt:
+        print(f"error: interrupted; rerun the same command to resume {args.out}", file=sys.stderr)
+        return 130
+    failed = {s: r for s, r in results.items() if isinstance(r, Exception)}
+    done = [r for r in results.values() if not isinstance(r, Exception)]
+    if done:
+        finals = np.array([r["final_normalized_mean"] for r in done])
+        hours = sum(r["wall_s"] for r in done) / 3600
+        print(
+            f"{args.method}: final normalised return {finals.mean():.3f} ± {finals.std():.3f} "
+            f"over {len(done)} seeds; {hours:.2f} h of wall-clock in total"
+        )
+    for seed, error in failed.items():
+        print(f"error: {args.method} seed {seed}: {type(error).__name__}: {error}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _reference(args: argparse.Namespace) -> int:
+    _check_out_dir(args.out)
+    run = _run_config(args)
+    from baselines.reference import write_reference
+
+    for name in args.policies:
+        scores = []
+        for seed in args.seeds:
+            record = write_reference(name, seed, args.out, run.eval_episodes, run.task())
+            scores.append(np.mean(record["normalized_returns"]))
+        print(
+            f"{name}: normalised return {np.mean(scores):.3f} ± {np.std(scores):.3f} over "
+            f"{len(scores)} seeds x {run.eval_episodes} episodes -> {args.out / name}"
+        )
+    return 0
+
+
+def _speed(args: argparse.Namespace) -> int:
+    if args.out is not None and args.out.is_dir():
+        fail(f"--out {args.out} is a directory; give a .json file")
+    from baselines.speed import measure_speed
+
+    results = []
+    for method in args.methods or METHODS:
+        result = measure_speed(method, args.steps)
+        results.append(result)
+        print(
+            f"{method}: {result['env_steps_per_s']:.1f} env steps/s "
+            f"({result['env_steps_per_cpu_s']:.1f} per CPU-second) over {args.steps} steps, "
+            f"load average {result['loadavg_1min_before']:.2f}"
+        )
+    if args.out is not None:
+        from env.atomic import save_json
+
+        save_json(args.out, results)
+        print(f"wrote {args.out}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    handlers = {"train": _train, "reference": _reference, "speed": _speed}
+    return handlers[args.command](args)

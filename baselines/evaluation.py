@@ -1,0 +1,41 @@
+"""SB3 models and reference policies under the shared protocol of `env.evaluation`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from env.evaluation import Policy, RolloutResult, rollout_batch
+from env.seeds import evaluation_seeds
+from env.task import ACT_DIM, TaskConfig
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
+
+def sb3_policy(model: BaseAlgorithm) -> Policy:
+    """Deterministic actions of `model` for observations [G, E, obs_dim]."""
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        actions, _ = model.predict(obs.reshape(-1, obs.shape[-1]), deterministic=True)
+        return np.asarray(actions).reshape(*obs.shape[:-1], ACT_DIM)
+
+    return act
+
+
+def per_observation(policy: Callable[[np.ndarray], np.ndarray]) -> Policy:
+    """A batched policy from a single-observation one, applied row by row in a fixed order."""
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        flat = obs.reshape(-1, obs.shape[-1])
+        actions = np.stack([np.asarray(policy(o), dtype=np.float32).reshape(ACT_DIM) for o in flat])
+        return actions.reshape(*obs.shape[:-1], ACT_DIM)
+
+    return act
+
+
+def evaluate(policy: Policy, run_seed: int, episodes: int, task: TaskConfig) -> RolloutResult:
+    """`episodes` episodes on the held-out seeds of `run_seed` (the same at every call)."""
+    return rollout_batch(policy, evaluation_seeds(run_seed, episodes)[None], task=task)

@@ -1,0 +1,42 @@
+"""Reference policies (zero action, uniform random, scripted expert) under the same protocol.
+
+Each (policy, seed) is one step-0 record in OUT/<policy>/seed<k>.jsonl, on the same held-out
+episodes a trained run of that seed is evaluated on. The random policy's generator is seeded
+with the run seed, so its scores are reproducible.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from baselines.evaluation import evaluate, per_observation
+from env.atomic import atomic_open
+from env.evaluation import eval_record
+from env.record import reference_policy
+from env.task import TaskConfig
+
+REFERENCE_POLICIES = ("zero", "random", "expert")
+
+
+def reference_record(name: str, seed: int, episodes: int, task: TaskConfig) -> dict:
+    """The shared-schema record of policy `name` on the evaluation episodes of `seed`."""
+    if name not in REFERENCE_POLICIES:
+        raise ValueError(f"unknown reference policy {name!r}; expected one of {REFERENCE_POLICIES}")
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    policy = per_observation(reference_policy(name, task, seed=seed))
+    result = evaluate(policy, seed, episodes, task)
+    return eval_record(
+        name, seed, 0, result.returns, result.lengths, max_steps=task.max_steps,
+        wall_s=round(time.perf_counter() - wall0, 3),
+        cpu_s=round(time.process_time() - cpu0, 3), device="cpu",
+    )  # fmt: skip
+
+
+def write_reference(name: str, seed: int, out: Path, episodes: int, task: TaskConfig) -> dict:
+    """Evaluate `name` for `seed` and write its record to OUT/<name>/seed<k>.jsonl (atomic)."""
+    record = reference_record(name, seed, episodes, task)
+    with atomic_open(Path(out) / name / f"seed{seed}.jsonl", "w") as handle:
+        handle.write(json.dumps(record, sort_keys=True) + "\n")
+    return record

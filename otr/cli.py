@@ -1,0 +1,205 @@
+"""Command line: `python -m otr label --experts E.npz --dataset D.npz --out L.npz`."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+from otr import io
+from otr.config import OTRConfig
+from otr.labelling import default_chunk_size, default_workers, label_dataset, memory_bound_bytes
+from otr.validation import InputError
+
+EXIT_INPUT = 1
+EXIT_USAGE = 2
+ADDED_KEYS = ("rewards", "expert_index", "episode_index", "expert_scores")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Argument errors as one line on stderr."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"error: {message}\n")
+        raise SystemExit(EXIT_USAGE)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    defaults = OTRConfig()
+    parser = _Parser(prog="python -m otr", description="OTR reward labelling")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("label", help="label a dataset with OTR rewards")
+    p.add_argument("--experts", required=True, help="expert demonstrations (.npz)")
+    p.add_argument("--dataset", required=True, help="unlabeled dataset (.npz)")
+    p.add_argument("--out", required=True, help="labelled output (.npz); sidecar: .json")
+    p.add_argument("--preset", choices=("paper", "locomotion"), default="paper",
+                   help="paper: alpha=5, beta=1; locomotion: alpha=5, beta=5/obs_dim")
+    p.add_argument("--alpha", type=float, help=f"reward scale (default {defaults.alpha})")
+    p.add_argument("--beta", type=float, help=f"reward temperature (default {defaults.beta})")
+    p.add_argument("--normalize-beta-by-dim", action="store_true", default=None,
+                   help="divide beta by the atom dimension")
+    p.add_argument("--epsilon", type=float, default=defaults.epsilon,
+                   help=f"absolute entropic regularisation (default {defaults.epsilon})")
+    p.add_argument("--iterations", type=int, default=defaults.iterations,
+                   help=f"Sinkhorn iterations, g then f (default {defaults.iterations})")
+    p.add_argument("--tolerance", type=float, default=None,
+                   help="stop on L1 column-marginal error < tolerance (default: fixed count)")
+    p.add_argument("--cost", choices=("cosine", "sqeuclidean"), default=defaults.cost)
+    p.add_argument("--standardize", action="store_true", help="standardise with expert stats")
+    p.add_argument("--use-actions", action="store_true", help="atoms are (s_t, a_t)")
+    p.add_argument("--chunk-size", type=int, default=None,
+                   help="(trajectory, expert) pairs per solve; default 4 on CPU, 64 on GPU")
+    p.add_argument("--workers", type=int, default=None,
+                   help="chunks in flight; default 2 on CPU, 1 on GPU")
+    p.add_argument("--pad-multiple", type=int, default=defaults.pad_multiple,
+                   help="round padded lengths up to a multiple (reuses compiled shapes)")
+    p.add_argument("--dtype", choices=("float32", "float64"), default=defaults.dtype)
+    return parser
+
+
+def config_from_args(args: argparse.Namespace) -> OTRConfig:
+    base = OTRConfig.locomotion() if args.preset == "locomotion" else OTRConfig()
+    overrides: dict[str, Any] = {
+        "epsilon": args.epsilon,
+        "iterations": args.iterations,
+        "tolerance": args.tolerance,
+        "cost": args.cost,
+        "standardize": args.standardize,
+        "use_actions": args.use_actions,
+        "chunk_size": args.chunk_size,
+        "workers": args.workers,
+        "pad_multiple": args.pad_multiple,
+        "dtype": args.dtype,
+    }
+    for key in ("alpha", "beta", "normalize_beta_by_dim"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    try:
+        return dataclasses.replace(base, **overrides)
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
+
+
+def _correlation(x: np.ndarray, y: np.ndarray) -> dict[str, float | int | None]:
+    from scipy import stats
+
+    def clean(value: float) -> float | None:
+        return float(value) if math.isfinite(value) else None
+
+    if x.size < 2 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return {"pearson": None, "spearman": None, "n": int(x.size)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pearson = stats.pearsonr(x, y)[0]
+        spearman = stats.spearmanr(x, y)[0]
+    return {"pearson": clean(pearson), "spearman": clean(spearman), "n": int(x.size)}
+
+
+def label(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the `label` command; returns the sidecar."""
+    config = config_from_args(args)
+    out = Path(args.out).resolve()
+    if out.suffix != ".npz":
+        raise InputError(f"--out must end in .npz, got {args.out}")
+    if out in (Path(args.experts).resolve(), Path(args.dataset).resolve()):
+        raise InputError(f"--out {args.out} would overwrite an input file")
+    if not out.parent.is_dir():
+        raise InputError(f"output directory {out.parent} does not exist")
+    t0 = time.perf_counter()
+    experts = io.load_npz(args.experts, "experts")
+    dataset = io.load_npz(args.dataset, "dataset")
+    e_obs, e_ids, e_act = io.dataset_arrays(experts, "experts", config.use_actions)
+    d_obs, d_ids, d_act = io.dataset_arrays(dataset, "dataset", config.use_actions)
+    if e_obs.shape[1] != d_obs.shape[1]:
+        raise InputError(f"observation dimension differs: experts have {e_obs.shape[1]}, "
+                         f"dataset has {d_obs.shape[1]}")
+    if config.use_actions and e_act.shape[1] != d_act.shape[1]:
+        raise InputError(f"action dimension differs: experts have {e_act.shape[1]}, "
+                         f"dataset has {d_act.shape[1]}")
+    t1 = time.perf_counter()
+    labels = label_dataset(d_obs, d_ids, e_obs, e_ids, config, d_act, e_act)
+    t2 = time.perf_counter()
+
+    out_arrays = dict(dataset)
+    out_arrays["rewards"] = labels.rewards
+    out_arrays["expert_index"] = labels.expert_index
+    out_arrays["episode_index"] = labels.episode_index
+    out_arrays["expert_scores"] = labels.scores.astype(np.float32)
+    lengths = [len(r) for r in labels.details.rewards]
+    expert_lengths = np.unique(e_ids, return_counts=True)[1]
+    n_experts = int(labels.scores.shape[1])
+    sidecar: dict[str, Any] = {
+        "command": "label",
+        "experts": str(args.experts),
+        "dataset": str(args.dataset),
+        "out": str(args.out),
+        "config": config.to_dict(),
+        "effective_beta": config.effective_beta(
+            d_obs.shape[1] + (d_act.shape[1] if config.use_actions else 0)
+        ),
+        "chunk_size": default_chunk_size(config),
+        "workers": default_workers(config),
+        "memory_bound_bytes": memory_bound_bytes(max(lengths), int(expert_lengths.max()), config),
+        "n_transitions": int(d_obs.shape[0]),
+        "n_episodes": len(lengths),
+        "episode_length": {"min": min(lengths), "max": max(lengths)},
+        "n_experts": n_experts,
+        "expert_wins": np.bincount(labels.expert_index, minlength=n_experts).tolist(),
+        "rewards": {
+            "min": float(labels.rewards.min()),
+            "max": float(labels.rewards.max()),
+            "mean": float(labels.rewards.mean()),
+        },
+        # cosine cost of a zero-norm state is 1 against every state (reward alpha e^-beta)
+        "zero_norm_states": {
+            "dataset": int(np.count_nonzero(~np.any(d_obs != 0, axis=1))),
+            "experts": int(np.count_nonzero(~np.any(e_obs != 0, axis=1))),
+        },
+        "max_marginal_error": float(labels.details.marginal_error.max()),
+        "kernel_rebuilds": int(labels.details.n_absorptions.sum()),
+        "replaced_keys": sorted(k for k in ADDED_KEYS if k in dataset),
+        "timing_s": {"load": t1 - t0, "label": t2 - t1},
+    }
+    if "env_rewards" in dataset:
+        env = np.asarray(dataset["env_rewards"], np.float64).reshape(-1)
+        if env.shape[0] == labels.rewards.shape[0] and np.all(np.isfinite(env)):
+            ends = np.cumsum(lengths)
+            starts = ends - np.asarray(lengths)
+            otr_ret = np.add.reduceat(labels.rewards.astype(np.float64), starts)
+            env_ret = np.add.reduceat(env, starts)
+            sidecar["correlation"] = {
+                "per_step": _correlation(labels.rewards.astype(np.float64), env),
+                "per_episode_return": _correlation(otr_ret, env_ret),
+            }
+        else:
+            sidecar["correlation"] = None
+            sidecar["correlation_note"] = "env_rewards has the wrong length or non-finite values"
+    else:
+        sidecar["correlation"] = None
+    t3 = time.perf_counter()
+    sidecar["timing_s"]["total_before_write"] = t3 - t0
+    io.write_outputs(args.out, out_arrays, sidecar)
+    return sidecar
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "label":
+            sidecar = label(args)
+            print(f"wrote {args.out} and {io.sidecar_path(args.out)} "
+                  f"({sidecar['n_episodes']} episodes, "
+                  f"{sidecar['timing_s']['label']:.2f} s labelling)")
+    except InputError as exc:
+        message = " ".join(str(exc).split())
+        sys.stderr.write(f"error: {message}\n")
+        return EXIT_INPUT
+    return 0

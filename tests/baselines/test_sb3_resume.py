@@ -1,0 +1,83 @@
+"""Interrupted runs resume from their last checkpoint and end exactly as uninterrupted ones."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+
+from baselines.run_state import RunPaths, SettingsMismatch, check_runs
+from baselines.sb3_runs import train_run
+from env.evaluation import read_jsonl
+
+
+class Interrupted(Exception):
+    pass
+
+
+def interrupt_at(step: int):
+    def hook(done: int) -> None:
+        if done == step:
+            raise Interrupted(done)
+
+    return hook
+
+
+def quiet(line: str) -> None:
+    pass
+
+
+@pytest.mark.parametrize("method", ["sac", "ddpg"])
+def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_hp, tiny_run, without_times, method):
+    hp = tiny_hp[method]  # learning_starts 30: one interruption in the warm-up, one after it
+    whole = train_run(method, 0, tiny_run, tmp_path / "whole", hp, progress=quiet)
+    out = tmp_path / "cut"
+    paths = RunPaths.of(out, method, 0)
+    with pytest.raises(Interrupted):
+        train_run(method, 0, tiny_run, out, hp, progress=quiet, on_checkpoint=interrupt_at(20))
+    assert check_runs(method, [0], tiny_run, out, hp) == {0: "resume"}
+    with pytest.raises(Interrupted):
+        train_run(method, 0, tiny_run, out, hp, progress=quiet, on_checkpoint=interrupt_at(60))
+    # As if killed after committing step 60 but before appending its record, with a partial
+    # line from somewhere: both are repaired from the checkpoint.
+    lines = paths.records.read_text().splitlines(keepends=True)
+    assert [json.loads(x)["step"] for x in lines] == [0, 20, 40, 60]
+    paths.records.write_text("".join(lines[:-1]) + '{"schema": 1, "ste')
+    lines_seen: list[str] = []
+    resumed = train_run(method, 0, tiny_run, out, hp, progress=lines_seen.append)
+    assert lines_seen[0] == f"{method} seed 0: resumed at step 60"
+    cut, full = (
+        read_jsonl(paths.records),
+        read_jsonl(RunPaths.of(tmp_path / "whole", method, 0).records),
+    )
+    assert [r["step"] for r in cut] == list(tiny_run.eval_steps())
+    assert without_times(cut) == without_times(full)
+    assert resumed["sessions"] == 3 and whole["sessions"] == 1
+    assert resumed["final_normalized_mean"] == whole["final_normalized_mean"]
+
+
+def test_finished_run_is_skipped(tmp_path, tiny_hp, tiny_run):
+    train_run("sac", 0, tiny_run, tmp_path, tiny_hp["sac"], progress=quiet)
+    paths = RunPaths.of(tmp_path, "sac", 0)
+    before = paths.records.read_bytes(), paths.summary.read_bytes()
+    lines: list[str] = []
+    train_run("sac", 0, tiny_run, tmp_path, tiny_hp["sac"], progress=lines.append)
+    assert lines == [f"sac seed 0: finished, skipped ({paths.summary})"]
+    assert (paths.records.read_bytes(), paths.summary.read_bytes()) == before
+
+
+def test_other_settings_are_refused(tmp_path, tiny_hp, tiny_run):
+    hp = tiny_hp["ddpg"]
+    with pytest.raises(Interrupted):
+        train_run("ddpg", 0, tiny_run, tmp_path, hp, progress=quiet, on_checkpoint=interrupt_at(0))
+    longer = dataclasses.replace(tiny_run, steps=100)
+    with pytest.raises(SettingsMismatch, match="run.steps"):
+        train_run("ddpg", 0, longer, tmp_path, hp, progress=quiet)
+    noisier = dataclasses.replace(hp, action_noise_sigma=0.2)
+    with pytest.raises(SettingsMismatch, match="action_noise_sigma"):
+        check_runs("ddpg", [0], tiny_run, tmp_path, noisier)
+    stray = RunPaths.of(tmp_path, "ddpg", 1).records
+    stray.write_text("{}\n")
+    with pytest.raises(SettingsMismatch, match="without a checkpoint"):
+        check_runs("ddpg", [1], tiny_run, tmp_path, hp)
