@@ -54,6 +54,11 @@ def build_parser() -> OneLineParser:
     collect.add_argument("--unlabeled", type=positive_int, default=100)
     collect.add_argument("--trajectory", choices=["square", "spline"], default="square")
 
+    subset = sub.add_parser("subset", help="keep the highest-return episodes of a dataset")
+    subset.add_argument("--data", required=True, type=Path, help="input .npz")
+    subset.add_argument("--best", required=True, type=positive_int, help="episodes to keep")
+    subset.add_argument("--out", required=True, type=Path, help="output .npz")
+
     record = sub.add_parser("record", help="log one episode of a policy to a rerun .rrd file")
     record.add_argument("--out", required=True, type=Path, help="output .rrd file")
     record.add_argument("--policy", choices=["expert", "zero", "random"], default="expert")
@@ -65,6 +70,27 @@ def build_parser() -> OneLineParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command == "subset":
+        import numpy as np
+
+        from env.atomic import save_npz
+        from env.collect import best_episodes
+
+        if not args.data.is_file():
+            fail(f"--data {args.data} does not exist")
+        if args.out.suffix != ".npz":
+            fail(f"--out must end in .npz, got {args.out}")
+        with np.load(args.data) as data:
+            flat = {k: data[k] for k in data.files}
+        if "episode_ids" not in flat or "env_rewards" not in flat:
+            fail(f"{args.data} lacks episode_ids or env_rewards")
+        try:
+            kept = best_episodes(flat, args.best)
+        except ValueError as error:
+            fail(str(error))
+        save_npz(args.out, **kept)
+        print(f"{args.out}: {args.best} episode(s), seeds {kept['episode_seeds'].tolist()}")
+        return 0
     task = TaskConfig(trajectory=args.trajectory)
     if args.command == "collect":
         from env.collect import collect

@@ -148,3 +148,22 @@ def collect(
         },
     )
     return paths
+
+
+def best_episodes(flat: dict[str, np.ndarray], count: int) -> dict[str, np.ndarray]:
+    """The `count` highest-return episodes of a flat dataset, renumbered from 0 in order.
+
+    Like the OTR reference, demonstrations are ranked by their ground-truth return.
+    """
+    ids = flat["episode_ids"]
+    n = int(ids.max()) + 1
+    if not 0 < count <= n:
+        raise ValueError(f"cannot keep {count} of {n} episodes")
+    returns = np.bincount(ids, weights=flat["env_rewards"], minlength=n)
+    keep = np.sort(np.argsort(-returns, kind="stable")[:count])
+    rows = np.isin(ids, keep)
+    out = {k: v[rows] for k, v in flat.items() if k not in ("episode_ids", "episode_seeds")}
+    out["episode_ids"] = np.searchsorted(keep, ids[rows]).astype(np.int64)
+    if "episode_seeds" in flat:
+        out["episode_seeds"] = flat["episode_seeds"][keep]
+    return out

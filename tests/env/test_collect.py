@@ -89,3 +89,26 @@ def test_cli_bad_arguments(args, tmp_path):
     assert proc.returncode != 0
     assert proc.stderr.strip().count("\n") == 0 and proc.stderr.startswith("error:")
     assert not (tmp_path / "out").exists()
+
+
+def test_best_episodes_subset(small_dataset, tmp_path):
+    out, _ = small_dataset
+    proc = subprocess.run(
+        [sys.executable, "-m", "env", "subset", "--data", str(out / "unlabeled.npz"),
+         "--best", "2", "--out", str(tmp_path / "best.npz")],
+        capture_output=True, text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    full, best = np.load(out / "unlabeled.npz"), np.load(tmp_path / "best.npz")
+    returns = np.bincount(full["episode_ids"], weights=full["env_rewards"])
+    top = np.sort(np.argsort(-returns)[:2])
+    assert set(best["episode_ids"]) == {0, 1}
+    np.testing.assert_array_equal(best["episode_seeds"], full["episode_seeds"][top])
+    rows = np.isin(full["episode_ids"], top)
+    np.testing.assert_array_equal(best["observations"], full["observations"][rows])
+    bad = subprocess.run(
+        [sys.executable, "-m", "env", "subset", "--data", str(out / "unlabeled.npz"),
+         "--best", "99", "--out", str(tmp_path / "x.npz")],
+        capture_output=True, text=True,
+    )
+    assert bad.returncode == 1 and not (tmp_path / "x.npz").exists()
