@@ -12,7 +12,14 @@ STAMP := $(VENV)/.installed
 DATA_SEED ?= 0
 DATA_DIR ?= data/seed$(DATA_SEED)
 
-.PHONY: help setup test lint data bench clean
+PROFILE ?= standard
+P := $(PROFILE)
+D := data/$(P)
+R := results/$(P)
+# Profile settings (profiles.toml), read once per make invocation.
+prof = $(shell $(PY) -m pipeline.profiles $(P) $(1))
+
+.PHONY: help setup test unit lint data bench clean reproduce check store recordings
 
 help:
 	@echo "make setup   - create .venv from environment.lock and check the Vulkan renderer"
@@ -20,6 +27,9 @@ help:
 	@echo "make data    - write expert demos and unlabeled trajectories to $(DATA_DIR)"
 	@echo "make bench   - run the speed benchmarks in benchmarks/"
 	@echo "make lint    - ruff"
+	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
+	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
+	@echo "make store [PROFILE=...]  - accept results/PROFILE as the stored reference"
 
 $(STAMP): environment.lock pyproject.toml
 	@test -x $(PY) || $(PYTHON_BASE) -m venv $(VENV)
@@ -31,8 +41,16 @@ $(STAMP): environment.lock pyproject.toml
 setup: $(STAMP)
 	@PY=$(PY) bash .ci/vulkan_setup.sh
 
-test: setup
+unit: setup
 	$(PY) -m pytest -q
+
+# Unit tests, then the smoke profile end to end and its check, then a re-aggregation of the
+# stored standard results (cheap) checked against the stored summary.
+test: unit
+	$(MAKE) reproduce PROFILE=smoke
+	$(MAKE) check PROFILE=smoke
+	$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json
+	$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json
 
 lint: setup
 	$(VENV)/bin/ruff check .
@@ -45,3 +63,92 @@ bench: setup
 
 clean:
 	rm -rf data build .pytest_cache .ruff_cache
+
+# ---------------------------------------------------------------------------------------
+# The pipeline: data -> OTR labels -> IQL runs -> baselines -> summary -> notebooks -> claims.
+# Every stage is a file target under data/$(P) (not committed) or results/$(P) (committed).
+
+PACKAGE_SOURCES = $(wildcard env/*.py) pyproject.toml profiles.toml
+OTR_SOURCES = $(wildcard otr/*.py)
+IQL_SOURCES = $(wildcard iql/*.py)
+BASELINE_SOURCES = $(wildcard baselines/*.py)
+NOTEBOOKS = $(sort $(wildcard notebooks/[0-9][0-9]_*.py))
+NOTEBOOK_OUTPUTS = $(patsubst notebooks/%.py,$(R)/notebooks/%.ipynb,$(NOTEBOOKS))
+RUN_STAMPS = $(R)/runs/iql-otr10/.done $(R)/runs/iql-otr1/.done \
+	$(R)/runs/iql-true-reward/.done $(R)/runs/bc/.done \
+	$(R)/runs/baselines/sac/.done $(R)/runs/baselines/ddpg/.done $(R)/runs/reference/.done
+
+reproduce: setup
+	@echo "profile $(P): $(call prof,description)"
+	@echo "expected duration on 2 CPU cores: about $(call prof,expected_minutes) minutes"
+	$(MAKE) $(R)/claims.md $(NOTEBOOK_OUTPUTS)
+	@echo
+	@echo "figures: $(R)/figures/   tables: $(R)/tables/   notebooks: $(R)/notebooks/"
+	@cat $(R)/claims.md
+
+$(D)/experts.npz $(D)/unlabeled.npz &: $(PACKAGE_SOURCES)
+	$(PY) -m env collect --out $(D) --seed $(call prof,data_seed) \
+		--experts $(call prof,experts) --unlabeled $(call prof,unlabeled)
+	mkdir -p $(R)/data && cp $(D)/experts.json $(D)/unlabeled.json $(R)/data/
+
+$(D)/experts_1.npz: $(D)/experts.npz
+	$(PY) -m env subset --data $< --best 1 --out $@
+
+$(D)/labels_10.npz: $(D)/experts.npz $(D)/unlabeled.npz $(OTR_SOURCES)
+	$(PY) -m otr label --experts $(D)/experts.npz --dataset $(D)/unlabeled.npz --out $@
+	mkdir -p $(R) && cp $(D)/labels_10.json $(R)/otr_labels_10.json
+
+$(D)/labels_1.npz: $(D)/experts_1.npz $(D)/unlabeled.npz $(OTR_SOURCES)
+	$(PY) -m otr label --experts $(D)/experts_1.npz --dataset $(D)/unlabeled.npz --out $@
+	mkdir -p $(R) && cp $(D)/labels_1.json $(R)/otr_labels_1.json
+
+IQL_TRAIN = $(PY) -m iql train --eval-episodes $(call prof,eval_episodes) --no-progress
+
+$(R)/runs/iql-otr10/.done: $(D)/labels_10.npz $(IQL_SOURCES)
+	$(IQL_TRAIN) --dataset $< --variant iql --seeds $(call prof,iql_seeds) \
+		--steps $(call prof,iql_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
+	touch $@
+
+$(R)/runs/iql-otr1/.done: $(D)/labels_1.npz $(IQL_SOURCES)
+	$(IQL_TRAIN) --dataset $< --variant iql --seeds $(call prof,iql_seeds) \
+		--steps $(call prof,iql_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
+	touch $@
+
+$(R)/runs/iql-true-reward/.done: $(D)/labels_10.npz $(IQL_SOURCES)
+	$(IQL_TRAIN) --dataset $< --variant true-reward --seeds $(call prof,variant_seeds) \
+		--steps $(call prof,variant_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
+	touch $@
+
+$(R)/runs/bc/.done: $(D)/labels_10.npz $(IQL_SOURCES)
+	$(IQL_TRAIN) --dataset $< --variant bc --seeds $(call prof,variant_seeds) \
+		--steps $(call prof,variant_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
+	touch $@
+
+$(R)/runs/baselines/%/.done: $(BASELINE_SOURCES) $(PACKAGE_SOURCES)
+	$(PY) -m baselines train $* --seeds $(call prof,baseline_seeds) \
+		--steps $(call prof,baseline_steps) --eval-every $(call prof,baseline_eval_every) \
+		--eval-episodes $(call prof,eval_episodes) --out $(R)/runs/baselines
+	touch $@
+
+$(R)/runs/reference/.done: $(BASELINE_SOURCES) $(PACKAGE_SOURCES)
+	$(PY) -m baselines reference zero random expert --seeds $(call prof,reference_seeds) \
+		--out $(@D)
+	touch $@
+
+$(R)/summary.json: $(RUN_STAMPS) $(wildcard pipeline/*.py)
+	$(PY) -m pipeline.summary --profile $(P)
+
+$(R)/claims.md: $(R)/summary.json paper/claims.toml pipeline/claims.py
+	$(PY) -m pipeline.claims --profile $(P) > /dev/null
+
+$(R)/notebooks/%.ipynb: notebooks/%.py $(R)/summary.json pipeline/report.py
+	$(PY) -m pipeline.notebooks $< --profile $(P)
+
+check: setup
+	$(PY) -m pipeline.check --profile $(P)
+
+store: setup
+	mkdir -p results/stored/$(P) && cp $(R)/summary.json results/stored/$(P)/summary.json
+
+recordings: setup
+	$(PY) -m env record --policy expert --out recordings/$(P)/expert.rrd

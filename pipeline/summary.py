@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from env.atomic import save_json
 from pipeline.aggregate import group_summary, load_group
@@ -51,19 +52,26 @@ def build_summary(profile: str) -> dict:
         path = results_dir(profile) / f"otr_labels_{demos}.json"
         if path.exists():
             labelling[str(demos)] = json.loads(path.read_text())
-    return {"profile": profile, "groups": groups, "missing": missing, "otr_labelling": labelling}
+    datasets = {}
+    for key in ("experts", "unlabeled"):
+        path = results_dir(profile) / "data" / f"{key}.json"
+        if path.exists():
+            datasets[key] = json.loads(path.read_text())["normalized_returns"]
+    return {"profile": profile, "groups": groups, "missing": missing,
+            "otr_labelling": labelling, "datasets": datasets}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pipeline.summary")
     parser.add_argument("--profile", required=True)
+    parser.add_argument("--out", type=Path, help="default: results/<profile>/summary.json")
     args = parser.parse_args(argv)
     try:
         summary = build_summary(args.profile)
     except (FileNotFoundError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
-    save_json(results_dir(args.profile) / "summary.json", summary)
+    save_json(args.out or results_dir(args.profile) / "summary.json", summary)
     for name, g in summary["groups"].items():
         f = g["final"]
         print(f"{name:12s} final {f['mean']:.3f} ± {f['std']:.3f} "
