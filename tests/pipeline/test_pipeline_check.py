@@ -1,0 +1,104 @@
+"""Aggregation, claims verdicts and the tolerance check (a perturbed value must fail)."""
+
+import copy
+import json
+import tomllib
+
+import numpy as np
+import pytest
+
+from env.evaluation import append_jsonl, eval_record
+from pipeline.aggregate import group_summary, load_group
+from pipeline.check import TOLERANCES, compare
+from pipeline.claims import FAILS, HOLDS, UNSURE, judge
+from pipeline.profiles import load_profile, seed_list
+from pipeline.stats import iqm, summarise
+
+
+def write_group(directory, finals, steps=(0, 100, 200), method="m"):
+    for seed, final in enumerate(finals):
+        for k, step in enumerate(steps):
+            score = final * (k + 1) / len(steps)
+            returns = np.full(4, score * 500) + np.arange(4)
+            append_jsonl(directory / f"seed{seed}.jsonl",
+                         [eval_record(method, seed, step, returns, [500, 500, 400, 500])])
+
+
+@pytest.fixture
+def summary(tmp_path):
+    groups = {}
+    for name, finals in {"otr10": np.linspace(0.7, 0.9, 10), "zero": [0.4, 0.41]}.items():
+        write_group(tmp_path / name, finals)
+        groups[name] = group_summary(load_group(name, tmp_path / name))
+    return {"groups": groups, "otr_labelling": {}, "datasets": {"experts": [0.95, 0.94]}}
+
+
+def tolerances():
+    with TOLERANCES.open("rb") as handle:
+        return tomllib.load(handle)
+
+
+def test_group_summary_values(summary):
+    g = summary["groups"]["otr10"]
+    expected = np.linspace(0.7, 0.9, 10) + 1.5 / 500
+    np.testing.assert_allclose(g["final_per_seed"], expected)
+    assert g["final"]["mean"] == pytest.approx(expected.mean())
+    assert g["final_full_length"] == pytest.approx(0.75)
+    assert g["curve"]["steps"] == [0, 100, 200]
+
+
+def test_iqm_of_ten_is_mean_of_middle_six():
+    values = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 100.0])
+    assert iqm(values) == pytest.approx(np.mean(values[2:8]))
+    s = summarise(values)
+    assert s["mean_ci_low"] <= s["mean"] <= s["mean_ci_high"]
+
+
+def test_check_passes_on_identical_and_fails_on_perturbed(summary):
+    tol = tolerances()
+    assert compare(summary, copy.deepcopy(summary), tol) == []
+    stored = copy.deepcopy(summary)
+    stored["groups"]["otr10"]["final"]["mean"] += 0.3
+    assert any("otr10 final mean" in f for f in compare(summary, stored, tol))
+    stored = copy.deepcopy(summary)
+    stored["groups"]["zero"]["final_per_seed"][1] += 1e-3
+    assert any("zero seed 1" in f for f in compare(summary, stored, tol))
+    stored = copy.deepcopy(summary)
+    stored["datasets"]["experts"][0] += 1e-4
+    assert any("dataset experts" in f for f in compare(summary, stored, tol))
+    stored = copy.deepcopy(summary)
+    del stored["groups"]["zero"]
+    assert any("not in the stored" in f for f in compare(summary, stored, tol))
+
+
+def test_claim_verdicts(summary):
+    groups = summary["groups"]
+    band = {"kind": "band", "group": "otr10", "paper_value": 0.8, "tolerance": 0.1}
+    assert judge(band, groups)["verdict"] == HOLDS
+    assert judge({**band, "paper_value": 0.3}, groups)["verdict"] == FAILS
+    assert judge({**band, "tolerance": 0.001}, groups)["verdict"] in (FAILS, UNSURE)
+    greater = {"kind": "difference", "a": "otr10", "b": "zero", "relation": "greater"}
+    assert judge(greater, groups)["verdict"] == HOLDS
+    assert judge({**greater, "a": "zero", "b": "otr10"}, groups)["verdict"] == FAILS
+    at_least = {"kind": "at_least", "group": "otr10", "statistic": "final_full_length",
+                "threshold": 0.9}
+    assert judge(at_least, groups)["verdict"] == FAILS
+    assert judge({**at_least, "group": "sac"}, groups)["verdict"] == UNSURE
+
+
+def test_profiles_file():
+    for name in ("smoke", "standard", "paper"):
+        profile = load_profile(name)
+        assert seed_list(profile["iql_seeds"])
+    assert load_profile("paper")["iql_steps"] == 1_000_000
+    assert len(seed_list(load_profile("standard")["iql_seeds"])) == 10
+    with pytest.raises(KeyError):
+        load_profile("nope")
+    with pytest.raises(ValueError):
+        seed_list("5-2")
+
+
+def test_summary_json_roundtrip(summary, tmp_path):
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(summary))
+    assert compare(json.loads(path.read_text()), summary, tolerances()) == []
