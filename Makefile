@@ -49,8 +49,10 @@ unit: setup
 test: unit
 	$(MAKE) reproduce PROFILE=smoke
 	$(MAKE) check PROFILE=smoke
-	$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json
-	$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json
+	@if [ -f results/stored/standard/summary.json ]; then \
+		$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json && \
+		$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json; \
+	else echo "no stored standard results yet: skipping their re-aggregation check"; fi
 
 lint: setup
 	$(VENV)/bin/ruff check .
@@ -102,36 +104,39 @@ $(D)/labels_1.npz: $(D)/experts_1.npz $(D)/unlabeled.npz $(OTR_SOURCES)
 	$(PY) -m otr label --experts $(D)/experts_1.npz --dataset $(D)/unlabeled.npz --out $@
 	mkdir -p $(R) && cp $(D)/labels_1.json $(R)/otr_labels_1.json
 
+# A run whose stamp exists but is out of date starts afresh; a run without a stamp (never
+# finished, e.g. interrupted) resumes from its checkpoint.
+FRESH = if [ -f $@ ]; then rm -rf $(@D); fi
 IQL_TRAIN = $(PY) -m iql train --eval-episodes $(call prof,eval_episodes) --no-progress
 
 $(R)/runs/iql-otr10/.done: $(D)/labels_10.npz $(IQL_SOURCES)
-	$(IQL_TRAIN) --dataset $< --variant iql --seeds $(call prof,iql_seeds) \
+	$(FRESH); $(IQL_TRAIN) --dataset $< --variant iql --seeds $(call prof,iql_seeds) \
 		--steps $(call prof,iql_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
 	touch $@
 
 $(R)/runs/iql-otr1/.done: $(D)/labels_1.npz $(IQL_SOURCES)
-	$(IQL_TRAIN) --dataset $< --variant iql --seeds $(call prof,iql_seeds) \
+	$(FRESH); $(IQL_TRAIN) --dataset $< --variant iql --seeds $(call prof,iql_seeds) \
 		--steps $(call prof,iql_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
 	touch $@
 
 $(R)/runs/iql-true-reward/.done: $(D)/labels_10.npz $(IQL_SOURCES)
-	$(IQL_TRAIN) --dataset $< --variant true-reward --seeds $(call prof,variant_seeds) \
+	$(FRESH); $(IQL_TRAIN) --dataset $< --variant true-reward --seeds $(call prof,variant_seeds) \
 		--steps $(call prof,variant_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
 	touch $@
 
 $(R)/runs/bc/.done: $(D)/labels_10.npz $(IQL_SOURCES)
-	$(IQL_TRAIN) --dataset $< --variant bc --seeds $(call prof,variant_seeds) \
+	$(FRESH); $(IQL_TRAIN) --dataset $< --variant bc --seeds $(call prof,variant_seeds) \
 		--steps $(call prof,variant_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
 	touch $@
 
 $(R)/runs/baselines/%/.done: $(BASELINE_SOURCES) $(PACKAGE_SOURCES)
-	$(PY) -m baselines train $* --seeds $(call prof,baseline_seeds) \
+	$(FRESH); $(PY) -m baselines train $* --seeds $(call prof,baseline_seeds) \
 		--steps $(call prof,baseline_steps) --eval-every $(call prof,baseline_eval_every) \
 		--eval-episodes $(call prof,eval_episodes) --out $(R)/runs/baselines
 	touch $@
 
 $(R)/runs/reference/.done: $(BASELINE_SOURCES) $(PACKAGE_SOURCES)
-	$(PY) -m baselines reference zero random expert --seeds $(call prof,reference_seeds) \
+	$(FRESH); $(PY) -m baselines reference zero random expert --seeds $(call prof,reference_seeds) \
 		--out $(@D)
 	touch $@
 
