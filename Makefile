@@ -16,8 +16,8 @@ PROFILE ?= standard
 P := $(PROFILE)
 D := data/$(P)
 R := results/$(P)
-# Profile settings (profiles.toml), read once per make invocation.
-prof = $(shell $(PY) -m pipeline.profiles $(P) $(1))
+# Profile settings (profiles.toml); pipeline/profiles.py needs only the standard library.
+prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1))
 
 .PHONY: help setup test unit lint data bench clean reproduce check store recordings
 
@@ -80,15 +80,17 @@ RUN_STAMPS = $(R)/runs/iql-otr10/.done $(R)/runs/iql-otr1/.done \
 	$(R)/runs/iql-true-reward/.done $(R)/runs/bc/.done \
 	$(R)/runs/baselines/sac/.done $(R)/runs/baselines/ddpg/.done $(R)/runs/reference/.done
 
-reproduce: setup
-	@echo "profile $(P): $(call prof,description)"
-	@echo "expected duration on 2 CPU cores: about $(call prof,expected_minutes) minutes"
-	$(MAKE) $(R)/claims.md $(NOTEBOOK_OUTPUTS)
+ifneq ($(filter reproduce,$(MAKECMDGOALS)),)
+$(info profile $(P): $(call prof,description))
+$(info expected duration on 2 CPU cores: about $(call prof,expected_minutes) minutes)
+endif
+
+reproduce: $(R)/claims.md $(NOTEBOOK_OUTPUTS)
 	@echo
 	@echo "figures: $(R)/figures/   tables: $(R)/tables/   notebooks: $(R)/notebooks/"
 	@cat $(R)/claims.md
 
-$(D)/experts.npz $(D)/unlabeled.npz &: $(PACKAGE_SOURCES)
+$(D)/experts.npz $(D)/unlabeled.npz &: $(PACKAGE_SOURCES) | setup
 	$(PY) -m env collect --out $(D) --seed $(call prof,data_seed) \
 		--experts $(call prof,experts) --unlabeled $(call prof,unlabeled)
 	mkdir -p $(R)/data && cp $(D)/experts.json $(D)/unlabeled.json $(R)/data/
@@ -129,13 +131,13 @@ $(R)/runs/bc/.done: $(D)/labels_10.npz $(IQL_SOURCES)
 		--steps $(call prof,variant_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
 	touch $@
 
-$(R)/runs/baselines/%/.done: $(BASELINE_SOURCES) $(PACKAGE_SOURCES)
+$(R)/runs/baselines/%/.done: $(BASELINE_SOURCES) $(PACKAGE_SOURCES) | setup
 	$(FRESH); $(PY) -m baselines train $* --seeds $(call prof,baseline_seeds) \
 		--steps $(call prof,baseline_steps) --eval-every $(call prof,baseline_eval_every) \
 		--eval-episodes $(call prof,eval_episodes) --out $(R)/runs/baselines
 	touch $@
 
-$(R)/runs/reference/.done: $(BASELINE_SOURCES) $(PACKAGE_SOURCES)
+$(R)/runs/reference/.done: $(BASELINE_SOURCES) $(PACKAGE_SOURCES) | setup
 	$(FRESH); $(PY) -m baselines reference zero random expert --seeds $(call prof,reference_seeds) \
 		--out $(@D)
 	touch $@
