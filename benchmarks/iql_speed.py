@@ -1,0 +1,293 @@
+"""IQL training speed on this machine: our JAX learner (1 and 10 seeds), d3rlpy's IQL (torch) or,
+where d3rlpy is missing, an equivalent torch eager update, and a matmul roofline.
+
+Same synthetic data and sizes everywhere: obs 15, action 3, 50k transitions, batch 256, hidden
+(256, 256), twin Q + V + Gaussian actor, Adam. Prints a Markdown table of medians.
+
+    PYTHONPATH=. .venv/bin/python benchmarks/iql_speed.py [--repeats 5] [--seconds 4] [--json F]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+OBS, ACT, N, BATCH, HIDDEN = 15, 3, 50_000, 256, (256, 256)
+
+
+# ----------------------------------------------------------------------------- FLOP count
+def mlp_flops(sizes: tuple[int, ...], batch: int, backward: bool) -> int:
+    """Matmul FLOPs (2 per multiply-add) of an MLP forward, plus its backward: weight gradients
+    of every layer and input gradients of every layer but the first."""
+    layers = list(zip(sizes[:-1], sizes[1:], strict=True))
+    fwd = sum(2 * batch * i * o for i, o in layers)
+    if not backward:
+        return fwd
+    return fwd + fwd + sum(2 * batch * i * o for i, o in layers[1:])
+
+
+def iql_update_flops(obs: int = OBS, act: int = ACT, hidden=HIDDEN, batch: int = BATCH) -> dict:
+    """FLOPs of one IQL update as iql.learner.update runs it (official order)."""
+    q = (obs + act, *hidden, 1)
+    v = (obs, *hidden, 1)
+    pi = (obs, *hidden, act)
+    parts = {
+        "target twin Q forward": 2 * mlp_flops(q, batch, False),
+        "V forward+backward": mlp_flops(v, batch, True),
+        "updated V forward at s and s'": mlp_flops(v, 2 * batch, False),
+        "actor forward+backward": mlp_flops(pi, batch, True),
+        "twin Q forward+backward": 2 * mlp_flops(q, batch, True),
+    }
+    trained_only = (parts["V forward+backward"] + parts["actor forward+backward"]
+                    + parts["twin Q forward+backward"])
+    return {"parts": parts, "total": sum(parts.values()), "trained_nets_only": trained_only}
+
+
+# ----------------------------------------------------------------------------- timing helpers
+CPU_RATES: dict[str, list[float]] = {}
+
+
+def timed(run: Callable[[], int], repeats: int, seconds: float) -> tuple[float, list[float]]:
+    """Median items/s of `run()` (returns items done) over `repeats` windows of ~`seconds`;
+    the items per process CPU-second of each window go to CPU_RATES["last"]."""
+    run()  # warm-up (compilation)
+    rates, cpu = [], []
+    for _ in range(repeats):
+        done, t0, c0 = 0, time.perf_counter(), time.process_time()
+        while time.perf_counter() - t0 < seconds:
+            done += run()
+        rates.append(done / (time.perf_counter() - t0))
+        cpu.append(done / max(time.process_time() - c0, 1e-9))
+    CPU_RATES["last"] = cpu
+    return statistics.median(rates), rates
+
+
+def synthetic(seed: int = 0) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return {
+        "observations": rng.normal(size=(N, OBS)).astype(np.float32),
+        "actions": rng.uniform(-1, 1, (N, ACT)).astype(np.float32),
+        "rewards": rng.normal(size=N).astype(np.float32),
+        "terminals": (rng.uniform(size=N) < 0.002),
+        "next_observations": rng.normal(size=(N, OBS)).astype(np.float32),
+    }
+
+
+# ----------------------------------------------------------------------------- ours (JAX)
+def bench_ours(arrays, n_seeds: int, repeats: int, seconds: float) -> tuple[float, list[float]]:
+    import jax
+    import jax.numpy as jnp
+
+    from iql import learner
+    from iql.config import IQLConfig
+
+    cfg = IQLConfig(steps=1_000_000, batch_size=BATCH, hidden_dims=HIDDEN)
+    data = learner.Batch(
+        jnp.asarray(arrays["observations"]), jnp.asarray(arrays["actions"]),
+        jnp.asarray(arrays["rewards"]), jnp.asarray(1.0 - arrays["terminals"], jnp.float32),
+        jnp.asarray(arrays["next_observations"]))
+    k = max(10, 200 // n_seeds)  # updates per compiled call
+    fn = learner.make_train_fn(cfg)
+    box = [learner.init_states(cfg, list(range(n_seeds)), OBS, ACT)]
+
+    def run() -> int:
+        box[0], _ = fn(box[0], data, k)
+        jax.block_until_ready(box[0])
+        return k * n_seeds
+
+    return timed(run, repeats, seconds)
+
+
+# ----------------------------------------------------------------------------- d3rlpy
+def bench_d3rlpy(arrays, repeats: int, seconds: float) -> tuple[float, list[float], str]:
+    import d3rlpy
+
+    timeouts = np.zeros(N, bool)
+    timeouts[499::500] = True
+    timeouts &= ~arrays["terminals"]
+    timeouts[-1] = not arrays["terminals"][-1]
+    dataset = d3rlpy.dataset.MDPDataset(
+        observations=arrays["observations"], actions=arrays["actions"],
+        rewards=arrays["rewards"], terminals=arrays["terminals"].astype(np.float32),
+        timeouts=timeouts.astype(np.float32))
+    enc = d3rlpy.models.encoders.VectorEncoderFactory(hidden_units=list(HIDDEN))
+    algo = d3rlpy.algos.IQLConfig(
+        batch_size=BATCH, actor_encoder_factory=enc, critic_encoder_factory=enc,
+        value_encoder_factory=enc, expectile=0.7, weight_temp=3.0, max_weight=100.0,
+    ).create(device="cpu:0")
+    algo.build_with_dataset(dataset)
+    batches = [dataset.sample_transition_batch(BATCH) for _ in range(32)]
+    i = [0]
+
+    def run() -> int:
+        algo.update(batches[i[0] % len(batches)])
+        i[0] += 1
+        return 1
+
+    med, rates = timed(run, repeats, seconds)
+    return med, rates, d3rlpy.__version__
+
+
+# ----------------------------------------------------------------------------- torch eager
+def bench_torch_eager(arrays, repeats: int, seconds: float) -> tuple[float, list[float]]:
+    """An equivalent IQL update in plain torch (official order), used when d3rlpy is missing."""
+    import torch
+    from torch import nn
+
+    def mlp(i, o):
+        return nn.Sequential(nn.Linear(i, HIDDEN[0]), nn.ReLU(), nn.Linear(HIDDEN[0], HIDDEN[1]),
+                             nn.ReLU(), nn.Linear(HIDDEN[1], o))
+
+    q1, q2, v, pi = mlp(OBS + ACT, 1), mlp(OBS + ACT, 1), mlp(OBS, 1), mlp(OBS, ACT)
+    tq1, tq2 = mlp(OBS + ACT, 1), mlp(OBS + ACT, 1)
+    tq1.load_state_dict(q1.state_dict())
+    tq2.load_state_dict(q2.state_dict())
+    log_std = nn.Parameter(torch.zeros(ACT))
+    opt_q = torch.optim.Adam([*q1.parameters(), *q2.parameters()], lr=3e-4)
+    opt_v = torch.optim.Adam(v.parameters(), lr=3e-4)
+    opt_pi = torch.optim.Adam([*pi.parameters(), log_std], lr=3e-4)
+    t = {k: torch.as_tensor(np.asarray(a, np.float32)) for k, a in arrays.items()}
+    gen = torch.Generator().manual_seed(0)
+
+    def update() -> None:
+        idx = torch.randint(0, N, (BATCH,), generator=gen)
+        s, a, r = t["observations"][idx], t["actions"][idx], t["rewards"][idx]
+        m, s2 = 1.0 - t["terminals"][idx], t["next_observations"][idx]
+        sa = torch.cat([s, a], 1)
+        with torch.no_grad():
+            tq = torch.min(tq1(sa), tq2(sa)).squeeze(1)
+        diff = tq - v(s).squeeze(1)
+        w = torch.where(diff > 0, 0.7, 0.3)
+        opt_v.zero_grad()
+        (w * diff**2).mean().backward()
+        opt_v.step()
+        with torch.no_grad():
+            vv = v(torch.cat([s, s2], 0)).squeeze(1)
+            weight = torch.exp(3.0 * (tq - vv[:BATCH])).clamp(max=100.0)
+            y = r + 0.99 * m * vv[BATCH:]
+        dist = torch.distributions.Normal(torch.tanh(pi(s)), log_std.clamp(-5, 2).exp())
+        opt_pi.zero_grad()
+        (-(weight * dist.log_prob(a).sum(1)).mean()).backward()
+        opt_pi.step()
+        opt_q.zero_grad()
+        (((q1(sa).squeeze(1) - y) ** 2).mean() + ((q2(sa).squeeze(1) - y) ** 2).mean()).backward()
+        opt_q.step()
+        with torch.no_grad():
+            for tp, p in zip([*tq1.parameters(), *tq2.parameters()],
+                             [*q1.parameters(), *q2.parameters()], strict=True):
+                tp.lerp_(p, 0.005)
+
+    def run() -> int:
+        update()
+        return 1
+
+    return timed(run, repeats, seconds)
+
+
+# ----------------------------------------------------------------------------- matmul
+def bench_matmul(repeats: int) -> dict[str, float]:
+    import jax
+    import jax.numpy as jnp
+
+    out = {}
+    key = jax.random.PRNGKey(0)
+    for name, (m, k, n) in {"XLA 256x256x256": (256, 256, 256),
+                            "XLA 2560x256x256": (2560, 256, 256)}.items():
+        a, b = jax.random.normal(key, (m, k)), jax.random.normal(key, (k, n))
+        f = jax.jit(jnp.matmul)
+        f(a, b).block_until_ready()
+        reps = max(1, int(2e9 / (2 * m * k * n)))
+        rates = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                r = f(a, b)
+            r.block_until_ready()
+            rates.append(2 * m * k * n * reps / (time.perf_counter() - t0) / 1e9)
+        out[name] = statistics.median(rates)
+    a = np.random.default_rng(0).random((1024, 1024), dtype=np.float32)
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(10):
+            a @ a
+        rates.append(2 * 1024**3 * 10 / (time.perf_counter() - t0) / 1e9)
+    out["numpy (BLAS) 1024^3"] = statistics.median(rates)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--seconds", type=float, default=4.0, help="length of one timing window")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 10])
+    ap.add_argument("--torch-eager", action="store_true",
+                    help="also time the plain torch eager update when d3rlpy is present")
+    ap.add_argument("--json", default=None, help="also write the results here")
+    args = ap.parse_args()
+
+    import jax
+    import torch
+
+    arrays = synthetic()
+    flops = iql_update_flops()
+    rows: list[tuple[str, float, float, str]] = []  # name, median/s, median per CPU-s, unit
+    res: dict = {"machine": {"cpu": platform.processor() or platform.machine(),
+                             "cores": os.cpu_count(), "jax": jax.__version__,
+                             "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
+                             "loadavg_before": os.getloadavg()},
+                 "flops_per_update": flops}
+    # matmuls and JAX first: torch's OpenMP threads keep spinning for a while after use
+    mm = bench_matmul(args.repeats)
+    res["matmul_gflops"] = mm
+    for s in args.seeds:
+        med, rates = bench_ours(arrays, s, args.repeats, args.seconds)
+        res[f"ours_{s}_seeds"] = {"per_s": rates, "per_cpu_s": CPU_RATES["last"]}
+        rows.append((f"ours (JAX, vmapped), {s} seed{'s' * (s > 1)}", med,
+                     statistics.median(CPU_RATES["last"]), "seed-steps"))
+    try:
+        med, rates, version = bench_d3rlpy(arrays, args.repeats, args.seconds)
+        res["d3rlpy"] = {"version": version, "per_s": rates, "per_cpu_s": CPU_RATES["last"]}
+        rows.append((f"d3rlpy {version} IQL (torch, update only)", med,
+                     statistics.median(CPU_RATES["last"]), "steps"))
+        d3 = med
+    except ImportError as exc:
+        print(f"d3rlpy is not installed ({exc}); timing an equivalent torch eager IQL instead")
+        d3 = None
+    if d3 is None or args.torch_eager:
+        med, rates = bench_torch_eager(arrays, args.repeats, args.seconds)
+        res["torch_eager"] = {"per_s": rates, "per_cpu_s": CPU_RATES["last"]}
+        rows.append(("torch eager IQL (own code, not d3rlpy)", med,
+                     statistics.median(CPU_RATES["last"]), "steps"))
+    res["loadavg_after"] = os.getloadavg()
+
+    gf = flops["total"] / 1e9
+    print(f"\nOne IQL update = {gf:.3f} GFLOP of matmuls (fwd+bwd of V, actor, twin Q "
+          f"{flops['trained_nets_only'] / 1e9:.3f}; no-grad forwards of target Q and updated V "
+          f"{(flops['total'] - flops['trained_nets_only']) / 1e9:.3f})")
+    print(f"torch threads {torch.get_num_threads()}, cores {os.cpu_count()}, load average "
+          f"before/after {res['machine']['loadavg_before'][0]:.2f}/{res['loadavg_after'][0]:.2f}\n")
+    print("| what | median per second | median per CPU-second |\n|---|---|---|")
+    for name, val, cpu, unit in rows:
+        print(f"| {name} | {val:.1f} {unit}/s | {cpu:.1f} {unit}/CPU-s |")
+    for name, val in mm.items():
+        print(f"| matmul {name} float32 | {val:.1f} GFLOP/s | |")
+        print(f"| roofline at {name} ({gf:.3f} GFLOP/update) | {val / gf:.1f} seed-steps/s | |")
+    ours = {s: statistics.median(res[f"ours_{s}_seeds"]["per_s"]) for s in args.seeds}
+    if d3 is not None:
+        for s, v in ours.items():
+            print(f"| ours {s} seed(s) / d3rlpy | {v / d3:.2f}x | |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(res, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
