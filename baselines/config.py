@@ -69,23 +69,10 @@ class SACConfig:
     def sb3_kwargs(self, steps: int) -> dict[str, Any]:
         """Keyword arguments of `stable_baselines3.SAC` for a run of `steps` env steps."""
         return {
-            "learning_rate": self.learning_rate,
-            "buffer_size": _replay_size(self.buffer_size, steps),
-            "learning_starts": self.learning_starts,
-            "batch_size": self.batch_size,
-            "tau": self.tau,
-            "gamma": self.gamma,
-            "train_freq": self.train_freq,
-            "gradient_steps": self.gradient_steps,
+            **_off_policy_kwargs(self, steps),
             "ent_coef": self.ent_coef,
             "target_entropy": self.target_entropy,
             "target_update_interval": self.target_update_interval,
-            "replay_buffer_kwargs": {"handle_timeout_termination": self.handle_timeout_termination},
-            "policy_kwargs": {
-                "net_arch": list(self.net_arch),
-                "activation_fn": _activation(self.activation),
-                "n_critics": self.n_critics,
-            },
         }
 
 
@@ -116,27 +103,34 @@ class DDPGConfig:
         from stable_baselines3.common.noise import NormalActionNoise
 
         return {
-            "learning_rate": self.learning_rate,
-            "buffer_size": _replay_size(self.buffer_size, steps),
-            "learning_starts": self.learning_starts,
-            "batch_size": self.batch_size,
-            "tau": self.tau,
-            "gamma": self.gamma,
-            "train_freq": self.train_freq,
-            "gradient_steps": self.gradient_steps,
+            **_off_policy_kwargs(self, steps),
             "action_noise": NormalActionNoise(
                 mean=np.zeros(ACT_DIM), sigma=np.full(ACT_DIM, self.action_noise_sigma)
             ),
-            "replay_buffer_kwargs": {"handle_timeout_termination": self.handle_timeout_termination},
-            "policy_kwargs": {
-                "net_arch": list(self.net_arch),
-                "activation_fn": _activation(self.activation),
-                "n_critics": self.n_critics,
-            },
         }
 
 
 Hyperparameters = SACConfig | DDPGConfig
+
+
+def _off_policy_kwargs(config: Hyperparameters, steps: int) -> dict[str, Any]:
+    """The keyword arguments SB3's SAC and DDPG share."""
+    return {
+        "learning_rate": config.learning_rate,
+        "buffer_size": _replay_size(config.buffer_size, steps),
+        "learning_starts": config.learning_starts,
+        "batch_size": config.batch_size,
+        "tau": config.tau,
+        "gamma": config.gamma,
+        "train_freq": config.train_freq,
+        "gradient_steps": config.gradient_steps,
+        "replay_buffer_kwargs": {"handle_timeout_termination": config.handle_timeout_termination},
+        "policy_kwargs": {
+            "net_arch": list(config.net_arch),
+            "activation_fn": _activation(config.activation),
+            "n_critics": config.n_critics,
+        },
+    }
 
 
 def default_hyperparameters(method: str) -> Hyperparameters:

@@ -168,6 +168,12 @@ def _save_paths(path: Path, seeds: Sequence[int], paths: list) -> None:
     checkpoint.atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
+def _finite_or_none(x) -> float | None:
+    """JSON has no NaN/inf: a diverged loss is recorded as null."""
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
 def read_records(out: str | os.PathLike) -> list[dict]:
     """All records of a run folder."""
     with (Path(out) / RECORDS_FILE).open() as f:
@@ -246,7 +252,7 @@ def _train_locked(cfg: IQLConfig, data: OfflineData, seeds: list[int], out: Path
         spent = clock.totals()
         records = []
         for i, seed in enumerate(seeds):
-            losses = {k: float(v[i]) for k, v in (metrics or {}).items()}
+            losses = {k: _finite_or_none(v[i]) for k, v in (metrics or {}).items()}
             records.append(backend.eval_record(
                 method, seed, at, result.returns[i], result.lengths[i],
                 max_steps=int(getattr(result, "max_steps", 500)), variant=cfg.variant,
