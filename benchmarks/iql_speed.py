@@ -14,8 +14,11 @@ import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -223,6 +226,37 @@ def bench_matmul(repeats: int) -> dict[str, float]:
     return out
 
 
+def run_one(what: str, repeats: int, seconds: float) -> dict:
+    """Time one contender in this process: 'ours:<seeds>', 'd3rlpy', 'torch' or 'matmul'."""
+    arrays = synthetic()
+    if what.startswith("ours:"):
+        med, rates = bench_ours(arrays, int(what.split(":")[1]), repeats, seconds)
+        return {"per_s": rates, "per_cpu_s": CPU_RATES["last"]}
+    if what == "d3rlpy":
+        try:
+            med, rates, version = bench_d3rlpy(arrays, repeats, seconds)
+        except ImportError as exc:
+            return {"missing": str(exc)}
+        return {"per_s": rates, "per_cpu_s": CPU_RATES["last"], "version": version}
+    if what == "torch":
+        med, rates = bench_torch_eager(arrays, repeats, seconds)
+        return {"per_s": rates, "per_cpu_s": CPU_RATES["last"]}
+    if what == "matmul":
+        return bench_matmul(repeats)
+    raise ValueError(what)
+
+
+def in_subprocess(what: str, repeats: int, seconds: float) -> dict:
+    """Run one contender in a fresh interpreter, so JAX's and torch's thread pools never share
+    a process (torch's OpenMP threads spin and slow XLA down, and the reverse)."""
+    cmd = [sys.executable, __file__, "--only", what, "--repeats", str(repeats),
+           "--seconds", str(seconds)]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -231,59 +265,60 @@ def main() -> None:
     ap.add_argument("--torch-eager", action="store_true",
                     help="also time the plain torch eager update when d3rlpy is present")
     ap.add_argument("--json", default=None, help="also write the results here")
+    ap.add_argument("--only", default=None, help=argparse.SUPPRESS)  # internal: one contender
     args = ap.parse_args()
+    if args.only:
+        print(json.dumps(run_one(args.only, args.repeats, args.seconds)))
+        return
 
     import jax
     import torch
 
-    arrays = synthetic()
+    med = statistics.median
     flops = iql_update_flops()
-    rows: list[tuple[str, float, float, str]] = []  # name, median/s, median per CPU-s, unit
+    gf = flops["total"] / 1e9
     res: dict = {"machine": {"cpu": platform.processor() or platform.machine(),
                              "cores": os.cpu_count(), "jax": jax.__version__,
                              "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
                              "loadavg_before": os.getloadavg()},
                  "flops_per_update": flops}
-    # matmuls and JAX first: torch's OpenMP threads keep spinning for a while after use
-    mm = bench_matmul(args.repeats)
-    res["matmul_gflops"] = mm
+    res["matmul_gflops"] = in_subprocess("matmul", args.repeats, args.seconds)
+    rows: list[tuple[str, float, float, str]] = []  # name, median/s, median per CPU-s, unit
     for s in args.seeds:
-        med, rates = bench_ours(arrays, s, args.repeats, args.seconds)
-        res[f"ours_{s}_seeds"] = {"per_s": rates, "per_cpu_s": CPU_RATES["last"]}
-        rows.append((f"ours (JAX, vmapped), {s} seed{'s' * (s > 1)}", med,
-                     statistics.median(CPU_RATES["last"]), "seed-steps"))
-    try:
-        med, rates, version = bench_d3rlpy(arrays, args.repeats, args.seconds)
-        res["d3rlpy"] = {"version": version, "per_s": rates, "per_cpu_s": CPU_RATES["last"]}
-        rows.append((f"d3rlpy {version} IQL (torch, update only)", med,
-                     statistics.median(CPU_RATES["last"]), "steps"))
-        d3 = med
-    except ImportError as exc:
-        print(f"d3rlpy is not installed ({exc}); timing an equivalent torch eager IQL instead")
-        d3 = None
+        r = res[f"ours_{s}_seeds"] = in_subprocess(f"ours:{s}", args.repeats, args.seconds)
+        rows.append((f"ours (JAX, vmapped), {s} seed{'s' * (s > 1)}", med(r["per_s"]),
+                     med(r["per_cpu_s"]), "seed-steps"))
+    r = res["d3rlpy"] = in_subprocess("d3rlpy", args.repeats, args.seconds)
+    d3 = None
+    if "missing" in r:
+        print(f"d3rlpy is not installed ({r['missing']}); timing an equivalent torch eager IQL "
+              "instead")
+    else:
+        d3 = med(r["per_s"])
+        rows.append((f"d3rlpy {r['version']} IQL (torch, update only)", d3, med(r["per_cpu_s"]),
+                     "steps"))
     if d3 is None or args.torch_eager:
-        med, rates = bench_torch_eager(arrays, args.repeats, args.seconds)
-        res["torch_eager"] = {"per_s": rates, "per_cpu_s": CPU_RATES["last"]}
-        rows.append(("torch eager IQL (own code, not d3rlpy)", med,
-                     statistics.median(CPU_RATES["last"]), "steps"))
+        r = res["torch_eager"] = in_subprocess("torch", args.repeats, args.seconds)
+        rows.append(("torch eager IQL (own code, not d3rlpy)", med(r["per_s"]),
+                     med(r["per_cpu_s"]), "steps"))
     res["loadavg_after"] = os.getloadavg()
 
-    gf = flops["total"] / 1e9
     print(f"\nOne IQL update = {gf:.3f} GFLOP of matmuls (fwd+bwd of V, actor, twin Q "
           f"{flops['trained_nets_only'] / 1e9:.3f}; no-grad forwards of target Q and updated V "
           f"{(flops['total'] - flops['trained_nets_only']) / 1e9:.3f})")
     print(f"torch threads {torch.get_num_threads()}, cores {os.cpu_count()}, load average "
-          f"before/after {res['machine']['loadavg_before'][0]:.2f}/{res['loadavg_after'][0]:.2f}\n")
+          f"before/after {res['machine']['loadavg_before'][0]:.2f}/{res['loadavg_after'][0]:.2f}"
+          f", {args.repeats} windows of {args.seconds:g} s each, medians\n")
     print("| what | median per second | median per CPU-second |\n|---|---|---|")
     for name, val, cpu, unit in rows:
         print(f"| {name} | {val:.1f} {unit}/s | {cpu:.1f} {unit}/CPU-s |")
-    for name, val in mm.items():
+    for name, val in res["matmul_gflops"].items():
         print(f"| matmul {name} float32 | {val:.1f} GFLOP/s | |")
         print(f"| roofline at {name} ({gf:.3f} GFLOP/update) | {val / gf:.1f} seed-steps/s | |")
-    ours = {s: statistics.median(res[f"ours_{s}_seeds"]["per_s"]) for s in args.seeds}
     if d3 is not None:
-        for s, v in ours.items():
-            print(f"| ours {s} seed(s) / d3rlpy | {v / d3:.2f}x | |")
+        for s in args.seeds:
+            v = med(res[f"ours_{s}_seeds"]["per_s"])
+            print(f"| ours {s} seed{'s' * (s > 1)} / d3rlpy | {v / d3:.2f}x | |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(res, f, indent=1)
