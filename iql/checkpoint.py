@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from typing import Any
 
 import jax
 import numpy as np
+
+from env.atomic import atomic_open
 
 _META = "__meta__"
 
@@ -20,18 +21,8 @@ def _flatten(tree: Any) -> dict[str, np.ndarray]:
 
 def atomic_write(path: str | os.PathLike, write) -> None:
     """Call write(file) on a temp file in the target folder, fsync, then os.replace."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".part")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    with atomic_open(path, "wb") as handle:
+        write(handle)
 
 
 def save(path: str | os.PathLike, tree: Any, meta: dict) -> None:
