@@ -10,10 +10,11 @@ import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
+from env.cli import OneLineParser
 from otr import io
 from otr.config import OTRConfig
 from otr.labelling import default_chunk_size, default_workers, label_dataset, memory_bound_bytes
@@ -24,18 +25,10 @@ EXIT_USAGE = 2
 ADDED_KEYS = ("rewards", "expert_index", "episode_index", "expert_scores")
 
 
-class _Parser(argparse.ArgumentParser):
-    """Argument errors as one line on stderr."""
-
-    def error(self, message: str) -> NoReturn:
-        sys.stderr.write(f"error: {message}\n")
-        raise SystemExit(EXIT_USAGE)
-
-
 def build_parser() -> argparse.ArgumentParser:
     defaults = OTRConfig()
-    parser = _Parser(prog="python -m otr", description="OTR reward labelling")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = OneLineParser(prog="python -m otr", description="OTR reward labelling")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     p = sub.add_parser("label", help="label a dataset with OTR rewards")
     p.add_argument("--experts", required=True, help="expert demonstrations (.npz)")
     p.add_argument("--dataset", required=True, help="unlabeled dataset (.npz)")
