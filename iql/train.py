@@ -27,6 +27,7 @@ SETTINGS_FILE = "settings.json"
 RECORDS_FILE = "results.jsonl"
 CHECKPOINT_FILE = "checkpoint.npz"
 PATHS_DIR = "paths"
+POLICIES_DIR = "policies"  # actor parameters at the path steps, for recordings
 LOCK_FILE = ".lock"
 
 
@@ -193,7 +194,8 @@ def train(
     """Train one model per seed in a single vmapped program, evaluating at `cfg.eval_steps()`.
 
     Writes OUT/settings.json, OUT/results.jsonl (one record per seed and evaluation step),
-    OUT/checkpoint.npz (after every evaluation) and OUT/paths/step_<k>.npz. A folder holding
+    OUT/checkpoint.npz (after every evaluation), OUT/paths/step_<k>.npz and the actor
+    parameters at those steps in OUT/policies/step_<k>.npz. A folder holding
     an interrupted run with the same settings is resumed. Returns a short summary.
     """
     seeds = [int(s) for s in seeds]
@@ -249,6 +251,9 @@ def _train_locked(cfg: IQLConfig, data: OfflineData, seeds: list[int], out: Path
             (out / PATHS_DIR).mkdir(exist_ok=True)
             _save_paths(out / rel, seeds, result.paths)
             extra["paths_file"] = rel
+            (out / POLICIES_DIR).mkdir(exist_ok=True)
+            checkpoint.save(out / POLICIES_DIR / f"step_{at:08d}.npz",
+                            jax.device_get(states.actor), {"step": at, "seeds": seeds})
         spent = clock.totals()
         records = []
         for i, seed in enumerate(seeds):
