@@ -30,6 +30,7 @@ help:
 	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
 	@echo "make store [PROFILE=...]  - accept results/PROFILE as the stored reference"
+	@echo "make recordings [PROFILE=...] - rerun .rrd files of the expert and of OTR+IQL"
 
 $(STAMP): environment.lock pyproject.toml
 	@test -x $(PY) || $(PYTHON_BASE) -m venv $(VENV)
@@ -72,7 +73,7 @@ clean:
 
 PACKAGE_SOURCES = $(wildcard env/*.py) pyproject.toml profiles.toml
 OTR_SOURCES = $(wildcard otr/*.py)
-IQL_SOURCES = $(wildcard iql/*.py)
+IQL_SOURCES = $(filter-out iql/record.py,$(wildcard iql/*.py))
 BASELINE_SOURCES = $(wildcard baselines/*.py)
 NOTEBOOKS = $(sort $(wildcard notebooks/[0-9][0-9]_*.py))
 NOTEBOOK_OUTPUTS = $(patsubst notebooks/%.py,$(R)/notebooks/%.ipynb,$(NOTEBOOKS))
@@ -157,5 +158,12 @@ check: setup
 store: setup
 	mkdir -p results/stored/$(P) && cp $(R)/summary.json results/stored/$(P)/summary.json
 
-recordings: setup
-	$(PY) -m env record --policy expert --out recordings/$(P)/expert.rrd
+# Rerun recordings (not committed): the expert and OTR+IQL (10 demos, seed 0) at the first,
+# middle and last evaluation, on the first three evaluation episodes of seed 0.
+REC_EPISODES = 0 1 2
+recordings: $(R)/runs/iql-otr10/.done | setup
+	for j in $(REC_EPISODES); do \
+		$(PY) -m env record --policy expert --episode-seed $$((2000000 + j)) \
+			--out recordings/$(P)/expert/seed0_ep$$j.rrd; done
+	$(PY) -m iql record --run $(R)/runs/iql-otr10 --seed 0 --episodes 3 \
+		--out-dir recordings/$(P)/iql-otr10

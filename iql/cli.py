@@ -1,5 +1,6 @@
 """Command line: `python -m iql train --dataset L.npz --seeds 0-9 --steps N --eval-every E
---out DIR`. Every argument is checked before anything is written."""
+--out DIR` and `python -m iql record --run DIR --out-dir D`. Every argument is checked before
+anything is written."""
 
 from __future__ import annotations
 
@@ -82,6 +83,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--fast-compile", action="store_true",
                    help="low XLA optimisation: quicker start, slower steps (smoke runs)")
     t.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    r = sub.add_parser("record", help="rerun recordings of a run's kept policies "
+                                      "(first, middle and last evaluation by default)")
+    r.add_argument("--run", required=True, help="a run folder written by `train`")
+    r.add_argument("--out-dir", required=True, help="folder for step_<k>_seed<s>_ep<j>.rrd")
+    r.add_argument("--seed", type=int, default=0, help="which of the run's seeds")
+    r.add_argument("--episodes", type=int, default=3, help="evaluation episodes per step")
+    r.add_argument("--image-size", type=int, default=128)
     return parser
 
 
@@ -135,11 +143,31 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_record(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from iql import record
+
+    if not (Path(args.run) / "settings.json").is_file():
+        raise UsageError(f"--run {args.run} is not an IQL run folder (no settings.json)")
+    if not 1 <= args.episodes <= 100:
+        raise UsageError(f"--episodes must be in [1, 100], got {args.episodes}")
+    if not 16 <= args.image_size <= 1024:
+        raise UsageError(f"--image-size must be in [16, 1024], got {args.image_size}")
+    try:
+        record.record_run(args.run, args.out_dir, args.seed, args.episodes, args.image_size)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         if args.command == "train":
             return cmd_train(args)
+        if args.command == "record":
+            return cmd_record(args)
         raise UsageError(f"unknown command {args.command!r}")
     except UsageError as exc:
         print(f"python -m iql: error: {exc}", file=sys.stderr)
