@@ -19,7 +19,8 @@ R := results/$(P)
 # Profile settings (profiles.toml); pipeline/profiles.py needs only the standard library.
 prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1))
 
-.PHONY: help setup test unit lint data bench clean reproduce check store recordings
+.PHONY: help setup test unit lint data bench clean reproduce check store recordings tex paper \
+	paper-build
 
 help:
 	@echo "make setup   - create .venv from environment.lock and check the Vulkan renderer"
@@ -31,6 +32,7 @@ help:
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
 	@echo "make store [PROFILE=...]  - accept results/PROFILE as the stored reference"
 	@echo "make recordings [PROFILE=...] - rerun .rrd files of the expert and of OTR+IQL"
+	@echo "make paper [PROFILE=...] - the LaTeX report from results/PROFILE -> results/PROFILE/paper/report.pdf"
 
 $(STAMP): environment.lock pyproject.toml
 	@test -x $(PY) || $(PYTHON_BASE) -m venv $(VENV)
@@ -47,12 +49,15 @@ unit: setup
 
 # Unit tests, then the smoke profile end to end and its check, then a re-aggregation of the
 # stored standard results (cheap) checked against the stored summary.
+# The report is built for smoke and, from the committed results, for standard.
 test: unit
 	$(MAKE) reproduce PROFILE=smoke
 	$(MAKE) check PROFILE=smoke
+	$(MAKE) paper PROFILE=smoke
 	@if [ -f results/stored/standard/summary.json ]; then \
 		$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json && \
-		$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json; \
+		$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json && \
+		$(MAKE) paper-build PROFILE=standard; \
 	else echo "no stored standard results yet: skipping their re-aggregation check"; fi
 
 lint: setup
@@ -167,3 +172,26 @@ recordings: $(R)/runs/iql-otr10/.done | setup
 			--out recordings/$(P)/expert/seed0_ep$$j.rrd; done
 	$(PY) -m iql record --run $(R)/runs/iql-otr10 --seed 0 --episodes 3 \
 		--out-dir recordings/$(P)/iql-otr10
+
+# ---------------------------------------------------------------------------------------
+# The report: paper/report.tex with numbers and tables generated from results/$(P).
+# `paper` first brings the pipeline's outputs up to date; `paper-build` uses them as they are.
+PAPER_BUILD = build/paper/$(P)
+LATEXMK = SOURCE_DATE_EPOCH=0 FORCE_SOURCE_DATE=1 latexmk -pdf -interaction=nonstopmode \
+	-halt-on-error -file-line-error -output-directory=$(PAPER_BUILD)
+
+tex:
+	@bash .ci/tex_setup.sh
+
+paper: $(R)/claims.md $(NOTEBOOK_OUTPUTS) | tex
+	$(MAKE) paper-build PROFILE=$(P)
+	cp $(PAPER_BUILD)/report.pdf $(R)/paper/.report.pdf.tmp
+	mv $(R)/paper/.report.pdf.tmp $(R)/paper/report.pdf
+	@echo "report: $(R)/paper/report.pdf"
+
+paper-build: setup tex
+	$(PY) -m pipeline.paper_inputs --profile $(P)
+	mkdir -p $(PAPER_BUILD)
+	$(LATEXMK) -pdflatex='pdflatex %O "\def\resultsdir{$(R)}\input{%S}"' paper/report.tex \
+		> $(PAPER_BUILD)/latexmk.out 2>&1 || { tail -20 $(PAPER_BUILD)/latexmk.out; exit 1; }
+	$(PY) -m pipeline.paper_check --profile $(P) --build $(PAPER_BUILD)

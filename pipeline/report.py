@@ -33,10 +33,15 @@ def save_figure(fig, profile: str, name: str) -> list[Path]:
     return paths
 
 
-def _latex_escape(text: str) -> str:
+def latex_escape(text: str) -> str:
+    """Escape LaTeX specials and the few non-ASCII symbols our labels use."""
     for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"),
-                 ("#", r"\#"), ("±", r"$\pm$"), ("σ", r"$\sigma$"), ("–", "--")):
+                 ("#", r"\#"), ("±", r"$\pm$"), ("σ", r"$\sigma$"), ("ρ", r"$\rho$"),
+                 ("−", "$-$"), ("–", "--"), ("×", r"$\times$"), ("≥", r"$\geq$"),
+                 ("≤", r"$\leq$"), ("≈", r"$\approx$"), ("·", r"$\cdot$")):
         text = text.replace(a, b)
+    if any(ord(c) > 127 for c in text):
+        raise ValueError(f"no LaTeX form for the non-ASCII characters of {text!r}")
     return text
 
 
@@ -49,8 +54,8 @@ def save_table(
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += ["| " + " | ".join(row) + " |" for row in cells]
     tex = [r"\begin{tabular}{" + "l" * len(header) + "}", r"\toprule",
-           " & ".join(_latex_escape(h) for h in header) + r" \\", r"\midrule"]
-    tex += [" & ".join(_latex_escape(c) for c in row) + r" \\" for row in cells]
+           " & ".join(latex_escape(h) for h in header) + r" \\", r"\midrule"]
+    tex += [" & ".join(latex_escape(c) for c in row) + r" \\" for row in cells]
     tex += [r"\bottomrule", r"\end{tabular}"]
     paths = []
     for ext, lines in (("md", md), ("tex", tex)):

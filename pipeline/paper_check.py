@@ -1,0 +1,71 @@
+"""Check a built report: it compiled, no reference or citation is undefined, and every
+figure and table it names exists in the profile's results.
+
+`python -m pipeline.paper_check --profile P --build build/paper/P` exits 1 with one line per
+problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+from pipeline.report import ROOT, results_dir
+
+REPORT_TEX = ROOT / "paper" / "report.tex"
+_UNDEFINED = re.compile(r"(Reference|Citation) `([^']+)' on page \d+ undefined"
+                        r"|There were undefined references")
+_MISSING_FILE = re.compile(r"File `([^']+)' not found")
+_FIGURE = re.compile(r"\\includegraphics(?:\[[^\]]*\])?\{([^}]+)\}")
+_TABLE = re.compile(r"\\resulttable\{([^}]+)\}")
+_GENERATED = re.compile(r"\\generated\{([^}]+)\}")
+
+
+def named_files(tex: str, results: Path) -> list[Path]:
+    """The figure, table and generated files that `tex` includes, under `results`."""
+    tex = re.sub(r"(?<!\\)%.*", "", tex)  # drop comments
+    files = [results / "figures" / name for name in _FIGURE.findall(tex)]
+    files += [results / "tables" / f"{name}.tex" for name in _TABLE.findall(tex)]
+    files += [results / "paper" / name for name in _GENERATED.findall(tex)]
+    return files
+
+
+def problems(profile: str, build: Path, tex_path: Path = REPORT_TEX) -> list[str]:
+    """Every problem found with the report built in `build` for `profile`."""
+    found = []
+    pdf, log = build / "report.pdf", build / "report.log"
+    if not pdf.is_file() or pdf.stat().st_size == 0:
+        found.append(f"{pdf} was not written")
+    if not log.is_file():
+        return [*found, f"{log} does not exist: the report was not compiled"]
+    text = log.read_text(errors="replace")
+    for m in _UNDEFINED.finditer(text):
+        found.append(f"undefined {m.group(1).lower()} {m.group(2)}" if m.group(1)
+                     else "LaTeX reports undefined references")
+    found += [f"LaTeX could not find {name}" for name in _MISSING_FILE.findall(text)]
+    if re.search(r"^(! |\S+\.tex:\d+: )", text, re.MULTILINE):
+        found.append(f"LaTeX stopped on an error (see {log})")
+    for path in named_files(tex_path.read_text(), results_dir(profile)):
+        if not path.is_file():
+            found.append(f"the report includes {path.relative_to(ROOT)}, which does not exist")
+    return found
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipeline.paper_check")
+    parser.add_argument("--profile", required=True)
+    parser.add_argument("--build", required=True, type=Path, help="latexmk output folder")
+    args = parser.parse_args(argv)
+    found = problems(args.profile, args.build)
+    for line in found:
+        print(f"error: {line}", file=sys.stderr)
+    if not found:
+        print(f"paper: {args.build / 'report.pdf'} compiled with no undefined references; "
+              f"every included file exists")
+    return 1 if found else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

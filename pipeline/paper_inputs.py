@@ -1,0 +1,270 @@
+"""LaTeX snippets for paper/report.tex, generated from a profile's results (never typed).
+
+`python -m pipeline.paper_inputs --profile P` writes into results/P/paper/:
+
+* values.tex          -- every number the text quotes, as `\\val{key}{field}` entries
+* claims.tex          -- the claims table with the computed verdicts
+* profiles.tex        -- the budgets of every profile (profiles.toml)
+* iql_settings.tex    -- the IQL hyper-parameters the OTR+IQL run used (its settings.json)
+* otr_settings.tex    -- the OTR labelling settings (the labelling sidecar)
+* baseline_settings.tex -- the SAC and DDPG hyper-parameters (the runs' summary files)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tomllib
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from env.atomic import atomic_open
+from pipeline.profiles import PROFILES_FILE, load_profile
+from pipeline.report import latex_escape, results_dir
+
+GROUP_FIELDS = ("mean", "std", "ci", "iqm", "seeds", "steps", "full", "length")
+VERDICT_MACROS = {"holds": r"\holds", "does not hold": r"\fails", "inconclusive": r"\unsure"}
+
+
+def fmt(x: float, digits: int = 3) -> str:
+    return f"{x:.{digits}f}"
+
+
+def fmt_int(n: int | float) -> str:
+    """12345 -> 12{,}345 (a LaTeX thousands separator)."""
+    return f"{int(n):,}".replace(",", "{,}")
+
+
+def fmt_ci(low: float, high: float, digits: int = 3) -> str:
+    return f"[{fmt(low, digits)}, {fmt(high, digits)}]"
+
+
+def entry(key: str, field: str, value: str) -> str:
+    if any(c in key + field for c in "{}\\ "):
+        raise ValueError(f"bad value key {key!r}/{field!r}")
+    return rf"\expandafter\def\csname val@{key}@{field}\endcsname{{{value}}}"
+
+
+def group_values(name: str, group: dict) -> list[str]:
+    final = group["final"]
+    return [
+        entry(name, "mean", fmt(final["mean"])),
+        entry(name, "std", fmt(final["std"])),
+        entry(name, "ci", fmt_ci(final["mean_ci_low"], final["mean_ci_high"])),
+        entry(name, "iqm", fmt(final["iqm"])),
+        entry(name, "seeds", str(final["n"])),
+        entry(name, "steps", fmt_int(group["final_step"])),
+        entry(name, "full", fmt(100 * group["final_full_length"], 0)),
+        entry(name, "length", fmt(group["final_length_mean"], 0)),
+    ]
+
+
+def claim_values(claims: Sequence[dict]) -> list[str]:
+    lines = []
+    counts = {v: 0 for v in VERDICT_MACROS}
+    for c in claims:
+        counts[c["verdict"]] += 1
+        lines.append(entry(c["id"], "verdict", c["verdict"]))
+        if c["ours"] is not None:
+            lines.append(entry(c["id"], "ours", fmt(c["ours"])))
+            lines.append(entry(c["id"], "ci", fmt_ci(c["ci_low"], c["ci_high"])))
+    lines += [entry("claims", "n", str(len(claims))),
+              entry("claims", "holds", str(counts["holds"])),
+              entry("claims", "fails", str(counts["does not hold"])),
+              entry("claims", "unsure", str(counts["inconclusive"]))]
+    return lines
+
+
+def otr_values(name: str, sidecar: dict) -> list[str]:
+    corr = sidecar.get("correlation", {})
+    lines = [
+        entry(name, "time", fmt(sidecar["timing_s"]["label"], 1)),
+        entry(name, "episodes", str(sidecar["n_episodes"])),
+        entry(name, "experts", str(sidecar["n_experts"])),
+        entry(name, "transitions", fmt_int(sidecar["n_transitions"])),
+        entry(name, "rmin", fmt(sidecar["rewards"]["min"], 2)),
+        entry(name, "rmax", fmt(sidecar["rewards"]["max"], 2)),
+    ]
+    if corr:
+        lines += [entry(name, "pearsonstep", fmt(corr["per_step"]["pearson"], 2)),
+                  entry(name, "spearmanep", fmt(corr["per_episode_return"]["spearman"], 2))]
+    return lines
+
+
+def data_values(experts: dict, unlabeled: dict) -> list[str]:
+    u = np.asarray(unlabeled["normalized_returns"])
+    e = np.asarray(experts["normalized_returns"])
+    q1, q2, q3 = np.quantile(u, [0.25, 0.5, 0.75])
+    task = unlabeled["task"]
+    return [
+        entry("data", "unlabeled", str(len(u))),
+        entry("data", "experts", str(len(e))),
+        entry("data", "transitions", fmt_int(sum(unlabeled["lengths"]))),
+        entry("data", "umin", fmt(u.min(), 2)), entry("data", "umax", fmt(u.max(), 2)),
+        entry("data", "uqone", fmt(q1, 2)), entry("data", "umedian", fmt(q2, 2)),
+        entry("data", "uqthree", fmt(q3, 2)),
+        entry("data", "emin", fmt(e.min(), 3)), entry("data", "emax", fmt(e.max(), 3)),
+        entry("data", "emean", fmt(e.mean(), 3)),
+        entry("data", "behaviours", str(len(unlabeled["mixture"]))),
+        entry("task", "maxsteps", str(task["max_steps"])),
+        entry("task", "side", fmt(task["square"]["side"], 2)),
+        entry("task", "speed", fmt(task["square"]["speed"], 3)),
+        entry("task", "viewlimit", fmt(task["view_limit"], 1)),
+        entry("task", "lambda", fmt(task["misorientation_weight"], 1)),
+        entry("task", "distractors", str(task["n_distractors"])),
+        entry("task", "panrate", fmt(task["pan_tilt_rate"], 3)),
+        entry("task", "obsdim", str(len(unlabeled["observation_names"]))),
+        entry("expert", "gain", fmt(unlabeled["expert"]["gain"], 1)),
+    ]
+
+
+def profile_values(profile: dict) -> list[str]:
+    keys = ("unlabeled", "iql_seeds", "iql_steps", "iql_eval_every", "variant_seeds",
+            "variant_steps", "baseline_seeds", "baseline_steps", "baseline_eval_every",
+            "eval_episodes", "expected_minutes")
+    lines = [entry("profile", "name", profile["name"])]
+    for k in keys:
+        v = profile[k]
+        lines.append(entry("profile", k.replace("_", ""), fmt_int(v) if isinstance(v, int)
+                           else str(v)))
+    return lines
+
+
+def tabular(header: Sequence[str], rows: Iterable[Sequence[str]], spec: str) -> str:
+    lines = [rf"\begin{{tabular}}{{{spec}}}", r"\toprule", " & ".join(header) + r" \\",
+             r"\midrule"]
+    lines += [" & ".join(row) + r" \\" for row in rows]
+    return "\n".join([*lines, r"\bottomrule", r"\end{tabular}"]) + "\n"
+
+
+def claims_table(claims: Sequence[dict]) -> str:
+    rows = []
+    for c in claims:
+        ours = "n/a" if c["ours"] is None else (
+            f"{fmt(c['ours'])} {fmt_ci(c['ci_low'], c['ci_high'])}")
+        rows.append([latex_escape(c["text"]), latex_escape(c["paper"]), ours,
+                     VERDICT_MACROS[c["verdict"]]])
+    return tabular(["claim", "paper", "ours [95\\,\\% CI]", "verdict"], rows,
+                   r"p{0.30\linewidth}p{0.30\linewidth}p{0.17\linewidth}l")
+
+
+def profiles_table(path: Path = PROFILES_FILE) -> str:
+    with path.open("rb") as handle:
+        profiles = tomllib.load(handle)
+    rows = []
+    for name, p in profiles.items():
+        rows.append([name, str(p["unlabeled"]),
+                     f"{p['iql_seeds']} $\\times$ {fmt_int(p['iql_steps'])}",
+                     fmt_int(p["iql_eval_every"]),
+                     f"{p['variant_seeds']} $\\times$ {fmt_int(p['variant_steps'])}",
+                     f"{p['baseline_seeds']} $\\times$ {fmt_int(p['baseline_steps'])}",
+                     str(p["eval_episodes"]), f"$\\approx${fmt_int(p['expected_minutes'])}"])
+    header = ["profile", "unlabeled", "OTR+IQL seeds $\\times$ steps", "eval.\\ every",
+              "BC, IQL-true seeds $\\times$ steps", "SAC, DDPG seeds $\\times$ steps",
+              "episodes", "minutes"]
+    return tabular(header, rows, "lllllllr")
+
+
+def _value_text(v: object) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, list | tuple):
+        return "(" + ", ".join(_value_text(x) for x in v) + ")"
+    return latex_escape(str(v))
+
+
+def settings_table(settings: dict, keys: Sequence[str]) -> str:
+    rows = [[latex_escape(k), _value_text(settings[k])] for k in keys if k in settings]
+    return tabular(["setting", "value"], rows, "ll")
+
+
+IQL_KEYS = ("hidden_dims", "init_gain", "actor_lr", "value_lr", "critic_lr", "batch_size",
+            "discount", "tau", "expectile", "temperature", "max_weight", "reward_scale",
+            "log_std_min", "log_std_max", "steps", "eval_every", "eval_episodes")
+OTR_KEYS = ("cost", "epsilon", "iterations", "alpha", "beta", "use_actions", "standardize",
+            "dtype")
+BASELINE_KEYS = ("net_arch", "activation", "learning_rate", "batch_size", "buffer_size",
+                 "learning_starts", "gamma", "tau", "train_freq", "gradient_steps", "n_critics",
+                 "ent_coef", "target_entropy", "action_noise_sigma")
+
+
+def baseline_table(runs: Path) -> str:
+    columns = {}
+    for method in ("sac", "ddpg"):
+        files = sorted((runs / "baselines" / method).glob("seed*.summary.json"))
+        if not files:
+            raise FileNotFoundError(f"no {method} run summaries under {runs / 'baselines'}")
+        columns[method] = json.loads(files[0].read_text())["settings"]["hyperparameters"]
+    rows = []
+    for k in BASELINE_KEYS:
+        if any(k in c for c in columns.values()):
+            rows.append([latex_escape(k)] + [_value_text(c[k]) if k in c else "--"
+                                             for c in columns.values()])
+    return tabular(["setting", "SAC", "DDPG"], rows, "lll")
+
+
+def write(path: Path, text: str) -> None:
+    with atomic_open(path, "w") as handle:
+        handle.write(text)
+
+
+def generate(profile_name: str) -> list[Path]:
+    """Write every snippet of `profile_name` under results/<profile>/paper/."""
+    res = results_dir(profile_name)
+    needed = [res / "summary.json", res / "claims.json", res / "otr_labels_10.json",
+              res / "otr_labels_1.json", res / "data" / "experts.json",
+              res / "data" / "unlabeled.json", res / "runs" / "iql-otr10" / "settings.json"]
+    missing = [str(p) for p in needed if not p.exists()]
+    if missing:
+        raise FileNotFoundError(f"missing results (run make reproduce first): {missing[0]}")
+    summary = json.loads((res / "summary.json").read_text())
+    claims = json.loads((res / "claims.json").read_text())
+    otr10 = json.loads((res / "otr_labels_10.json").read_text())
+    otr1 = json.loads((res / "otr_labels_1.json").read_text())
+    experts = json.loads((res / "data" / "experts.json").read_text())
+    unlabeled = json.loads((res / "data" / "unlabeled.json").read_text())
+    iql_run = json.loads((res / "runs" / "iql-otr10" / "settings.json").read_text())
+
+    values = [f"% generated by pipeline/paper_inputs.py from results/{profile_name}/"]
+    for name in sorted(summary["groups"]):
+        values += group_values(name, summary["groups"][name])
+    values += claim_values(claims)
+    values += otr_values("otrten", otr10) + otr_values("otrone", otr1)
+    values += data_values(experts, unlabeled)
+    values += profile_values(load_profile(profile_name))
+    values.append(entry("iql", "transitions", fmt_int(iql_run["n_transitions"])))
+
+    out = res / "paper"
+    files = {
+        "values.tex": "\n".join(values) + "\n",
+        "claims.tex": claims_table(claims),
+        "profiles.tex": profiles_table(),
+        "iql_settings.tex": settings_table(iql_run["config"], IQL_KEYS),
+        "otr_settings.tex": settings_table(otr10["config"], OTR_KEYS),
+        "baseline_settings.tex": baseline_table(res / "runs"),
+    }
+    for name, text in files.items():
+        write(out / name, text)
+    return [out / name for name in files]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipeline.paper_inputs")
+    parser.add_argument("--profile", required=True)
+    args = parser.parse_args(argv)
+    try:
+        paths = generate(args.profile)
+    except (FileNotFoundError, KeyError) as exc:
+        print(f"error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
+        return 1
+    print(f"wrote {len(paths)} LaTeX inputs to {paths[0].parent}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

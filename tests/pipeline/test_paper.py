@@ -1,0 +1,109 @@
+"""The report's generated inputs and the built-report check."""
+
+import re
+
+import pytest
+
+from pipeline import paper_check, paper_inputs
+from pipeline.paper_check import REPORT_TEX, named_files, problems
+from pipeline.report import ROOT, latex_escape
+
+
+def test_entry_defines_a_lookup_value():
+    assert paper_inputs.entry("otr10", "mean", "0.812") == (
+        r"\expandafter\def\csname val@otr10@mean\endcsname{0.812}")
+    with pytest.raises(ValueError):
+        paper_inputs.entry("a b", "mean", "1")
+
+
+def test_number_formats():
+    assert paper_inputs.fmt_int(1000000) == "1{,}000{,}000"
+    assert paper_inputs.fmt_ci(0.1234, 0.5678) == "[0.123, 0.568]"
+
+
+def test_claim_values_count_each_verdict():
+    claims = [{"id": "a", "verdict": "holds", "ours": 0.5, "ci_low": 0.4, "ci_high": 0.6},
+              {"id": "b", "verdict": "inconclusive", "ours": None},
+              {"id": "c", "verdict": "holds", "ours": 0.1, "ci_low": 0.0, "ci_high": 0.2}]
+    text = "\n".join(paper_inputs.claim_values(claims))
+    assert r"val@claims@holds\endcsname{2}" in text
+    assert r"val@claims@unsure\endcsname{1}" in text
+    assert r"val@claims@fails\endcsname{0}" in text
+    assert r"val@b@ours" not in text and r"val@a@ci\endcsname{[0.400, 0.600]}" in text
+
+
+def test_claims_table_escapes_and_marks_verdicts():
+    claims = [{"text": "10 % better & more", "paper": "0.81 ± 0.08", "ours": 0.7,
+               "ci_low": 0.6, "ci_high": 0.8, "verdict": "does not hold"}]
+    table = paper_inputs.claims_table(claims)
+    assert r"10 \% better \& more & 0.81 $\pm$ 0.08 & 0.700 [0.600, 0.800] & \fails \\" in table
+
+
+def test_latex_escape_refuses_unknown_unicode():
+    assert latex_escape("ρ − σ") == r"$\rho$ $-$ $\sigma$"
+    with pytest.raises(ValueError, match="non-ASCII"):
+        latex_escape("5 °C")
+
+
+def test_named_files_ignores_comments(tmp_path):
+    tex = ("\\includegraphics[width=1cm]{a.pdf}\n% \\includegraphics{b.pdf}\n"
+           "\\resulttable{t}\\generated{values.tex} 50\\% \\includegraphics{c.pdf}\n")
+    names = [p.relative_to(tmp_path).as_posix() for p in named_files(tex, tmp_path)]
+    assert names == ["figures/a.pdf", "figures/c.pdf", "tables/t.tex", "paper/values.tex"]
+
+
+def test_every_file_the_report_includes_is_produced_by_a_stage():
+    """Each figure/table the report names is saved by a notebook; each generated input is
+    written by pipeline/paper_inputs.py."""
+    notebooks = "\n".join(p.read_text() for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.py"))
+    figures = set(re.findall(r'save_figure\(.*?profile,\s*"(\w+)"', notebooks, re.S))
+    tables = set(re.findall(r'save_table\(.*?profile,\s*"(\w+)"', notebooks, re.S))
+    assert len(figures) >= 8 and len(tables) >= 6
+    generated = set(re.findall(r'"(\w+\.tex)":', (ROOT / "pipeline/paper_inputs.py").read_text()))
+    for path in named_files(REPORT_TEX.read_text(), ROOT / "results" / "x"):
+        kind, name = path.parent.name, path.name
+        produced = {"figures": {f"{f}.pdf" for f in figures},
+                    "tables": {f"{t}.tex" for t in tables}, "paper": generated}[kind]
+        assert name in produced, f"report includes {kind}/{name}, which no stage writes"
+
+
+@pytest.fixture
+def built(tmp_path, monkeypatch):
+    """A fake profile whose report names one figure, and a clean build folder."""
+    results = tmp_path / "results"
+    (results / "figures").mkdir(parents=True)
+    (results / "figures" / "f.pdf").write_bytes(b"%PDF")
+    monkeypatch.setattr(paper_check, "results_dir", lambda profile: results)
+    monkeypatch.setattr(paper_check, "ROOT", tmp_path)
+    tex = tmp_path / "report.tex"
+    tex.write_text("\\includegraphics{f.pdf}\n")
+    build = tmp_path / "build"
+    build.mkdir()
+    (build / "report.pdf").write_bytes(b"%PDF-1.5 ...")
+    (build / "report.log").write_text("This is pdfTeX\nOutput written on report.pdf\n")
+    return build, tex, results
+
+
+def test_a_clean_build_has_no_problems(built):
+    build, tex, _ = built
+    assert problems("x", build, tex) == []
+
+
+def test_undefined_references_and_missing_figures_are_reported(built):
+    build, tex, results = built
+    (build / "report.log").write_text(
+        "LaTeX Warning: Reference `fig:x' on page 2 undefined on input line 9.\n"
+        "LaTeX Warning: Citation `iql' on page 1 undefined on input line 3.\n")
+    (results / "figures" / "f.pdf").unlink()
+    found = problems("x", build, tex)
+    assert "undefined reference fig:x" in found and "undefined citation iql" in found
+    assert any("includes results/figures/f.pdf, which does not exist" in f for f in found)
+
+
+def test_a_failed_build_is_reported(built):
+    build, tex, _ = built
+    (build / "report.pdf").unlink()
+    (build / "report.log").write_text("./paper/report.tex:12: Undefined control sequence.\n")
+    found = problems("x", build, tex)
+    assert any("was not written" in f for f in found)
+    assert any("stopped on an error" in f for f in found)
