@@ -30,7 +30,7 @@ help:
 	@echo "make lint    - ruff"
 	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
-	@echo "make store [PROFILE=...]  - accept results/PROFILE as the stored reference"
+	@echo "make store [PROFILE=...]  - accept results/PROFILE as the stored reference (standard: also the README's claims block)"
 	@echo "make recordings [PROFILE=...] - rerun .rrd files of the expert and of OTR+IQL"
 	@echo "make paper [PROFILE=...] - the LaTeX report from results/PROFILE -> results/PROFILE/paper/report.pdf"
 
@@ -57,7 +57,8 @@ test: unit
 	@if [ -f results/stored/standard/summary.json ]; then \
 		$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json && \
 		$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json && \
-		$(MAKE) paper-build PROFILE=standard; \
+		$(MAKE) paper-build PROFILE=standard && \
+		$(PY) -m pipeline.readme --check; \
 	else echo "no stored standard results yet: skipping their re-aggregation check"; fi
 
 lint: setup
@@ -162,6 +163,7 @@ check: setup
 
 store: setup
 	mkdir -p results/stored/$(P) && cp $(R)/summary.json results/stored/$(P)/summary.json
+	@if [ "$(P)" = standard ]; then $(PY) -m pipeline.readme --profile standard; fi
 
 # Rerun recordings (not committed): the expert and OTR+IQL (10 demos, seed 0) at the first,
 # middle and last evaluation, on the first three evaluation episodes of seed 0.

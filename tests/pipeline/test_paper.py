@@ -107,3 +107,29 @@ def test_a_failed_build_is_reported(built):
     found = problems("x", build, tex)
     assert any("was not written" in f for f in found)
     assert any("stopped on an error" in f for f in found)
+
+
+def test_readme_block_is_replaced_and_checked(tmp_path, monkeypatch):
+    from pipeline import readme
+
+    claims = "# Claims (profile `p`)\n\n| claim | verdict |\n|---|---|\n| x | **holds** |\n"
+    block = readme.results_block(claims, "p")
+    assert block.startswith(readme.BEGIN) and block.endswith(readme.END)
+    assert "| x | **holds** |" in block and "# Claims" not in block
+    text = f"intro\n{readme.BEGIN}\nSTALE\n{readme.END}\nrest\n"
+    new = readme.updated(text, block)
+    assert new.startswith("intro\n") and new.endswith("\nrest\n") and "STALE" not in new
+    with pytest.raises(ValueError, match="exactly one"):
+        readme.updated("no markers", block)
+    # the CLI: --check fails on a stale README, passes once rewritten
+    results = tmp_path / "results" / "p"
+    results.mkdir(parents=True)
+    (results / "claims.md").write_text(claims)
+    monkeypatch.setattr(readme, "results_dir", lambda profile: results)
+    monkeypatch.setattr(readme, "ROOT", tmp_path)
+    path = tmp_path / "README.md"
+    path.write_text(text)
+    args = ["--profile", "p", "--readme", str(path)]
+    assert readme.main([*args, "--check"]) == 1
+    assert readme.main(args) == 0
+    assert readme.main([*args, "--check"]) == 0

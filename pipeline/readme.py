@@ -1,0 +1,69 @@
+"""Keep the README's results block equal to the stored standard claims table.
+
+`python -m pipeline.readme` rewrites the text between the README's `<!-- results:begin -->`
+and `<!-- results:end -->` markers from results/<profile>/claims.md; `--check` exits 1 if
+the README differs from what it would write (run by `make test`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from env.atomic import atomic_open
+from pipeline.report import ROOT, results_dir
+
+README = ROOT / "README.md"
+BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+
+
+def results_block(claims_md: str, profile: str) -> str:
+    """The claims table of claims.md (its title dropped) with a pointer to its source."""
+    lines = claims_md.strip().splitlines()
+    body = [line for line in lines if not line.startswith("# ")]
+    source = f"results/{profile}/claims.md"
+    return "\n".join([BEGIN, f"*Generated from [`{source}`]({source}) by "
+                      "`python -m pipeline.readme`; do not edit by hand.*", *body, END])
+
+
+def updated(readme: str, block: str) -> str:
+    """`readme` with its results block replaced by `block`."""
+    if readme.count(BEGIN) != 1 or readme.count(END) != 1:
+        raise ValueError(f"README must hold exactly one {BEGIN} ... {END} block")
+    head, rest = readme.split(BEGIN)
+    _, tail = rest.split(END)
+    return head + block + tail
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipeline.readme")
+    parser.add_argument("--profile", default="standard")
+    parser.add_argument("--check", action="store_true", help="only compare; exit 1 if stale")
+    parser.add_argument("--readme", type=Path, default=README)
+    args = parser.parse_args(argv)
+    claims = results_dir(args.profile) / "claims.md"
+    if not claims.is_file():
+        print(f"error: {claims} does not exist (run make reproduce first)", file=sys.stderr)
+        return 1
+    text = args.readme.read_text()
+    try:
+        new = updated(text, results_block(claims.read_text(), args.profile))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    if args.check:
+        if new != text:
+            print(f"error: {args.readme} is out of date with {claims} "
+                  "(run python -m pipeline.readme)", file=sys.stderr)
+            return 1
+        print(f"{args.readme.name}: results block matches {claims.relative_to(ROOT)}")
+        return 0
+    with atomic_open(args.readme, "w") as handle:
+        handle.write(new)
+    print(f"{args.readme.name}: results block rewritten from {claims.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
