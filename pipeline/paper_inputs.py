@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from env.atomic import atomic_open
-from pipeline.profiles import PROFILES_FILE, load_profile
+from pipeline.profiles import PROFILES_FILE, load_profile, seed_list
 from pipeline.report import latex_escape, results_dir
 
 GROUP_FIELDS = ("mean", "std", "ci", "iqm", "seeds", "steps", "full", "length")
@@ -133,6 +133,19 @@ def profile_values(profile: dict) -> list[str]:
     return lines
 
 
+def iql_speed_values(run: Path, paper: dict) -> list[str]:
+    """Measured OTR+IQL speed (seed-steps per wall second, evaluations included) and the
+    hours the paper profile's IQL budget would take at that speed on the same machine."""
+    records = [json.loads(line) for line in (run / "results.jsonl").read_text().splitlines()
+               if line.strip()]
+    last = max(records, key=lambda r: r["step"])
+    seeds = len({r["seed"] for r in records})
+    rate = last["step"] * seeds / last["wall_s"]
+    paper_seeds = len(seed_list(paper["iql_seeds"]))
+    hours = paper["iql_steps"] * paper_seeds / rate / 3600
+    return [entry("iql", "rate", fmt(rate, 0)), entry("iql", "paperhours", fmt(hours, 0))]
+
+
 def tabular(header: Sequence[str], rows: Iterable[Sequence[str]], spec: str) -> str:
     lines = [rf"\begin{{tabular}}{{{spec}}}", r"\toprule", " & ".join(header) + r" \\",
              r"\midrule"]
@@ -238,6 +251,7 @@ def generate(profile_name: str) -> list[Path]:
     values += data_values(experts, unlabeled)
     values += profile_values(load_profile(profile_name))
     values.append(entry("iql", "transitions", fmt_int(iql_run["n_transitions"])))
+    values += iql_speed_values(res / "runs" / "iql-otr10", load_profile("paper"))
 
     out = res / "paper"
     files = {

@@ -133,3 +133,15 @@ def test_readme_block_is_replaced_and_checked(tmp_path, monkeypatch):
     assert readme.main([*args, "--check"]) == 1
     assert readme.main(args) == 0
     assert readme.main([*args, "--check"]) == 0
+
+
+def test_iql_speed_values_extrapolate_the_paper_budget(tmp_path):
+    import json
+
+    lines = [{"seed": s, "step": step, "wall_s": step / 50} for step in (0, 1000)
+             for s in (0, 1)]
+    (tmp_path / "results.jsonl").write_text("\n".join(json.dumps(r) for r in lines) + "\n")
+    values = paper_inputs.iql_speed_values(tmp_path, {"iql_seeds": "0-9", "iql_steps": 10**6})
+    # 2 seeds x 1000 steps in 20 s = 100 seed-steps/s; 10 x 1M / 100 / 3600 = 27.8 h
+    assert values == [paper_inputs.entry("iql", "rate", "100"),
+                      paper_inputs.entry("iql", "paperhours", "28")]
