@@ -161,7 +161,7 @@ def claims_table(claims: Sequence[dict]) -> str:
         rows.append([latex_escape(c["text"]), latex_escape(c["paper"]), ours,
                      VERDICT_MACROS[c["verdict"]]])
     return tabular(["claim", "paper", "ours [95\\,\\% CI]", "verdict"], rows,
-                   r"p{0.30\linewidth}p{0.30\linewidth}p{0.17\linewidth}l")
+                   r"p{0.28\linewidth}p{0.28\linewidth}p{0.22\linewidth}l")
 
 
 def profiles_table(path: Path = PROFILES_FILE) -> str:
