@@ -170,7 +170,7 @@ store: setup
 REC_EPISODES = 0 1 2
 recordings: $(R)/runs/iql-otr10/.done | setup
 	for j in $(REC_EPISODES); do \
-		$(PY) -m env record --policy expert --episode-seed $$((2000000 + j)) \
+		$(PY) -m env record --policy expert --run-seed 0 --eval-episode $$j \
 			--out recordings/$(P)/expert/seed0_ep$$j.rrd; done
 	$(PY) -m iql record --run $(R)/runs/iql-otr10 --seed 0 --episodes 3 \
 		--out-dir recordings/$(P)/iql-otr10

@@ -62,7 +62,14 @@ def build_parser() -> OneLineParser:
     record = sub.add_parser("record", help="log one episode of a policy to a rerun .rrd file")
     record.add_argument("--out", required=True, type=Path, help="output .rrd file")
     record.add_argument("--policy", choices=["expert", "zero", "random"], default="expert")
-    record.add_argument("--episode-seed", type=int, default=2_000_000)
+    which = record.add_mutually_exclusive_group()
+    which.add_argument("--episode-seed", type=int, help="an explicit episode seed")
+    which.add_argument("--eval-episode", type=seed_int, default=0,
+                       help="the J-th evaluation episode of --run-seed (env.seeds), the "
+                            "default: 0")
+    record.add_argument("--run-seed", type=seed_int, default=0,
+                        help="training-run seed whose evaluation episodes --eval-episode "
+                             "indexes")
     record.add_argument("--image-size", type=positive_int, default=128)
     record.add_argument("--trajectory", choices=["square", "spline"], default="square")
     return parser
@@ -105,9 +112,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "record":
         from env.record import record_episode, reference_policy
+        from env.seeds import evaluation_seeds
 
         if args.out.suffix != ".rrd":
             fail(f"--out must end in .rrd, got {args.out}")
+        if args.episode_seed is None:
+            args.episode_seed = int(
+                evaluation_seeds(args.run_seed, args.eval_episode + 1)[args.eval_episode])
         summary = record_episode(
             reference_policy(args.policy, task, seed=args.episode_seed),
             args.episode_seed,

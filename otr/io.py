@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import tempfile
 import zipfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from env.atomic import atomic_open
 from otr.validation import InputError
 
 REQUIRED_KEYS = ("observations", "episode_ids")
@@ -74,22 +73,6 @@ def dataset_arrays(
     return obs, ids, actions
 
 
-@contextlib.contextmanager
-def _temporary_beside(path: Path) -> Iterator[Path]:
-    """A temporary file in the directory of `path`, removed unless it was moved."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp_path, 0o666 & ~umask)  # mkstemp creates 0600 files
-    try:
-        yield tmp_path
-    finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
-
-
 def sidecar_path(out: str | os.PathLike) -> Path:
     """L.npz -> L.json."""
     return Path(out).with_suffix(".json")
@@ -101,21 +84,17 @@ def write_outputs(
     """Write `arrays` to `out` (.npz) and `sidecar` to its .json, each atomically.
 
     Both files are written to temporaries in the target directory first; only when both
-    are complete are they moved into place with os.replace.
+    are complete are they moved into place (the .npz first).
     """
     out = Path(out)
     meta = sidecar_path(out)
     if not out.parent.is_dir():
         raise InputError(f"output directory {out.parent} does not exist")
     try:
-        with _temporary_beside(out) as tmp_npz, _temporary_beside(meta) as tmp_json:
-            with open(tmp_npz, "wb") as fh:
-                np.savez(fh, **arrays)
-            with open(tmp_json, "w") as fh:
-                json.dump(sidecar, fh, indent=2, sort_keys=True, allow_nan=False)
-                fh.write("\n")
-            os.replace(tmp_npz, out)
-            os.replace(tmp_json, meta)
+        with atomic_open(meta, "w") as json_file, atomic_open(out, "wb") as npz_file:
+            json.dump(sidecar, json_file, indent=2, sort_keys=True, allow_nan=False)
+            json_file.write("\n")
+            np.savez(npz_file, **arrays)
     except PermissionError as exc:
         raise InputError(f"cannot write {out}: permission denied") from exc
     return out, meta

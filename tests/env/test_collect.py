@@ -80,6 +80,8 @@ def test_mixture_plan_covers_every_behaviour():
         ["collect", "--out", "X", "--seed", "1000"],
         ["collect", "--out", "X", "--trajectory", "circle"],
         ["record", "--out", "x.txt"],
+        ["record", "--out", "x.rrd", "--episode-seed", "5", "--eval-episode", "1"],
+        ["record", "--out", "x.rrd", "--eval-episode", "1000"],
         ["launch"],
     ],
 )

@@ -69,3 +69,24 @@ def test_record_writes_rrd(tmp_path):
     summary = record_episode(reference_policy("expert", task), 0, out, task=task, image_size=32)
     assert out.stat().st_size > 1000 and summary["length"] == 20
     assert not list(tmp_path.glob(".*tmp"))
+
+
+def test_record_cli_replays_the_evaluation_episode(tmp_path, capsys):
+    """`--run-seed S --eval-episode J` records the very episode evaluation J of run S uses."""
+    from env.cli import main
+    from env.evaluation import rollout_batch
+    from env.expert import ExpertConfig, expert_action
+    from env.seeds import evaluation_seeds
+
+    out = tmp_path / "e.rrd"
+    assert main(["record", "--out", str(out), "--run-seed", "3", "--eval-episode", "1",
+                 "--image-size", "32"]) == 0
+    printed = float(capsys.readouterr().out.rsplit("return ", 1)[1])
+    task, config = TaskConfig(), ExpertConfig()
+
+    def expert(obs):
+        flat = obs.reshape(-1, obs.shape[-1])
+        return expert_action(flat, task, config).reshape(*obs.shape[:-1], 3)
+
+    result = rollout_batch(expert, evaluation_seeds(3, 2)[None, 1:])
+    assert printed == pytest.approx(result.returns[0, 0], abs=0.06)

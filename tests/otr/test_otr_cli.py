@@ -201,6 +201,21 @@ def test_failed_write_leaves_nothing_behind(files: dict[str, Path], monkeypatch)
     assert _leftovers(files["out"].parent) == []
 
 
+def test_failed_npz_write_keeps_the_previous_sidecar(files: dict[str, Path],
+                                                     monkeypatch) -> None:
+    meta = files["out"].with_suffix(".json")
+    meta.write_text("previous sidecar")
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(np, "savez", boom)
+    with pytest.raises(RuntimeError):
+        cli.main(_args(files))
+    assert meta.read_text() == "previous sidecar" and not files["out"].exists()
+    assert _leftovers(files["out"].parent) == []
+
+
 def test_module_entry_point(files: dict[str, Path]) -> None:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     cmd = [sys.executable, "-m", "otr", *_args(files)]
