@@ -96,6 +96,8 @@ reproduce: $(R)/claims.md $(NOTEBOOK_OUTPUTS)
 	@echo
 	@echo "figures: $(R)/figures/   tables: $(R)/tables/   notebooks: $(R)/notebooks/"
 	@cat $(R)/claims.md
+	@if [ -f results/stored/$(P)/summary.json ]; then $(PY) -m pipeline.check --profile $(P); \
+	else echo "no stored results for profile $(P): nothing to check against"; fi
 
 $(D)/experts.npz $(D)/unlabeled.npz &: $(PACKAGE_SOURCES) | setup
 	$(PY) -m env collect --out $(D) --seed $(call prof,data_seed) \
