@@ -212,7 +212,11 @@ def baseline_table(runs: Path) -> str:
         files = sorted((runs / "baselines" / method).glob("seed*.summary.json"))
         if not files:
             raise FileNotFoundError(f"no {method} run summaries under {runs / 'baselines'}")
-        columns[method] = json.loads(files[0].read_text())["settings"]["hyperparameters"]
+        settings = json.loads(files[0].read_text())["settings"]
+        columns[method] = dict(settings["hyperparameters"])
+        steps = settings["run"]["steps"]
+        if columns[method].get("buffer_size", 0) > steps:  # baselines/config.py caps it
+            columns[method]["buffer_size"] = f"{columns[method]['buffer_size']} (capped at {steps})"
     rows = []
     for k in BASELINE_KEYS:
         if any(k in c for c in columns.values()):
