@@ -49,14 +49,16 @@ unit: setup
 
 # Unit tests, then the smoke profile end to end and its check, then a re-aggregation of the
 # stored standard results (cheap) checked against the stored summary.
-# The report is built for smoke and, from the committed results, for standard.
-test: unit
+# TeX is checked (and installed where possible) first; `reproduce` ends with the smoke check.
+# The report is built for smoke and, from the committed results, for standard, whose
+# generated inputs must equal the committed ones.
+test: tex unit
 	$(MAKE) reproduce PROFILE=smoke
-	$(MAKE) check PROFILE=smoke
 	$(MAKE) paper PROFILE=smoke
 	@if [ -f results/stored/standard/summary.json ]; then \
 		$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json && \
 		$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json && \
+		$(PY) -m pipeline.paper_inputs --profile standard --check && \
 		$(MAKE) paper-build PROFILE=standard && \
 		$(PY) -m pipeline.readme --check; \
 	else echo "no stored standard results yet: skipping their re-aggregation check"; fi
@@ -181,21 +183,27 @@ recordings: $(R)/runs/iql-otr10/.done | setup
 # The report: paper/report.tex with numbers and tables generated from results/$(P).
 # `paper` first brings the pipeline's outputs up to date; `paper-build` uses them as they are.
 PAPER_BUILD = build/paper/$(P)
-LATEXMK = SOURCE_DATE_EPOCH=0 FORCE_SOURCE_DATE=1 latexmk -pdf -interaction=nonstopmode \
-	-halt-on-error -file-line-error -output-directory=$(PAPER_BUILD)
+# -g: always run (latexmk does not track figures found through \graphicspath);
+# max_print_line: unwrapped log lines, so pipeline.paper_check reads every warning whole.
+LATEXMK = SOURCE_DATE_EPOCH=0 FORCE_SOURCE_DATE=1 max_print_line=100000 latexmk -pdf -g \
+	-interaction=nonstopmode -halt-on-error -file-line-error -output-directory=$(PAPER_BUILD)
 
-tex:
+# After setup, so that two apt-get runs never overlap under make -j.
+tex: | setup
 	@bash .ci/tex_setup.sh
 
-paper: $(R)/claims.md $(NOTEBOOK_OUTPUTS) | tex
+paper: tex
+	$(MAKE) $(R)/claims.md $(NOTEBOOK_OUTPUTS) PROFILE=$(P)
 	$(MAKE) paper-build PROFILE=$(P)
 	cp $(PAPER_BUILD)/report.pdf $(R)/paper/.report.pdf.tmp
 	mv $(R)/paper/.report.pdf.tmp $(R)/paper/report.pdf
 	@echo "report: $(R)/paper/report.pdf"
 
-paper-build: setup tex
+paper-build: tex
 	$(PY) -m pipeline.paper_inputs --profile $(P)
 	mkdir -p $(PAPER_BUILD)
 	$(LATEXMK) -pdflatex='pdflatex %O "\def\resultsdir{$(R)}\input{%S}"' paper/report.tex \
-		> $(PAPER_BUILD)/latexmk.out 2>&1 || { tail -20 $(PAPER_BUILD)/latexmk.out; exit 1; }
+		> $(PAPER_BUILD)/latexmk.out 2>&1 || \
+		{ $(PY) -m pipeline.paper_check --profile $(P) --build $(PAPER_BUILD) || true; \
+		  echo "error: latexmk failed (log: $(PAPER_BUILD)/report.log)" >&2; exit 1; }
 	$(PY) -m pipeline.paper_check --profile $(P) --build $(PAPER_BUILD)

@@ -23,24 +23,27 @@ def fail(message: str) -> None:
     raise SystemExit(1)
 
 
-def positive_int(text: str) -> int:
+def _int_at_least(text: str, low: int, high: int | None = None, what: str = "value") -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {value}")
+    if value < low or (high is not None and value > high):
+        bounds = f"in [{low}, {high}]" if high is not None else f">= {low}"
+        raise argparse.ArgumentTypeError(f"{what} must be {bounds}, got {value}")
     return value
+
+
+def positive_int(text: str) -> int:
+    return _int_at_least(text, 1)
+
+
+def non_negative_int(text: str) -> int:
+    return _int_at_least(text, 0)
 
 
 def seed_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if not 0 <= value <= 999:
-        raise argparse.ArgumentTypeError(f"seed must be in [0, 999], got {value}")
-    return value
+    return _int_at_least(text, 0, 999, "seed")
 
 
 def build_parser() -> OneLineParser:
@@ -62,14 +65,13 @@ def build_parser() -> OneLineParser:
     record = sub.add_parser("record", help="log one episode of a policy to a rerun .rrd file")
     record.add_argument("--out", required=True, type=Path, help="output .rrd file")
     record.add_argument("--policy", choices=["expert", "zero", "random"], default="expert")
-    which = record.add_mutually_exclusive_group()
-    which.add_argument("--episode-seed", type=int, help="an explicit episode seed")
-    which.add_argument("--eval-episode", type=seed_int, default=0,
-                       help="the J-th evaluation episode of --run-seed (env.seeds), the "
-                            "default: 0")
-    record.add_argument("--run-seed", type=seed_int, default=0,
+    record.add_argument("--episode-seed", type=non_negative_int,
+                        help="an explicit episode seed (instead of the two options below)")
+    record.add_argument("--run-seed", type=seed_int,
                         help="training-run seed whose evaluation episodes --eval-episode "
-                             "indexes")
+                             "indexes (default 0)")
+    record.add_argument("--eval-episode", type=seed_int,
+                        help="the J-th evaluation episode of --run-seed (default 0)")
     record.add_argument("--image-size", type=positive_int, default=128)
     record.add_argument("--trajectory", choices=["square", "spline"], default="square")
     return parser
@@ -116,9 +118,11 @@ def main(argv: list[str] | None = None) -> int:
 
         if args.out.suffix != ".rrd":
             fail(f"--out must end in .rrd, got {args.out}")
+        if args.episode_seed is not None and (args.run_seed, args.eval_episode) != (None, None):
+            fail("--episode-seed excludes --run-seed and --eval-episode")
         if args.episode_seed is None:
-            args.episode_seed = int(
-                evaluation_seeds(args.run_seed, args.eval_episode + 1)[args.eval_episode])
+            run_seed, episode = args.run_seed or 0, args.eval_episode or 0
+            args.episode_seed = int(evaluation_seeds(run_seed, episode + 1)[episode])
         summary = record_episode(
             reference_policy(args.policy, task, seed=args.episode_seed),
             args.episode_seed,

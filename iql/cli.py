@@ -156,7 +156,7 @@ def cmd_record(args: argparse.Namespace) -> int:
         raise UsageError(f"--image-size must be in [16, 1024], got {args.image_size}")
     try:
         record.record_run(args.run, args.out_dir, args.seed, args.episodes, args.image_size)
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:
         raise UsageError(str(exc)) from None
     return 0
 

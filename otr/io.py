@@ -94,7 +94,11 @@ def write_outputs(
         with atomic_open(meta, "w") as json_file, atomic_open(out, "wb") as npz_file:
             json.dump(sidecar, json_file, indent=2, sort_keys=True, allow_nan=False)
             json_file.write("\n")
+            json_file.flush()  # a full disk fails here, before the .npz is moved into place
+            os.fsync(json_file.fileno())
             np.savez(npz_file, **arrays)
     except PermissionError as exc:
         raise InputError(f"cannot write {out}: permission denied") from exc
+    except OSError as exc:
+        raise InputError(f"cannot write {out}: {exc.strerror or exc}") from exc
     return out, meta

@@ -1,5 +1,5 @@
-"""Check a built report: it compiled, no reference or citation is undefined, and every
-figure and table it names exists in the profile's results.
+"""Check a built report: it compiled, no reference or citation is undefined, no label is
+defined twice, and every figure and table it names exists in the profile's results.
 
 `python -m pipeline.paper_check --profile P --build build/paper/P` exits 1 with one line per
 problem.
@@ -15,9 +15,11 @@ from pathlib import Path
 from pipeline.report import ROOT, results_dir
 
 REPORT_TEX = ROOT / "paper" / "report.tex"
-_UNDEFINED = re.compile(r"(Reference|Citation) `([^']+)' on page \d+ undefined"
-                        r"|There were undefined references")
-_MISSING_FILE = re.compile(r"File `([^']+)' not found")
+_UNDEFINED = re.compile(r"(Reference|Citation)\s+`([^']+)'\s+on\s+page\s+\d+\s+undefined"
+                        r"|There\s+were\s+undefined\s+references")
+_MULTIPLY = re.compile(r"Label\s+`([^']+)'\s+multiply\s+defined"
+                       r"|There\s+were\s+multiply-defined\s+labels")
+_MISSING_FILE = re.compile(r"File\s+`([^']+)'\s+not\s+found")
 _FIGURE = re.compile(r"\\includegraphics(?:\[[^\]]*\])?\{([^}]+)\}")
 _TABLE = re.compile(r"\\resulttable\{([^}]+)\}")
 _GENERATED = re.compile(r"\\generated\{([^}]+)\}")
@@ -41,12 +43,19 @@ def problems(profile: str, build: Path, tex_path: Path = REPORT_TEX) -> list[str
     if not log.is_file():
         return [*found, f"{log} does not exist: the report was not compiled"]
     text = log.read_text(errors="replace")
-    for m in _UNDEFINED.finditer(text):
-        found.append(f"undefined {m.group(1).lower()} {m.group(2)}" if m.group(1)
-                     else "LaTeX reports undefined references")
-    found += [f"LaTeX could not find {name}" for name in _MISSING_FILE.findall(text)]
-    if re.search(r"^(! |\S+\.tex:\d+: )", text, re.MULTILINE):
-        found.append(f"LaTeX stopped on an error (see {log})")
+    joined = "".join(text.splitlines())  # TeX wraps long log lines, even inside a word
+    missing = sorted(set(_MISSING_FILE.findall(joined)))
+    found += [f"LaTeX could not find {name}" for name in missing]
+    error = re.search(r"^(! |\S+\.tex:\d+: )(.*)$", text, re.MULTILINE)
+    if error:  # the run stopped there: its undefined references are only a consequence
+        found.append(f"LaTeX stopped on an error: {error.group(2).strip()} (see {log})")
+    else:
+        for m in _UNDEFINED.finditer(joined):
+            found.append(f"undefined {m.group(1).lower()} {m.group(2)}" if m.group(1)
+                         else "LaTeX reports undefined references")
+        for m in _MULTIPLY.finditer(joined):
+            found.append(f"label {m.group(1)} is defined more than once" if m.group(1)
+                         else "LaTeX reports multiply-defined labels")
     for path in named_files(tex_path.read_text(), results_dir(profile)):
         if not path.is_file():
             found.append(f"the report includes {path.relative_to(ROOT)}, which does not exist")

@@ -8,6 +8,8 @@
 * iql_settings.tex    -- the IQL hyper-parameters the OTR+IQL run used (its settings.json)
 * otr_settings.tex    -- the OTR labelling settings (the labelling sidecar)
 * baseline_settings.tex -- the SAC and DDPG hyper-parameters (the runs' summary files)
+
+With `--check` it writes nothing and exits 1 if a stored snippet differs from the results.
 """
 
 from __future__ import annotations
@@ -232,6 +234,22 @@ def write(path: Path, text: str) -> None:
 
 def generate(profile_name: str) -> list[Path]:
     """Write every snippet of `profile_name` under results/<profile>/paper/."""
+    out = results_dir(profile_name) / "paper"
+    files = snippets(profile_name)
+    for name, text in files.items():
+        write(out / name, text)
+    return [out / name for name in files]
+
+
+def stale(profile_name: str) -> list[str]:
+    """Snippets whose file under results/<profile>/paper/ differs from what would be written."""
+    out = results_dir(profile_name) / "paper"
+    return [name for name, text in snippets(profile_name).items()
+            if not (out / name).is_file() or (out / name).read_text() != text]
+
+
+def snippets(profile_name: str) -> dict[str, str]:
+    """Every snippet of `profile_name`: file name -> LaTeX text."""
     res = results_dir(profile_name)
     needed = [res / "summary.json", res / "claims.json", res / "otr_labels_10.json",
               res / "otr_labels_1.json", res / "data" / "experts.json",
@@ -257,8 +275,7 @@ def generate(profile_name: str) -> list[Path]:
     values.append(entry("iql", "transitions", fmt_int(iql_run["n_transitions"])))
     values += iql_speed_values(res / "runs" / "iql-otr10", load_profile("paper"))
 
-    out = res / "paper"
-    files = {
+    return {
         "values.tex": "\n".join(values) + "\n",
         "claims.tex": claims_table(claims),
         "profiles.tex": profiles_table(),
@@ -266,19 +283,31 @@ def generate(profile_name: str) -> list[Path]:
         "otr_settings.tex": settings_table(otr10["config"], OTR_KEYS),
         "baseline_settings.tex": baseline_table(res / "runs"),
     }
-    for name, text in files.items():
-        write(out / name, text)
-    return [out / name for name in files]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pipeline.paper_inputs")
     parser.add_argument("--profile", required=True)
+    parser.add_argument("--check", action="store_true",
+                        help="write nothing; exit 1 if a stored snippet differs")
     args = parser.parse_args(argv)
     try:
+        if args.check:
+            differ = stale(args.profile)
+            if differ:
+                print(f"error: results/{args.profile}/paper/ is out of date: "
+                      f"{', '.join(differ)} (run python -m pipeline.paper_inputs)",
+                      file=sys.stderr)
+                return 1
+            print(f"results/{args.profile}/paper/: every snippet matches the results")
+            return 0
         paths = generate(args.profile)
-    except (FileNotFoundError, KeyError) as exc:
-        print(f"error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
+    except KeyError as exc:
+        print(f"error: a results file of {args.profile} lacks the field {exc}", file=sys.stderr)
+        return 1
+    except (OSError, ValueError, ZeroDivisionError) as exc:  # JSONDecodeError is a ValueError
+        print(f"error: cannot build the report inputs of {args.profile}: {exc}",
+              file=sys.stderr)
         return 1
     print(f"wrote {len(paths)} LaTeX inputs to {paths[0].parent}")
     return 0

@@ -145,3 +145,37 @@ def test_iql_speed_values_extrapolate_the_paper_budget(tmp_path):
     # 2 seeds x 1000 steps in 20 s = 100 seed-steps/s; 10 x 1M / 100 / 3600 = 27.8 h
     assert values == [paper_inputs.entry("iql", "rate", "100"),
                       paper_inputs.entry("iql", "paperhours", "28")]
+
+
+def test_wrapped_and_multiply_defined_warnings_are_reported(built):
+    build, tex, _ = built
+    (build / "report.log").write_text(
+        "LaTeX Warning: Reference `fig:a-very-long-label-name-that-wraps-the-line' o\n"
+        "n page 1 undefined on input line 9.\n"
+        "LaTeX Warning: Label `tab:x' multiply defined.\n"
+        "LaTeX Warning: There were multiply-defined labels.\n")
+    found = problems("x", build, tex)
+    assert "undefined reference fig:a-very-long-label-name-that-wraps-the-line" in found
+    assert "label tab:x is defined more than once" in found
+    assert "LaTeX reports multiply-defined labels" in found
+
+
+def test_every_value_the_report_uses_is_generated():
+    """Each \\val{key}{field} of report.tex is defined in the committed standard inputs."""
+    values = (ROOT / "results" / "standard" / "paper" / "values.tex").read_text()
+    defined = set(re.findall(r"csname val@([^@]+)@([^\\]+)\\endcsname", values))
+    tex = re.sub(r"(?<!\\)%.*", "", REPORT_TEX.read_text())  # comments may name \\val
+    used = set(re.findall(r"\\val\{([^}]+)\}\{([^}]+)\}", tex))
+    assert used and used <= defined, sorted(used - defined)
+
+
+def test_committed_standard_inputs_match_their_results(capsys):
+    assert paper_inputs.main(["--profile", "standard", "--check"]) == 0
+
+
+def test_paper_inputs_fail_on_one_line_without_results(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(paper_inputs, "results_dir", lambda profile: tmp_path / profile)
+    assert paper_inputs.main(["--profile", "standard"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "\n" not in err and "missing results" in err
+    assert not (tmp_path / "standard").exists()
