@@ -17,26 +17,15 @@ from baselines.config import METHODS, RunConfig
 from baselines.reference import REFERENCE_POLICIES
 from baselines.run_state import SettingsMismatch, check_runs
 from env.cli import OneLineParser, fail, positive_int
-from env.seeds import MAX_SEED
+from env.seeds import parse_seed_list
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
-    """Seeds from '0-9', '3' or '0,2,5-7' (sorted; each in [0, MAX_SEED], none twice)."""
-    seeds: list[int] = []
-    for part in text.split(","):
-        lo, sep, hi = part.strip().partition("-")
-        try:
-            first, last = int(lo), int(hi if sep else lo)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"bad seed range {text!r}") from None
-        if first > last:
-            raise argparse.ArgumentTypeError(f"empty seed range {part.strip()!r}")
-        if first < 0 or last > MAX_SEED:
-            raise argparse.ArgumentTypeError(f"seeds must be in [0, {MAX_SEED}], got {part!r}")
-        seeds.extend(range(first, last + 1))
-    if len(set(seeds)) != len(seeds):
-        raise argparse.ArgumentTypeError(f"a seed appears twice in {text!r}")
-    return tuple(sorted(seeds))
+    """Seeds from '0-9', '3' or '0,2,5-7' (env.seeds.parse_seed_list), as an argparse type."""
+    try:
+        return tuple(parse_seed_list(text))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _add_task_args(parser: argparse.ArgumentParser) -> None:

@@ -5,13 +5,11 @@ anything is written."""
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from collections.abc import Sequence
 
+from env.seeds import parse_seed_list
 from iql.config import VARIANTS, IQLConfig
-
-MAX_SEED = 999  # env.seeds gives each run seed its own block of evaluation episodes
 
 
 class UsageError(Exception):
@@ -24,22 +22,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parse_seeds(text: str) -> list[int]:
-    """'0-9', '3', '0,2,5' or '0-4,7' -> sorted distinct seeds in [0, MAX_SEED]."""
-    seeds: list[int] = []
-    for part in text.split(","):
-        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
-        if not m:
-            raise UsageError(f"bad seed range {text!r} (use e.g. 0-9 or 0,3,5)")
-        lo = int(m.group(1))
-        hi = int(m.group(2)) if m.group(2) is not None else lo
-        if hi < lo:
-            raise UsageError(f"bad seed range {part.strip()!r}: end before start")
-        seeds.extend(range(lo, hi + 1))
-    if len(set(seeds)) != len(seeds):
-        raise UsageError(f"seed list {text!r} repeats a seed")
-    if max(seeds) > MAX_SEED:
-        raise UsageError(f"seeds must be in [0, {MAX_SEED}], got {max(seeds)}")
-    return sorted(seeds)
+    """'0-9', '3', '0,2,5' or '0-4,7' -> sorted distinct seeds (env.seeds.parse_seed_list)."""
+    try:
+        return parse_seed_list(text)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def parse_steps_list(text: str) -> tuple[int, ...]:

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
+from env.evaluation import append_jsonl, read_jsonl
 from iql import checkpoint, learner
 from iql.config import IQLConfig
 from iql.data import OfflineData
@@ -152,14 +153,6 @@ def _truncate_records(path: Path, offset: int) -> None:
             os.fsync(f.fileno())
 
 
-def _append_records(path: Path, records: Sequence[dict]) -> None:
-    with path.open("a") as f:
-        for rec in records:
-            f.write(json.dumps(rec, sort_keys=True) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-
-
 def _save_paths(path: Path, seeds: Sequence[int], paths: list) -> None:
     arrays = {}
     for seed, episodes in zip(seeds, paths, strict=True):
@@ -177,8 +170,7 @@ def _finite_or_none(x) -> float | None:
 
 def read_records(out: str | os.PathLike) -> list[dict]:
     """All records of a run folder."""
-    with (Path(out) / RECORDS_FILE).open() as f:
-        return [json.loads(line) for line in f if line.strip()]
+    return read_jsonl(Path(out) / RECORDS_FILE)
 
 
 def train(
@@ -229,7 +221,7 @@ def _train_locked(cfg: IQLConfig, data: OfflineData, seeds: list[int], out: Path
         _truncate_records(records_path, meta["records_offset"])
         if not records_path.exists() or records_path.stat().st_size < meta["records_offset"]:
             raise ValueError(f"{records_path} is shorter than its checkpoint says")
-        _append_records(records_path, meta["records"])  # in case the crash came before
+        append_jsonl(records_path, meta["records"])  # in case the crash came before
         clock, step = _Clock(meta["wall_s"], meta["cpu_s"]), int(meta["step"])
     if status == "done":
         return summarize(read_records(out), seeds)
@@ -266,7 +258,7 @@ def _train_locked(cfg: IQLConfig, data: OfflineData, seeds: list[int], out: Path
         offset = records_path.stat().st_size if records_path.exists() else 0
         meta = {"step": at, "records_offset": offset, "records": records, **spent}
         checkpoint.save(ckpt_path, jax.device_get(states), meta)
-        _append_records(records_path, records)
+        append_jsonl(records_path, records)
         bar.set_postfix(step=at, norm_return=f"{np.mean(result.normalized):.3f}")
 
     bar = tqdm(total=cfg.steps, initial=step, disable=not progress, unit="step",

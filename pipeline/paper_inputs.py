@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from env.atomic import atomic_open
+from env.evaluation import read_jsonl
 from pipeline.profiles import PROFILES_FILE, load_profile, seed_list
 from pipeline.report import latex_escape, results_dir
 
@@ -138,8 +139,7 @@ def profile_values(profile: dict) -> list[str]:
 def iql_speed_values(run: Path, paper: dict) -> list[str]:
     """Measured OTR+IQL speed (seed-steps per wall second, evaluations included) and the
     hours the paper profile's IQL budget would take at that speed on the same machine."""
-    records = [json.loads(line) for line in (run / "results.jsonl").read_text().splitlines()
-               if line.strip()]
+    records = read_jsonl(run / "results.jsonl")
     last = max(records, key=lambda r: r["step"])
     seeds = len({r["seed"] for r in records})
     rate = last["step"] * seeds / last["wall_s"]
