@@ -25,9 +25,14 @@ _TABLE = re.compile(r"\\resulttable\{([^}]+)\}")
 _GENERATED = re.compile(r"\\generated\{([^}]+)\}")
 
 
+def strip_comments(tex: str) -> str:
+    """LaTeX source without its % comments."""
+    return re.sub(r"(?<!\\)%.*", "", tex)
+
+
 def named_files(tex: str, results: Path) -> list[Path]:
     """The figure, table and generated files that `tex` includes, under `results`."""
-    tex = re.sub(r"(?<!\\)%.*", "", tex)  # drop comments
+    tex = strip_comments(tex)
     files = [results / "figures" / name for name in _FIGURE.findall(tex)]
     files += [results / "tables" / f"{name}.tex" for name in _TABLE.findall(tex)]
     files += [results / "paper" / name for name in _GENERATED.findall(tex)]

@@ -5,7 +5,7 @@ import re
 import pytest
 
 from pipeline import paper_check, paper_inputs
-from pipeline.paper_check import REPORT_TEX, named_files, problems
+from pipeline.paper_check import REPORT_TEX, named_files, problems, strip_comments
 from pipeline.report import ROOT, latex_escape
 
 
@@ -164,7 +164,7 @@ def test_every_value_the_report_uses_is_generated():
     """Each \\val{key}{field} of report.tex is defined in the committed standard inputs."""
     values = (ROOT / "results" / "standard" / "paper" / "values.tex").read_text()
     defined = set(re.findall(r"csname val@([^@]+)@([^\\]+)\\endcsname", values))
-    tex = re.sub(r"(?<!\\)%.*", "", REPORT_TEX.read_text())  # comments may name \\val
+    tex = strip_comments(REPORT_TEX.read_text())  # comments may name \\val
     used = set(re.findall(r"\\val\{([^}]+)\}\{([^}]+)\}", tex))
     assert used and used <= defined, sorted(used - defined)
 
