@@ -18,7 +18,7 @@ import torch
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from baselines.run_state import STATE, read_state
-from env.atomic import atomic_open, save_json
+from infra.atomic import atomic_open, save_json
 
 
 def _tag(step: int) -> str:

@@ -16,8 +16,8 @@ import numpy as np
 from baselines.config import METHODS, RunConfig
 from baselines.reference import REFERENCE_POLICIES
 from baselines.run_state import SettingsMismatch, check_runs
-from env.cli import OneLineParser, fail, positive_int
-from env.seeds import parse_seed_list
+from infra.cli import OneLineParser, fail, positive_int, run_cli
+from infra.seeds import parse_seed_list
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -149,7 +149,7 @@ def _speed(args: argparse.Namespace) -> int:
             f"load average {result['loadavg_1min_before']:.2f}"
         )
     if args.out is not None:
-        from env.atomic import save_json
+        from infra.atomic import save_json
 
         save_json(args.out, results)
         print(f"wrote {args.out}")
@@ -157,6 +157,10 @@ def _speed(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    return run_cli(_main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     handlers = {"train": _train, "reference": _reference, "speed": _speed}
     return handlers[args.command](args)

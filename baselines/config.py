@@ -178,3 +178,13 @@ def to_dict(config: Hyperparameters | RunConfig) -> dict[str, Any]:
     return {
         k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(config).items()
     }
+
+
+def sb3_machine_info() -> dict[str, object]:
+    """The machine and the library versions an SB3 run used."""
+    import torch
+
+    from infra.machine import machine_info
+
+    return machine_info(("torch", "stable-baselines3", "gymnasium", "numpy"), device="cpu",
+                        torch_threads=torch.get_num_threads())

@@ -12,10 +12,10 @@ import time
 from pathlib import Path
 
 from baselines.evaluation import evaluate, per_observation
-from env.atomic import atomic_open
 from env.evaluation import eval_record
 from env.record import reference_policy
 from env.task import TaskConfig
+from infra.atomic import atomic_open
 
 REFERENCE_POLICIES = ("zero", "random", "expert")
 

@@ -24,12 +24,14 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from baselines import checkpoint
 from baselines.config import Hyperparameters, RunConfig, default_hyperparameters
+from baselines.config import sb3_machine_info as machine_info
 from baselines.evaluation import evaluate, sb3_policy
 from baselines.run_state import RunPaths, read_state, run_settings, run_status
-from baselines.timing import Clock, machine_info
 from baselines.training_env import make_vec_env
-from env.atomic import save_json
-from env.evaluation import append_jsonl, eval_record, read_jsonl
+from env.evaluation import eval_record
+from infra.atomic import save_json
+from infra.jsonl import append_jsonl, read_jsonl
+from infra.timing import Clock
 
 ALGORITHMS: dict[str, type[OffPolicyAlgorithm]] = {"sac": SAC, "ddpg": DDPG}
 Progress = Callable[[str], None]

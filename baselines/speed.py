@@ -9,8 +9,8 @@ import time
 import torch
 
 from baselines.config import Hyperparameters, RunConfig, default_hyperparameters
+from baselines.config import sb3_machine_info as machine_info
 from baselines.sb3_runs import build_model
-from baselines.timing import machine_info
 
 
 def measure_speed(

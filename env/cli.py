@@ -2,48 +2,10 @@
 
 from __future__ import annotations
 
-import argparse
-import sys
 from pathlib import Path
 
 from env.task import TaskConfig
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line on stderr and exit code 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        print(f"error: {message}", file=sys.stderr)
-        raise SystemExit(2)
-
-
-def fail(message: str) -> None:
-    """Print a one-line error and exit with status 1."""
-    print(f"error: {message}", file=sys.stderr)
-    raise SystemExit(1)
-
-
-def _int_at_least(text: str, low: int, high: int | None = None, what: str = "value") -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < low or (high is not None and value > high):
-        bounds = f"in [{low}, {high}]" if high is not None else f">= {low}"
-        raise argparse.ArgumentTypeError(f"{what} must be {bounds}, got {value}")
-    return value
-
-
-def positive_int(text: str) -> int:
-    return _int_at_least(text, 1)
-
-
-def non_negative_int(text: str) -> int:
-    return _int_at_least(text, 0)
-
-
-def seed_int(text: str) -> int:
-    return _int_at_least(text, 0, 999, "seed")
+from infra.cli import OneLineParser, fail, non_negative_int, positive_int, run_cli, seed_int
 
 
 def build_parser() -> OneLineParser:
@@ -78,12 +40,16 @@ def build_parser() -> OneLineParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    return run_cli(_main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "subset":
         import numpy as np
 
-        from env.atomic import save_npz
         from env.collect import best_episodes
+        from infra.atomic import save_npz
 
         if not args.data.is_file():
             fail(f"--data {args.data} does not exist")

@@ -9,12 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
-from env.atomic import save_json, save_npz
 from env.batched import BatchedActiveTrack
 from env.behaviour import MIXTURE, BehaviourPolicy, BehaviourSpec
 from env.expert import ExpertConfig, expert_action
 from env.seeds import expert_seeds, unlabeled_seeds
 from env.task import OBS_NAMES, TaskConfig
+from infra.atomic import save_json, save_npz
 
 DATASET_KEYS = (
     "observations",

@@ -7,27 +7,23 @@ together in one `BatchedActiveTrack`. Results are written as JSON lines, one rec
 
 from __future__ import annotations
 
-import json
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from env.batched import BatchedActiveTrack
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig
+from infra.jsonl import jsonable
 
 SCHEMA_VERSION = 1
 Policy = Callable[[np.ndarray], np.ndarray]
 
 __all__ = [
     "RolloutResult",
-    "append_jsonl",
     "eval_record",
     "evaluation_seeds",
-    "read_jsonl",
     "rollout_batch",
 ]
 
@@ -131,34 +127,5 @@ def eval_record(
         "normalized_returns": [r / max_steps for r in returns],
     }
     for key, value in extra.items():
-        record[key] = _jsonable(value)
+        record[key] = jsonable(value)
     return record
-
-
-def _jsonable(value: object) -> object:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    return value
-
-
-def append_jsonl(path: str | Path, records: Sequence[dict]) -> None:
-    """Append records to a JSON-lines file (flushed and fsynced)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a") as handle:
-        for record in records:
-            handle.write(json.dumps(record, sort_keys=True) + "\n")
-        handle.flush()
-        os.fsync(handle.fileno())
-
-
-def read_jsonl(path: str | Path) -> list[dict]:
-    """Read every record of a JSON-lines file."""
-    with Path(path).open() as handle:
-        return [json.loads(line) for line in handle if line.strip()]

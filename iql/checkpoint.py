@@ -9,7 +9,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from env.atomic import atomic_open
+from infra.atomic import atomic_open
 
 _META = "__meta__"
 

@@ -8,17 +8,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from env.seeds import parse_seed_list
+from infra.cli import InputError, OneLineParser, UsageError, run_cli
+from infra.seeds import parse_seed_list
 from iql.config import VARIANTS, IQLConfig
-
-
-class UsageError(Exception):
-    """A bad command-line argument (reported on one line, exit status 2)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line instead of usage + message
-        raise UsageError(message)
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -45,8 +37,8 @@ def parse_dims(text: str) -> tuple[int, ...]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m iql", description="Offline IQL on ActiveTrack data.")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = OneLineParser(prog="python -m iql", description="Offline IQL on ActiveTrack data.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     d = IQLConfig()
     t = sub.add_parser("train", help="train N seeds in one vectorised program")
     t.add_argument("--dataset", required=True, help="offline .npz data set")
@@ -108,7 +100,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     try:
         data = data_mod.load_dataset(args.dataset, cfg.variant, cfg.reward_scale)
     except ValueError as exc:
-        raise UsageError(str(exc)) from None
+        raise InputError(str(exc)) from None
     settings = train_mod.run_settings(cfg, seeds, data, args.dataset)
     try:
         status = train_mod.run_status(args.out, settings)
@@ -144,18 +136,18 @@ def cmd_record(args: argparse.Namespace) -> int:
     try:
         record.record_run(args.run, args.out_dir, args.seed, args.episodes, args.image_size)
     except (ValueError, OSError) as exc:
-        raise UsageError(str(exc)) from None
+        raise InputError(str(exc)) from None
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    try:
-        args = build_parser().parse_args(argv)
-        if args.command == "train":
-            return cmd_train(args)
-        if args.command == "record":
-            return cmd_record(args)
-        raise UsageError(f"unknown command {args.command!r}")
-    except UsageError as exc:
-        print(f"python -m iql: error: {exc}", file=sys.stderr)
-        return 2
+    return run_cli(_main, argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "train":
+        return cmd_train(args)
+    if args.command == "record":
+        return cmd_record(args)
+    raise UsageError(f"unknown command {args.command!r}")

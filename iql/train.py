@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from env.evaluation import append_jsonl, read_jsonl
+from infra.jsonl import append_jsonl, read_jsonl
 from iql import checkpoint, learner
 from iql.config import IQLConfig
 from iql.data import OfflineData

@@ -20,7 +20,8 @@ from env.batched import BatchedActiveTrack
 from env.scene import SceneRenderer
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig, reward
-from pipeline.report import data_dir, save_figure, save_table
+from infra.paths import data_dir
+from pipeline.report import save_figure, save_table
 
 task = TaskConfig()
 seed = int(evaluation_seeds(0, 1)[0])

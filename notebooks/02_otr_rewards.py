@@ -17,10 +17,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy import stats
 
+from infra.paths import data_dir, results_dir
 from otr.costs import cosine
 from otr.problem import make_problem
 from otr.sinkhorn import Sinkhorn, coupling
-from pipeline.report import data_dir, results_dir, save_figure, save_table
+from pipeline.report import save_figure, save_table
 
 data = np.load(data_dir(profile) / "labels_10.npz")
 experts = np.load(data_dir(profile) / "experts.npz")

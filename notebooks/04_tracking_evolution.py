@@ -16,11 +16,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from env.evaluation import read_jsonl, rollout_batch
+from env.evaluation import rollout_batch
 from env.expert import ExpertConfig, expert_action
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig
-from pipeline.report import results_dir, save_figure
+from infra.jsonl import read_jsonl
+from infra.paths import results_dir
+from pipeline.report import save_figure
 
 summary = json.loads((results_dir(profile) / "summary.json").read_text())
 run_dir = results_dir(profile) / summary["groups"]["otr10"]["dir"]

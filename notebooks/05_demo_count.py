@@ -13,7 +13,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from pipeline.report import results_dir, save_figure, save_table
+from infra.paths import results_dir
+from pipeline.report import save_figure, save_table
 from pipeline.stats import difference_ci
 
 summary = json.loads((results_dir(profile) / "summary.json").read_text())

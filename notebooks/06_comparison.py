@@ -9,7 +9,8 @@ profile = "smoke"
 # %%
 import json
 
-from pipeline.report import results_dir, save_table
+from infra.paths import results_dir
+from pipeline.report import save_table
 
 summary = json.loads((results_dir(profile) / "summary.json").read_text())
 PAPER = {"otr10": "0.81 ± 0.08 (250k steps)", "sac": "0.79 ± 0.08 (100k, cited)",

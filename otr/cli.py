@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import sys
 import time
 import warnings
 from collections.abc import Sequence
@@ -14,14 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from env.cli import OneLineParser
+from infra.cli import OneLineParser, run_cli
 from otr import io
 from otr.config import OTRConfig
 from otr.labelling import default_chunk_size, default_workers, label_dataset, memory_bound_bytes
 from otr.validation import InputError
 
-EXIT_INPUT = 1
-EXIT_USAGE = 2
 ADDED_KEYS = ("rewards", "expert_index", "episode_index", "expert_scores")
 
 
@@ -184,15 +181,14 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    return run_cli(_main, argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        if args.command == "label":
-            sidecar = label(args)
-            print(f"wrote {args.out} and {io.sidecar_path(args.out)} "
-                  f"({sidecar['n_episodes']} episodes, "
-                  f"{sidecar['timing_s']['label']:.2f} s labelling)")
-    except InputError as exc:
-        message = " ".join(str(exc).split())
-        sys.stderr.write(f"error: {message}\n")
-        return EXIT_INPUT
+    if args.command == "label":
+        sidecar = label(args)
+        print(f"wrote {args.out} and {io.sidecar_path(args.out)} "
+              f"({sidecar['n_episodes']} episodes, "
+              f"{sidecar['timing_s']['label']:.2f} s labelling)")
     return 0

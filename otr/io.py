@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from env.atomic import atomic_open
+from infra.atomic import atomic_open
 from otr.validation import InputError
 
 REQUIRED_KEYS = ("observations", "episode_ids")

@@ -6,9 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-
-class InputError(ValueError):
-    """Bad user input; the message is one line naming the problem."""
+from infra.cli import InputError
 
 
 def check_trajectories(trajs: Sequence[np.ndarray], name: str) -> int:

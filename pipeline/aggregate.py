@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from env.evaluation import read_jsonl
+from infra.jsonl import read_jsonl
 from pipeline.stats import iqm, summarise
 
 

@@ -13,7 +13,7 @@ import sys
 import tomllib
 from pathlib import Path
 
-from pipeline.report import ROOT, results_dir
+from infra.paths import ROOT, results_dir
 
 TOLERANCES = ROOT / "results" / "tolerances.toml"
 DETERMINISTIC_GROUPS = ("zero", "random", "expert")

@@ -9,8 +9,8 @@ import tomllib
 
 import numpy as np
 
-from env.atomic import atomic_open, save_json
-from pipeline.report import ROOT, results_dir
+from infra.atomic import atomic_open, save_json
+from infra.paths import ROOT, results_dir
 from pipeline.stats import bootstrap_ci, difference_ci
 
 CLAIMS_FILE = ROOT / "paper" / "claims.toml"

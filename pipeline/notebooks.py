@@ -11,7 +11,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from pipeline.report import ROOT, results_dir
+from infra.paths import ROOT, results_dir
 
 
 def execute(source: Path, profile: str) -> Path:

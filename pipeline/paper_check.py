@@ -12,7 +12,7 @@ import re
 import sys
 from pathlib import Path
 
-from pipeline.report import ROOT, results_dir
+from infra.paths import ROOT, results_dir
 
 REPORT_TEX = ROOT / "paper" / "report.tex"
 _UNDEFINED = re.compile(r"(Reference|Citation)\s+`([^']+)'\s+on\s+page\s+\d+\s+undefined"

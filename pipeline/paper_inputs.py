@@ -23,10 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from env.atomic import atomic_open
-from env.evaluation import read_jsonl
+from infra.atomic import atomic_open
+from infra.jsonl import read_jsonl
+from infra.paths import results_dir
 from pipeline.profiles import PROFILES_FILE, load_profile, seed_list
-from pipeline.report import latex_escape, results_dir
+from pipeline.report import latex_escape
 
 GROUP_FIELDS = ("mean", "std", "ci", "iqm", "seeds", "steps", "full", "length")
 VERDICT_MACROS = {"holds": r"\holds", "does not hold": r"\fails", "inconclusive": r"\unsure"}

@@ -11,8 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from env.atomic import atomic_open
-from pipeline.report import ROOT, results_dir
+from infra.atomic import atomic_open
+from infra.paths import ROOT, results_dir
 
 README = ROOT / "README.md"
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"

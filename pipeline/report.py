@@ -5,19 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from env.atomic import atomic_open
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def results_dir(profile: str) -> Path:
-    """results/<profile>/ of the repository."""
-    return ROOT / "results" / profile
-
-
-def data_dir(profile: str) -> Path:
-    """data/<profile>/ (generated, not committed)."""
-    return ROOT / "data" / profile
+from infra.atomic import atomic_open
+from infra.paths import results_dir
 
 
 def save_figure(fig, profile: str, name: str) -> list[Path]:

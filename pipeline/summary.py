@@ -7,9 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from env.atomic import save_json
+from infra.atomic import save_json
+from infra.paths import results_dir
 from pipeline.aggregate import group_summary, load_group
-from pipeline.report import results_dir
 
 # group name -> directory under results/<profile>/runs/ holding its *.jsonl records
 GROUPS = {

@@ -11,7 +11,7 @@ import pytest
 
 from baselines.cli import main, parse_seeds
 from baselines.speed import measure_speed
-from env.evaluation import read_jsonl
+from infra.jsonl import read_jsonl
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -55,9 +55,7 @@ TRAIN = ["train", "sac", "--seeds", "0-1", "--steps", "100", "--eval-every", "50
 def test_bad_arguments_fail_in_one_line_and_write_nothing(tmp_path, capsys, argv):
     (tmp_path / "FILE").write_text("not a directory\n")
     argv = [str(tmp_path / a) if a in ("OUT", "FILE") else a for a in argv]
-    with pytest.raises(SystemExit) as exit_info:
-        main(argv)
-    assert exit_info.value.code != 0
+    assert main(argv) != 0
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and "\n" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]
@@ -76,10 +74,9 @@ def test_cli_trains_two_seeds_in_two_processes_then_skips_them(tmp_path, capfd):
     assert main(argv) == 0
     assert capfd.readouterr().out.count("skipped") == 2
     # Other settings on the same output: refused in one line.
-    with pytest.raises(SystemExit) as exit_info:
-        main([*argv, "--eval-every", "25"])
+    code = main([*argv, "--eval-every", "25"])
     err = capfd.readouterr().err.strip()
-    assert exit_info.value.code == 1 and "\n" not in err and "other settings" in err
+    assert code == 1 and "\n" not in err and "other settings" in err
 
 
 def test_module_entry_point_reports_bad_arguments():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from baselines.reference import reference_record, write_reference
-from env.evaluation import read_jsonl
 from env.task import TaskConfig
+from infra.jsonl import read_jsonl
 
 TASK = TaskConfig(max_steps=60)
 

@@ -9,7 +9,7 @@ import pytest
 
 from baselines.run_state import RunPaths, SettingsMismatch, check_runs
 from baselines.sb3_runs import train_run
-from env.evaluation import read_jsonl
+from infra.jsonl import read_jsonl
 
 
 class Interrupted(Exception):

@@ -11,8 +11,8 @@ from baselines.evaluation import evaluate, sb3_policy
 from baselines.run_state import RunPaths
 from baselines.sb3_runs import build_model, train_run
 from env import ActiveTrackEnv
-from env.evaluation import read_jsonl
 from env.seeds import evaluation_seeds
+from infra.jsonl import read_jsonl
 
 SCHEMA_KEYS = {"schema", "method", "seed", "step", "returns", "lengths", "normalized_returns"}
 

@@ -4,9 +4,10 @@ import json
 
 import numpy as np
 
-from env.evaluation import append_jsonl, eval_record, read_jsonl, rollout_batch
+from env.evaluation import eval_record, rollout_batch
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig
+from infra.jsonl import append_jsonl, read_jsonl
 
 TASK = TaskConfig(max_steps=50)
 

@@ -61,7 +61,7 @@ def test_variant_needing_a_missing_field(tmp_path, capsys):
     dataset = write_npz(tmp_path / "unlabelled.npz", synthetic_arrays(n_episodes=2, length=3),
                         drop=("rewards",))
     code, err = _run(capsys, *_base(dataset, tmp_path / "out"))
-    assert code == 2 and "lacks field(s) ['rewards']" in err and len(err.splitlines()) == 1
+    assert code == 1 and "lacks field(s) ['rewards']" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "out").exists()
 
 

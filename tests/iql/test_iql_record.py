@@ -52,13 +52,13 @@ def test_single_policy_matches_the_vectorised_policy(run):
                            record.single_policy(actors, 0)(obs[0, 0]))
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--seed", "1"], "seed 1 is not one of the run's seeds"),
-    (["--episodes", "0"], "--episodes must be in"),
+@pytest.mark.parametrize("argv, message, code", [
+    (["--seed", "1"], "seed 1 is not one of the run's seeds", 1),  # checked against the run
+    (["--episodes", "0"], "--episodes must be in", 2),
 ])
-def test_record_cli_rejects_bad_arguments(run, tmp_path, capsys, argv, message):
+def test_record_cli_rejects_bad_arguments(run, tmp_path, capsys, argv, message, code):
     out = tmp_path / "rrd"
-    assert main(["record", "--run", str(run), "--out-dir", str(out), *argv]) == 2
+    assert main(["record", "--run", str(run), "--out-dir", str(out), *argv]) == code
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err
     assert not out.exists() or not any(out.iterdir())

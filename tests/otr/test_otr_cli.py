@@ -176,10 +176,7 @@ def test_bad_expert_file_and_paths(files: dict[str, Path], capsys, tmp_path: Pat
      (["--cost", "l1"], "invalid choice"), (["--alpha", "x"], "invalid float")],
 )
 def test_bad_options_fail_cleanly(files: dict[str, Path], capsys, extra, needle) -> None:
-    with pytest.raises(SystemExit) as exc:
-        code = cli.main(_args(files, *extra))
-        raise SystemExit(code)
-    _assert_failed(int(exc.value.code), files, capsys, needle)
+    _assert_failed(cli.main(_args(files, *extra)), files, capsys, needle)
 
 
 def test_use_actions_requires_actions(files: dict[str, Path], capsys) -> None:

@@ -4,9 +4,10 @@ import re
 
 import pytest
 
+from infra.paths import ROOT
 from pipeline import paper_check, paper_inputs
 from pipeline.paper_check import REPORT_TEX, named_files, problems, strip_comments
-from pipeline.report import ROOT, latex_escape
+from pipeline.report import latex_escape
 
 
 def test_entry_defines_a_lookup_value():

@@ -7,7 +7,8 @@ import tomllib
 import numpy as np
 import pytest
 
-from env.evaluation import append_jsonl, eval_record
+from env.evaluation import eval_record
+from infra.jsonl import append_jsonl
 from pipeline.aggregate import group_summary, load_group
 from pipeline.check import TOLERANCES, compare
 from pipeline.claims import FAILS, HOLDS, UNSURE, judge

@@ -1,14 +1,10 @@
-"""Wall-clock and CPU accounting of a run, and a description of the machine it ran on."""
+"""Wall-clock and CPU accounting of a run, carried over its sessions."""
 
 from __future__ import annotations
 
-import os
-import platform
-import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
 
 PHASES = ("train_s", "eval_s", "checkpoint_s")
 
@@ -46,33 +42,3 @@ class Clock:
         }
         totals = {k: round(self._base[k] + now[k], 3) for k in self._base}
         return {**totals, "sessions": self.sessions}
-
-
-def cpu_model() -> str:
-    """The CPU's model name as the OS reports it."""
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.exists():
-        for line in cpuinfo.read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    return platform.processor() or platform.machine()
-
-
-def machine_info() -> dict[str, object]:
-    """Device, CPU, core count and library versions, for the record of a run."""
-    import gymnasium
-    import numpy
-    import stable_baselines3
-    import torch
-
-    return {
-        "device": "cpu",
-        "cpu": cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "torch_threads": torch.get_num_threads(),
-        "python": sys.version.split()[0],
-        "torch": torch.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "gymnasium": gymnasium.__version__,
-        "numpy": numpy.__version__,
-    }

@@ -1,0 +1,42 @@
+"""A description of the machine and library versions a run used, for its provenance."""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+from collections.abc import Sequence
+from importlib import metadata
+from pathlib import Path
+
+
+def cpu_model() -> str:
+    """The CPU's model name as the OS reports it."""
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    return platform.processor() or platform.machine()
+
+
+def package_versions(names: Sequence[str]) -> dict[str, str]:
+    """Installed versions of the named distributions ("absent" for those not installed)."""
+    versions = {}
+    for name in names:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "absent"
+    return versions
+
+
+def machine_info(packages: Sequence[str] = ("numpy",), **extra: object) -> dict[str, object]:
+    """CPU, core count, Python and the versions of `packages`, plus `extra` fields."""
+    return {
+        "cpu": cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "python": sys.version.split()[0],
+        **package_versions(packages),
+        **extra,
+    }

@@ -1,0 +1,22 @@
+"""Where things live in the repository: the results tree, generated data, stored references."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def results_dir(profile: str) -> Path:
+    """results/<profile>/ of the repository."""
+    return ROOT / "results" / profile
+
+
+def data_dir(profile: str) -> Path:
+    """data/<profile>/ (generated, not committed)."""
+    return ROOT / "data" / profile
+
+
+def stored_dir(profile: str) -> Path:
+    """Where the accepted results of a profile are kept (committed)."""
+    return ROOT / "results" / "stored" / profile
