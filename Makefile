@@ -76,18 +76,26 @@ clean:
 	rm -rf data build .pytest_cache .ruff_cache
 
 # ---------------------------------------------------------------------------------------
-# The pipeline: data -> OTR labels -> IQL runs -> baselines -> summary -> notebooks -> claims.
-# Every stage is a file target under data/$(P) (not committed) or results/$(P) (committed).
+# The pipeline: data -> OTR labels -> runs -> summary -> notebooks -> claims.
+# Its stages follow from experiments.toml (the grid) and profiles.toml (budgets):
+# pipeline/grid.py writes their rules into build/grid/$(P).mk, with one command file per
+# stage, rewritten only when that stage's command changes. Run stages finish with an
+# untracked stamp under build/stamps/$(P)/, so a fresh clone reruns every stage; a run
+# interrupted in this checkout resumes from its checkpoint.
 
-PACKAGE_SOURCES = $(wildcard env/*.py) pyproject.toml profiles.toml
-OTR_SOURCES = $(wildcard otr/*.py)
-IQL_SOURCES = $(filter-out iql/record.py,$(wildcard iql/*.py))
-BASELINE_SOURCES = $(wildcard baselines/*.py)
+GRID_MK := build/grid/$(P).mk
+$(GRID_MK): experiments.toml profiles.toml pipeline/grid.py pipeline/profiles.py
+	$(PYTHON_BASE) -m pipeline.grid makefile --profile $(P) --out $@
+ifeq ($(filter help setup unit lint clean tex,$(MAKECMDGOALS)),)
+ifneq ($(MAKECMDGOALS),)
+include $(GRID_MK)
+endif
+endif
+
 NOTEBOOKS = $(sort $(wildcard notebooks/[0-9][0-9]_*.py))
 NOTEBOOK_OUTPUTS = $(patsubst notebooks/%.py,$(R)/notebooks/%.ipynb,$(NOTEBOOKS))
-RUN_STAMPS = $(R)/runs/iql-otr10/.done $(R)/runs/iql-otr1/.done \
-	$(R)/runs/iql-true-reward/.done $(R)/runs/bc/.done \
-	$(R)/runs/baselines/sac/.done $(R)/runs/baselines/ddpg/.done $(R)/runs/reference/.done
+SUMMARY_SOURCES = pipeline/summary.py pipeline/aggregate.py pipeline/stats.py pipeline/grid.py \
+	$(wildcard infra/*.py)
 
 ifneq ($(filter reproduce,$(MAKECMDGOALS)),)
 $(info profile $(P): $(call prof,description))
@@ -101,62 +109,10 @@ reproduce: $(R)/claims.md $(NOTEBOOK_OUTPUTS)
 	@if [ -f results/stored/$(P)/summary.json ]; then $(PY) -m pipeline.check --profile $(P); \
 	else echo "no stored results for profile $(P): nothing to check against"; fi
 
-$(D)/experts.npz $(D)/unlabeled.npz &: $(PACKAGE_SOURCES) | setup
-	$(PY) -m env collect --out $(D) --seed $(call prof,data_seed) \
-		--experts $(call prof,experts) --unlabeled $(call prof,unlabeled)
-	mkdir -p $(R)/data && cp $(D)/experts.json $(D)/unlabeled.json $(R)/data/
-
-$(D)/experts_1.npz: $(D)/experts.npz
-	$(PY) -m env subset --data $< --best 1 --out $@
-
-$(D)/labels_10.npz: $(D)/experts.npz $(D)/unlabeled.npz $(OTR_SOURCES)
-	$(PY) -m otr label --experts $(D)/experts.npz --dataset $(D)/unlabeled.npz --out $@
-	mkdir -p $(R) && cp $(D)/labels_10.json $(R)/otr_labels_10.json
-
-$(D)/labels_1.npz: $(D)/experts_1.npz $(D)/unlabeled.npz $(OTR_SOURCES)
-	$(PY) -m otr label --experts $(D)/experts_1.npz --dataset $(D)/unlabeled.npz --out $@
-	mkdir -p $(R) && cp $(D)/labels_1.json $(R)/otr_labels_1.json
-
-# A run whose stamp exists but is out of date starts afresh; a run without a stamp (never
-# finished, e.g. interrupted) resumes from its checkpoint.
-FRESH = if [ -f $@ ]; then rm -rf $(@D); fi
-IQL_TRAIN = $(PY) -m iql train --eval-episodes $(call prof,eval_episodes) --no-progress
-
-$(R)/runs/iql-otr10/.done: $(D)/labels_10.npz $(IQL_SOURCES)
-	$(FRESH); $(IQL_TRAIN) --dataset $< --variant iql --seeds $(call prof,iql_seeds) \
-		--steps $(call prof,iql_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
-	touch $@
-
-$(R)/runs/iql-otr1/.done: $(D)/labels_1.npz $(IQL_SOURCES)
-	$(FRESH); $(IQL_TRAIN) --dataset $< --variant iql --seeds $(call prof,iql_seeds) \
-		--steps $(call prof,iql_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
-	touch $@
-
-$(R)/runs/iql-true-reward/.done: $(D)/labels_10.npz $(IQL_SOURCES)
-	$(FRESH); $(IQL_TRAIN) --dataset $< --variant true-reward --seeds $(call prof,variant_seeds) \
-		--steps $(call prof,variant_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
-	touch $@
-
-$(R)/runs/bc/.done: $(D)/labels_10.npz $(IQL_SOURCES)
-	$(FRESH); $(IQL_TRAIN) --dataset $< --variant bc --seeds $(call prof,variant_seeds) \
-		--steps $(call prof,variant_steps) --eval-every $(call prof,iql_eval_every) --out $(@D)
-	touch $@
-
-$(R)/runs/baselines/%/.done: $(BASELINE_SOURCES) $(PACKAGE_SOURCES) | setup
-	$(FRESH); $(PY) -m baselines train $* --seeds $(call prof,baseline_seeds) \
-		--steps $(call prof,baseline_steps) --eval-every $(call prof,baseline_eval_every) \
-		--eval-episodes $(call prof,eval_episodes) --out $(R)/runs/baselines
-	touch $@
-
-$(R)/runs/reference/.done: $(BASELINE_SOURCES) $(PACKAGE_SOURCES) | setup
-	$(FRESH); $(PY) -m baselines reference zero random expert --seeds $(call prof,reference_seeds) \
-		--out $(@D)
-	touch $@
-
-$(R)/summary.json: $(RUN_STAMPS) $(wildcard pipeline/*.py)
+$(R)/summary.json: $(GRID_RUN_STAMPS) $(GRID_SUMMARY_CMD) $(SUMMARY_SOURCES)
 	$(PY) -m pipeline.summary --profile $(P)
 
-$(R)/claims.md: $(R)/summary.json paper/claims.toml pipeline/claims.py
+$(R)/claims.md: $(R)/summary.json paper/claims.toml pipeline/claims.py pipeline/stats.py
 	$(PY) -m pipeline.claims --profile $(P) > /dev/null
 
 $(R)/notebooks/%.ipynb: notebooks/%.py $(R)/summary.json pipeline/report.py
@@ -172,12 +128,12 @@ store: setup
 # Rerun recordings (not committed): the expert and OTR+IQL (10 demos, seed 0) at the first,
 # middle and last evaluation, on the first three evaluation episodes of seed 0.
 REC_EPISODES = 0 1 2
-recordings: $(R)/runs/iql-otr10/.done | setup
+recordings: build/stamps/$(P)/otr10.done | setup
 	for j in $(REC_EPISODES); do \
 		$(PY) -m env record --policy expert --run-seed 0 --eval-episode $$j \
 			--out recordings/$(P)/expert/seed0_ep$$j.rrd; done
-	$(PY) -m iql record --run $(R)/runs/iql-otr10 --seed 0 --episodes 3 \
-		--out-dir recordings/$(P)/iql-otr10
+	$(PY) -m iql record --run $(R)/runs/otr10 --seed 0 --episodes 3 \
+		--out-dir recordings/$(P)/otr10
 
 # ---------------------------------------------------------------------------------------
 # The report: paper/report.tex with numbers and tables generated from results/$(P).

@@ -20,7 +20,8 @@ from env.batched import BatchedActiveTrack
 from env.scene import SceneRenderer
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig, reward
-from infra.paths import data_dir
+from infra.paths import results_dir
+from pipeline.grid import load_grid
 from pipeline.report import save_figure, save_table
 
 task = TaskConfig()
@@ -77,8 +78,10 @@ scenario_rows
 # Normalised return (return / 500) of every expert demonstration and unlabeled trajectory.
 
 # %%
-experts = json.loads((data_dir(profile) / "experts.json").read_text())
-unlabeled = json.loads((data_dir(profile) / "unlabeled.json").read_text())
+dataset = load_grid().group("otr10").dataset  # the headline group's dataset
+stored = results_dir(profile) / "datasets" / dataset
+experts = json.loads((stored / "experts.json").read_text())
+unlabeled = json.loads((stored / "unlabeled.json").read_text())
 names = [b["name"] for b in unlabeled["behaviour"]]
 groups = list(dict.fromkeys(names))
 scores = np.array(unlabeled["normalized_returns"])

@@ -21,11 +21,14 @@ from infra.paths import data_dir, results_dir
 from otr.costs import cosine
 from otr.problem import make_problem
 from otr.sinkhorn import Sinkhorn, coupling
+from pipeline.grid import load_grid
 from pipeline.report import save_figure, save_table
 
-data = np.load(data_dir(profile) / "labels_10.npz")
-experts = np.load(data_dir(profile) / "experts.npz")
-meta = json.loads((results_dir(profile) / "otr_labels_10.json").read_text())
+headline = load_grid().group("otr10")
+data = np.load(data_dir(profile) / headline.dataset / f"labels-{headline.labeller}.npz")
+experts = np.load(data_dir(profile) / headline.dataset / "experts.npz")
+meta = json.loads((results_dir(profile) / "labels" / headline.dataset
+                   / f"{headline.labeller}.json").read_text())
 ids, exp_ids = data["episode_ids"], experts["episode_ids"]
 
 # %% [markdown]

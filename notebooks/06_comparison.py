@@ -10,12 +10,13 @@ profile = "smoke"
 import json
 
 from infra.paths import results_dir
+from pipeline.grid import load_grid
 from pipeline.report import save_table
 
 summary = json.loads((results_dir(profile) / "summary.json").read_text())
 PAPER = {"otr10": "0.81 ± 0.08 (250k steps)", "sac": "0.79 ± 0.08 (100k, cited)",
          "ddpg": "0.67 ± 0.08 (100k, cited; 0.76 in text)"}
-ORDER = ["otr10", "otr1", "true_reward", "bc", "sac", "ddpg", "zero", "random", "expert"]
+ORDER = [g.name for g in load_grid().groups]  # experiments.toml order
 
 rows = []
 for name in ORDER:

@@ -34,9 +34,39 @@ class GroupResults:
         return self.normalized[:, -1]
 
 
+RECORD_FIELDS = ("seed", "step", "normalized_returns", "lengths")
+
+
+def _check_record(r: dict, where: str) -> None:
+    missing = [k for k in RECORD_FIELDS if k not in r]
+    if missing:
+        raise ValueError(f"{where}: record lacks {missing}")
+    values, lengths = r["normalized_returns"], r["lengths"]
+    if not isinstance(values, list) or not values or len(values) != len(lengths):
+        raise ValueError(f"{where}: normalized_returns and lengths must be equal, non-empty lists")
+    if any(not isinstance(v, int | float) or isinstance(v, bool) or not np.isfinite(v)
+           for v in values):
+        raise ValueError(f"{where}: normalized_returns holds a non-finite or non-numeric value")
+    if any(not isinstance(n, int) or n < 0 for n in lengths):
+        raise ValueError(f"{where}: lengths must be non-negative integers")
+
+
 def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupResults:
-    """Read every record under `directory`; a missing (seed, step) cell is an error."""
-    records = [r for path in sorted(Path(directory).rglob("*.jsonl")) for r in read_jsonl(path)]
+    """Read every record under `directory`. A missing (seed, step) cell, a record read twice
+    (in one file or two) or a malformed record is a ValueError naming the files."""
+    files = sorted(Path(directory).rglob("*.jsonl"))
+    records: list[dict] = []
+    origin: dict[tuple[int, int], str] = {}
+    for path in files:
+        for number, r in enumerate(read_jsonl(path), 1):
+            where = f"{path}:{number}"
+            _check_record(r, where)
+            key = (int(r["seed"]), int(r["step"]))
+            if key in origin:
+                raise ValueError(f"{name}: seed {key[0]} step {key[1]} recorded twice "
+                                 f"({origin[key]} and {where}); remove the stale file")
+            origin[key] = where
+            records.append(r)
     if not records:
         raise FileNotFoundError(f"no evaluation records under {directory}")
     seeds = sorted({r["seed"] for r in records})
@@ -44,13 +74,14 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupR
     shape = (len(seeds), len(steps))
     normalized, lengths, full = (np.full(shape, np.nan) for _ in range(3))
     wall: dict[int, float] = {}
-    episodes = 0
+    episodes = {len(r["lengths"]) for r in records}
+    if len(episodes) != 1:
+        raise ValueError(f"{name}: evaluations use different episode counts {sorted(episodes)}")
     for r in records:
         i, j = seeds.index(r["seed"]), steps.index(r["step"])
         normalized[i, j] = np.mean(r["normalized_returns"])
         lengths[i, j] = np.mean(r["lengths"])
         full[i, j] = np.mean(np.asarray(r["lengths"]) >= max_steps)
-        episodes = max(episodes, len(r["lengths"]))
         for key in ("wall_s", "wall_time_s", "wall_seconds"):
             if key in r:
                 wall[r["seed"]] = max(wall.get(r["seed"], 0.0), float(r[key]))
@@ -58,7 +89,7 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupR
         rows, cols = np.nonzero(np.isnan(normalized))
         missing = [(seeds[i], steps[j]) for i, j in zip(rows, cols, strict=True)]
         raise ValueError(f"{name}: missing evaluations (seed, step) {missing[:5]}")
-    return GroupResults(name, seeds, steps, normalized, lengths, full, episodes, wall)
+    return GroupResults(name, seeds, steps, normalized, lengths, full, episodes.pop(), wall)
 
 
 def curve_summary(group: GroupResults) -> dict[str, list[float]]:
@@ -89,5 +120,4 @@ def group_summary(group: GroupResults) -> dict:
         "curve_per_seed": group.normalized.tolist(),
         "final_length_mean": float(group.lengths[:, -1].mean()),
         "curve": curve_summary(group),
-        "wall_s_per_seed": group.wall_s,
     }

@@ -1,99 +1,196 @@
 """`make check`: compare a regenerated summary.json with the stored one, within tolerances.
 
-Tolerances come from results/tolerances.toml: tight for deterministic stages (datasets, OTR
-labels, reference policies), statistical for training (the stored 95 % CI, widened).
+Tolerances come from results/tolerances.toml. What is compared:
+
+* every group: its seeds, final step, evaluation steps and episodes per evaluation, exactly;
+* deterministic groups (reference policies) and the dataset returns: every number, tightly;
+* OTR labelling: every number of the stored labelling summary, within the OTR tolerance;
+* training groups: the final mean, IQM and full-length fraction, and the mean normalised
+  return and mean episode length (over 500) at every evaluation step, each within
+  ci_factor x the stored t-based 95 % half-width of that statistic + atol.
+
+Anything stored but absent from the regenerated summary fails, and so does a NaN or infinite
+number anywhere in either file. Per-seed values of training groups are not compared one by
+one (they are not expected to repeat across machines); their spread enters the allowances.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import sys
 import tomllib
-from pathlib import Path
+from collections.abc import Sequence
 
-from infra.paths import ROOT, results_dir
+from scipy import stats
+
+from infra.cli import InputError, OneLineParser, run_cli
+from infra.jsonl import non_finite_fields, read_json
+from infra.paths import ROOT, results_dir, stored_dir
 
 TOLERANCES = ROOT / "results" / "tolerances.toml"
-DETERMINISTIC_GROUPS = ("zero", "random", "expert")
+MAX_STEPS = 500
+EXACT_FIELDS = ("seeds", "final_step", "episodes_per_evaluation")
 
 
-def stored_dir(profile: str) -> Path:
-    """Where the accepted results of a profile are kept (committed)."""
-    return ROOT / "results" / "stored" / profile
+def half_width(values: Sequence[float]) -> float:
+    """t-based 95 % half-width of the mean of `values` (0 for fewer than two)."""
+    n = len(values)
+    if n < 2:
+        return 0.0
+    mean = sum(values) / n
+    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
+    return float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
+
+
+class Comparison:
+    """Failures collected while comparing a regenerated summary with the stored one."""
+
+    def __init__(self) -> None:
+        self.failures: list[str] = []
+        self.compared = 0
+
+    def close(self, name: str, a: float, b: float, rtol: float, atol: float) -> None:
+        self.compared += 1
+        if not (math.isfinite(a) and math.isfinite(b)):
+            self.failures.append(f"{name}: non-finite value (got {a}, stored {b})")
+        elif not math.isclose(a, b, rel_tol=rtol, abs_tol=atol):
+            self.failures.append(f"{name}: got {a:.6g}, stored {b:.6g} (rtol {rtol}, atol {atol})")
+
+    def within(self, name: str, a: float, b: float, allowed: float) -> None:
+        self.compared += 1
+        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(allowed)):
+            self.failures.append(f"{name}: non-finite value (got {a}, stored {b})")
+        elif abs(a - b) > allowed:
+            self.failures.append(f"{name}: got {a:.4f}, stored {b:.4f}, |diff| {abs(a - b):.4f}"
+                                 f" > allowed {allowed:.4f}")
+
+    def same_numbers(self, name: str, ours: object, stored: object, rtol: float,
+                     atol: float) -> None:
+        """Every number of `stored` must be in `ours` at the same place, within tolerance;
+        a stored key or list entry that `ours` lacks fails once, named by its path."""
+        if isinstance(stored, dict):
+            if not isinstance(ours, dict):
+                self.failures.append(f"{name}: missing from the regenerated results")
+                return
+            for key in stored:
+                if key not in ours:
+                    self.failures.append(f"{name}.{key}: missing from the regenerated results")
+                else:
+                    self.same_numbers(f"{name}.{key}", ours[key], stored[key], rtol, atol)
+            extra = sorted(set(ours) - set(stored))
+            if extra:
+                self.failures.append(f"{name}: not in the stored results: {', '.join(extra[:3])}")
+        elif isinstance(stored, list):
+            if not isinstance(ours, list) or len(ours) != len(stored):
+                self.failures.append(f"{name}: {len(stored)} stored entries, got "
+                                     f"{len(ours) if isinstance(ours, list) else 'none'}")
+                return
+            for i, (x, y) in enumerate(zip(ours, stored, strict=True)):
+                self.same_numbers(f"{name}[{i}]", x, y, rtol, atol)
+        elif isinstance(stored, int | float) and not isinstance(stored, bool):
+            if isinstance(ours, bool) or not isinstance(ours, int | float):
+                self.failures.append(f"{name}: missing from the regenerated results")
+            else:
+                self.close(name, float(ours), float(stored), rtol, atol)
+        elif ours != stored:
+            self.failures.append(f"{name}: got {ours!r}, stored {stored!r}")
+
+
+def compare_training(c: Comparison, name: str, a: dict, b: dict, train: dict) -> None:
+    """Statistical comparison of one trained group (see the module docstring)."""
+    factor, atol = train["ci_factor"], train["atol"]
+    per_seed = b["curve_per_seed"]  # [seeds][steps], stored
+    finals = [row[-1] for row in per_seed]
+    c.within(f"{name} final mean", a["final"]["mean"], b["final"]["mean"],
+             factor * half_width(finals) + atol)
+    c.within(f"{name} final IQM", a["final"]["iqm"], b["final"]["iqm"],
+             factor * half_width(finals) + atol)
+    full = b["final_full_length_per_seed"]
+    c.within(f"{name} final full-length fraction", a["final_full_length"],
+             b["final_full_length"], factor * half_width(full) + atol)
+    steps = b["curve"]["steps"]
+    for j, step in enumerate(steps):
+        column = [row[j] for row in per_seed]
+        c.within(f"{name} mean at step {step}", a["curve"]["mean"][j], b["curve"]["mean"][j],
+                 factor * half_width(column) + atol)
+        n = len(per_seed)
+        length_hw = (stats.t.ppf(0.975, n - 1) * b["curve"]["length_std"][j] / math.sqrt(n)
+                     if n > 1 else 0.0)
+        c.within(f"{name} mean length / {MAX_STEPS} at step {step}",
+                 a["curve"]["length_mean"][j] / MAX_STEPS, b["curve"]["length_mean"][j] / MAX_STEPS,
+                 factor * float(length_hw) / MAX_STEPS + atol)
 
 
 def compare(ours: dict, stored: dict, tolerances: dict) -> list[str]:
     """Human-readable failures; empty when everything is within tolerance."""
-    failures: list[str] = []
-
-    def close(name: str, a: float, b: float, rtol: float, atol: float) -> None:
-        if not math.isclose(a, b, rel_tol=rtol, abs_tol=atol):
-            failures.append(f"{name}: got {a:.6g}, stored {b:.6g} (rtol {rtol}, atol {atol})")
-
+    c = Comparison()
+    for label, summary in (("regenerated", ours), ("stored", stored)):
+        bad = non_finite_fields(summary)
+        if bad:
+            c.failures.append(f"{label} summary has non-finite values at {', '.join(bad[:3])}")
+    for section in ("groups", "labelling", "datasets"):
+        if section not in stored:
+            c.failures.append(f"stored summary lacks the section {section!r}")
+        if section not in ours:
+            c.failures.append(f"regenerated summary lacks the section {section!r}")
+    if c.failures:
+        return c.failures
     det, otr, train = tolerances["deterministic"], tolerances["otr"], tolerances["training"]
     for name in sorted(set(stored["groups"]) | set(ours["groups"])):
         if name not in ours["groups"]:
-            failures.append(f"{name}: missing from the regenerated results")
+            c.failures.append(f"{name}: missing from the regenerated results")
             continue
         if name not in stored["groups"]:
-            failures.append(f"{name}: not in the stored results")
+            c.failures.append(f"{name}: not in the stored results")
             continue
         a, b = ours["groups"][name], stored["groups"][name]
-        if a["final_step"] != b["final_step"] or a["seeds"] != b["seeds"]:
-            failures.append(f"{name}: seeds/steps differ from the stored run")
+        differ = [k for k in EXACT_FIELDS if a.get(k) != b.get(k)]
+        if a["curve"]["steps"] != b["curve"]["steps"]:
+            differ.append("evaluation steps")
+        if differ:
+            c.failures.append(f"{name}: {', '.join(differ)} differ from the stored run")
             continue
-        if name in DETERMINISTIC_GROUPS:
-            for k, (x, y) in enumerate(zip(a["final_per_seed"], b["final_per_seed"], strict=True)):
-                close(f"{name} seed {b['seeds'][k]} final", x, y, det["rtol"], det["atol"])
-            continue
-        half_width = (b["final"]["mean_ci_high"] - b["final"]["mean_ci_low"]) / 2
-        allowed = train["ci_factor"] * half_width + train["atol"]
-        diff = abs(a["final"]["mean"] - b["final"]["mean"])
-        if diff > allowed:
-            failures.append(
-                f"{name} final mean: got {a['final']['mean']:.4f}, stored "
-                f"{b['final']['mean']:.4f}, |diff| {diff:.4f} > allowed {allowed:.4f}"
-            )
-    for demos, b in stored.get("otr_labelling", {}).items():
-        a = ours.get("otr_labelling", {}).get(demos)
-        if a is None:
-            failures.append(f"OTR labels ({demos} demos): missing from the regenerated results")
-            continue
-        for key in ("mean", "min", "max"):
-            close(f"OTR {demos} demos reward {key}", a["rewards"][key], b["rewards"][key],
-                  otr["rtol"], otr["atol"])
-        if a.get("expert_wins") != b.get("expert_wins"):
-            failures.append(f"OTR {demos} demos: winning experts differ")
-    for key in ("experts", "unlabeled"):
-        b = stored.get("datasets", {}).get(key)
-        a = ours.get("datasets", {}).get(key)
-        if b is None:
-            continue
-        if a is None:
-            failures.append(f"dataset {key}: missing from the regenerated results")
-            continue
-        for k, (x, y) in enumerate(zip(a, b, strict=True)):
-            close(f"dataset {key} episode {k} normalised return", x, y, det["rtol"], det["atol"])
-    return failures
+        if b.get("kind") == "reference":
+            c.same_numbers(name, {k: v for k, v in a.items() if k not in ("label", "dir")},
+                           {k: v for k, v in b.items() if k not in ("label", "dir")},
+                           det["rtol"], det["atol"])
+        else:
+            compare_training(c, name, a, b, train)
+    c.same_numbers("labelling", ours["labelling"], stored["labelling"], otr["rtol"], otr["atol"])
+    for key, b in stored["labelling"].items():
+        a = ours["labelling"].get(key, {})
+        if "expert_wins" in b and a.get("expert_wins") != b["expert_wins"]:
+            c.failures.append(f"labelling {key}: winning experts differ")
+    c.same_numbers("datasets", ours["datasets"], stored["datasets"], det["rtol"], det["atol"])
+    if not c.compared and not c.failures:
+        c.failures.append("nothing was compared: the stored summary holds no results")
+    return c.failures
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pipeline.check")
+def load_tolerances() -> dict:
+    try:
+        with TOLERANCES.open("rb") as handle:
+            tolerances = tomllib.load(handle)
+    except (OSError, tomllib.TOMLDecodeError) as error:
+        raise InputError(f"{TOLERANCES}: {error}") from None
+    for section, keys in (("deterministic", ("rtol", "atol")), ("otr", ("rtol", "atol")),
+                          ("training", ("ci_factor", "atol"))):
+        for key in keys:
+            value = tolerances.get(section, {}).get(key)
+            if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+                raise InputError(f"{TOLERANCES}: [{section}] {key} must be a number >= 0")
+    return tolerances
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.check")
     parser.add_argument("--profile", required=True)
-    parser.add_argument("--summary", type=Path, help="summary to check (default: regenerated)")
+    parser.add_argument("--summary", help="summary to check (default: regenerated)")
     args = parser.parse_args(argv)
     ours_path = args.summary or results_dir(args.profile) / "summary.json"
     stored_path = stored_dir(args.profile) / "summary.json"
-    for path in (ours_path, stored_path):
-        if not path.exists():
-            print(f"error: {path} does not exist", file=sys.stderr)
-            return 1
-    with TOLERANCES.open("rb") as handle:
-        tolerances = tomllib.load(handle)
-    failures = compare(json.loads(ours_path.read_text()), json.loads(stored_path.read_text()),
-                       tolerances)
+    ours, stored = read_json(ours_path), read_json(stored_path)
+    failures = compare(ours, stored, load_tolerances())
     if failures:
         print(f"check {args.profile}: {len(failures)} value(s) outside tolerance")
         for line in failures:
@@ -101,6 +198,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     print(f"check {args.profile}: every value within the stored tolerances ({stored_path})")
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

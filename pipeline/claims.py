@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import tomllib
 
 import numpy as np
 
 from infra.atomic import atomic_open, save_json
+from infra.cli import InputError, OneLineParser, run_cli
+from infra.jsonl import read_json
 from infra.paths import ROOT, results_dir
 from pipeline.stats import bootstrap_ci, difference_ci
 
@@ -85,23 +85,39 @@ def claims_markdown(results: list[dict], profile: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pipeline.claims")
+def load_claims(path=CLAIMS_FILE) -> list[dict]:
+    """The claims of paper/claims.toml; InputError naming a malformed entry."""
+    try:
+        with open(path, "rb") as handle:
+            claims = tomllib.load(handle)["claim"]
+    except (OSError, KeyError, tomllib.TOMLDecodeError) as error:
+        raise InputError(f"{path}: cannot read the claims ({error})") from None
+    for c in claims:
+        missing = [k for k in ("id", "text", "kind", "paper") if k not in c]
+        if missing:
+            raise InputError(f"{path}: claim {c.get('id', '?')!r} lacks {missing}")
+    return claims
+
+
+def _main(argv: list[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.claims")
     parser.add_argument("--profile", required=True)
     args = parser.parse_args(argv)
-    summary_path = results_dir(args.profile) / "summary.json"
-    if not summary_path.exists():
-        print(f"error: {summary_path} does not exist (run the pipeline first)", file=sys.stderr)
-        return 1
-    groups = json.loads(summary_path.read_text())["groups"]
-    with CLAIMS_FILE.open("rb") as handle:
-        claims = tomllib.load(handle)["claim"]
+    summary = read_json(results_dir(args.profile) / "summary.json")
+    if "groups" not in summary:
+        raise InputError(f"{results_dir(args.profile) / 'summary.json'} has no groups")
+    groups = summary["groups"]
+    claims = load_claims()
     results = [judge(claim, groups) for claim in claims]
     save_json(results_dir(args.profile) / "claims.json", results)
     with atomic_open(results_dir(args.profile) / "claims.md", "w") as handle:
         handle.write(claims_markdown(results, args.profile))
     print(claims_markdown(results, args.profile))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

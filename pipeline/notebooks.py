@@ -6,11 +6,11 @@ results/<profile>/notebooks/<name>.ipynb so a reader sees the outputs.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import tempfile
 from pathlib import Path
 
+from infra.cli import InputError, OneLineParser, run_cli
 from infra.paths import ROOT, results_dir
 
 
@@ -24,7 +24,8 @@ def execute(source: Path, profile: str) -> Path:
                                        "language": "python"}
     out = results_dir(profile) / "notebooks" / f"{source.stem}.ipynb"
     out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
+    # The scratch folder sits beside the output, so the final rename never crosses filesystems.
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{source.stem}.") as tmp:
         raw = Path(tmp) / f"{source.stem}.ipynb"
         jupytext.write(notebook, raw)
         executed = Path(tmp) / "executed.ipynb"
@@ -49,16 +50,22 @@ def _strip_volatile(path: Path) -> None:
     nbformat.write(nb, path)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pipeline.notebooks")
+def _main(argv: list[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.notebooks")
     parser.add_argument("notebook", type=Path)
     parser.add_argument("--profile", required=True)
     args = parser.parse_args(argv)
-    if not args.notebook.exists():
-        print(f"error: no notebook {args.notebook}", file=sys.stderr)
-        return 1
+    if not args.notebook.is_file():
+        raise InputError(f"no notebook {args.notebook}")
+    if not (results_dir(args.profile) / "summary.json").is_file():
+        raise InputError(f"{results_dir(args.profile) / 'summary.json'} does not exist "
+                         "(run the pipeline first)")
     print(execute(args.notebook, args.profile))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

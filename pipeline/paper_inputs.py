@@ -26,7 +26,9 @@ import numpy as np
 from infra.atomic import atomic_open
 from infra.jsonl import read_jsonl
 from infra.paths import results_dir
-from pipeline.profiles import PROFILES_FILE, load_profile, seed_list
+from infra.seeds import parse_seed_list
+from pipeline.grid import load_grid
+from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.report import latex_escape
 
 GROUP_FIELDS = ("mean", "std", "ci", "iqm", "seeds", "steps", "full", "length")
@@ -126,14 +128,15 @@ def data_values(experts: dict, unlabeled: dict) -> list[str]:
 
 
 def profile_values(profile: dict) -> list[str]:
-    keys = ("unlabeled", "iql_seeds", "iql_steps", "iql_eval_every", "variant_seeds",
-            "variant_steps", "baseline_seeds", "baseline_steps", "baseline_eval_every",
-            "eval_episodes", "expected_minutes")
+    """The profile's sizes and, per budget B, \\val{profile}{Bseeds|Bsteps|Beveryevery}."""
     lines = [entry("profile", "name", profile["name"])]
-    for k in keys:
-        v = profile[k]
-        lines.append(entry("profile", k.replace("_", ""), fmt_int(v) if isinstance(v, int)
-                           else str(v)))
+    for k in ("unlabeled", "eval_episodes", "expected_minutes"):
+        lines.append(entry("profile", k.replace("_", ""), fmt_int(profile[k])))
+    for name, b in profile["budgets"].items():
+        lines.append(entry("profile", f"{name}seeds", str(b["seeds"])))
+        for k in ("steps", "eval_every"):
+            if k in b:
+                lines.append(entry("profile", f"{name}{k.replace('_', '')}", fmt_int(b[k])))
     return lines
 
 
@@ -144,8 +147,8 @@ def iql_speed_values(run: Path, paper: dict) -> list[str]:
     last = max(records, key=lambda r: r["step"])
     seeds = len({r["seed"] for r in records})
     rate = last["step"] * seeds / last["wall_s"]
-    paper_seeds = len(seed_list(paper["iql_seeds"]))
-    hours = paper["iql_steps"] * paper_seeds / rate / 3600
+    headline = paper["budgets"]["headline"]
+    hours = headline["steps"] * len(parse_seed_list(headline["seeds"])) / rate / 3600
     return [entry("iql", "rate", fmt(rate, 0)), entry("iql", "paperhours", fmt(hours, 0))]
 
 
@@ -171,16 +174,19 @@ def profiles_table(path: Path = PROFILES_FILE) -> str:
     with path.open("rb") as handle:
         profiles = tomllib.load(handle)
     rows = []
+
+    def budget(p: dict, name: str) -> str:
+        b = p["budgets"][name]
+        return f"{b['seeds']} $\\times$ {fmt_int(b['steps'])}"
+
     for name, p in profiles.items():
-        rows.append([name, str(p["unlabeled"]),
-                     f"{p['iql_seeds']} $\\times$ {fmt_int(p['iql_steps'])}",
-                     fmt_int(p["iql_eval_every"]),
-                     f"{p['variant_seeds']} $\\times$ {fmt_int(p['variant_steps'])}",
-                     f"{p['baseline_seeds']} $\\times$ {fmt_int(p['baseline_steps'])}",
-                     str(p["eval_episodes"]), f"$\\approx${fmt_int(p['expected_minutes'])}"])
-    header = ["profile", "unlabeled", "OTR+IQL seeds $\\times$ steps", "eval.\\ every",
-              "BC, IQL-true seeds $\\times$ steps", "SAC, DDPG seeds $\\times$ steps",
-              "episodes", "minutes"]
+        rows.append([name, str(p["unlabeled"]), budget(p, "headline"),
+                     fmt_int(p["budgets"]["headline"]["eval_every"]), budget(p, "control"),
+                     budget(p, "online"), str(p["eval_episodes"]),
+                     f"$\\approx${fmt_int(p['expected_minutes'])}"])
+    header = ["profile", "unlabeled", "OTR+IQL seeds $\\times$ grad.\\ steps", "eval.\\ every",
+              "BC, IQL-true seeds $\\times$ grad.\\ steps",
+              "SAC, DDPG seeds $\\times$ env.\\ steps", "episodes", "minutes"]
     return tabular(header, rows, "lllllllr")
 
 
@@ -212,9 +218,9 @@ BASELINE_KEYS = ("net_arch", "activation", "learning_rate", "batch_size", "buffe
 def baseline_table(runs: Path) -> str:
     columns = {}
     for method in ("sac", "ddpg"):
-        files = sorted((runs / "baselines" / method).glob("seed*.summary.json"))
+        files = sorted((runs / method).glob("seed*.summary.json"))
         if not files:
-            raise FileNotFoundError(f"no {method} run summaries under {runs / 'baselines'}")
+            raise FileNotFoundError(f"no {method} run summaries under {runs / method}")
         settings = json.loads(files[0].read_text())["settings"]
         columns[method] = dict(settings["hyperparameters"])
         steps = settings["run"]["steps"]
@@ -252,19 +258,23 @@ def stale(profile_name: str) -> list[str]:
 def snippets(profile_name: str) -> dict[str, str]:
     """Every snippet of `profile_name`: file name -> LaTeX text."""
     res = results_dir(profile_name)
-    needed = [res / "summary.json", res / "claims.json", res / "otr_labels_10.json",
-              res / "otr_labels_1.json", res / "data" / "experts.json",
-              res / "data" / "unlabeled.json", res / "runs" / "iql-otr10" / "settings.json"]
+    headline = load_grid().group("otr10")
+    labels = res / "labels" / str(headline.dataset)
+    data = res / "datasets" / str(headline.dataset)
+    run = res / headline.run_dir
+    needed = [res / "summary.json", res / "claims.json", labels / "otr10.json",
+              labels / "otr1.json", data / "experts.json", data / "unlabeled.json",
+              run / "settings.json"]
     missing = [str(p) for p in needed if not p.exists()]
     if missing:
         raise FileNotFoundError(f"missing results (run make reproduce first): {missing[0]}")
     summary = json.loads((res / "summary.json").read_text())
     claims = json.loads((res / "claims.json").read_text())
-    otr10 = json.loads((res / "otr_labels_10.json").read_text())
-    otr1 = json.loads((res / "otr_labels_1.json").read_text())
-    experts = json.loads((res / "data" / "experts.json").read_text())
-    unlabeled = json.loads((res / "data" / "unlabeled.json").read_text())
-    iql_run = json.loads((res / "runs" / "iql-otr10" / "settings.json").read_text())
+    otr10 = json.loads((labels / "otr10.json").read_text())
+    otr1 = json.loads((labels / "otr1.json").read_text())
+    experts = json.loads((data / "experts.json").read_text())
+    unlabeled = json.loads((data / "unlabeled.json").read_text())
+    iql_run = json.loads((run / "settings.json").read_text())
 
     values = [f"% generated by pipeline/paper_inputs.py from results/{profile_name}/"]
     for name in sorted(summary["groups"]):
@@ -274,7 +284,7 @@ def snippets(profile_name: str) -> dict[str, str]:
     values += data_values(experts, unlabeled)
     values += profile_values(load_profile(profile_name))
     values.append(entry("iql", "transitions", fmt_int(iql_run["n_transitions"])))
-    values += iql_speed_values(res / "runs" / "iql-otr10", load_profile("paper"))
+    values += iql_speed_values(run, load_profile("paper"))
 
     return {
         "values.tex": "\n".join(values) + "\n",

@@ -1,4 +1,4 @@
-"""Read a profile's budgets from profiles.toml (the one file every stage reads)."""
+"""Read a profile's budgets from profiles.toml (standard library only, for the Makefile)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import sys
 import tomllib
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from infra.paths import ROOT
+
 PROFILES_FILE = ROOT / "profiles.toml"
 
 
@@ -17,15 +18,6 @@ def load_profile(name: str, path: Path = PROFILES_FILE) -> dict:
     if name not in profiles:
         raise KeyError(f"unknown profile {name!r}; known: {', '.join(profiles)}")
     return {"name": name, **profiles[name]}
-
-
-def seed_list(spec: str) -> list[int]:
-    """Seeds of an inclusive range "a-b" (or a single "a")."""
-    first, _, last = spec.partition("-")
-    lo, hi = int(first), int(last or first)
-    if lo < 0 or hi < lo:
-        raise ValueError(f"bad seed range {spec!r}")
-    return list(range(lo, hi + 1))
 
 
 def main(argv: list[str]) -> int:

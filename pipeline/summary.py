@@ -1,77 +1,83 @@
-"""Collect every group's evaluation records of a profile into results/<profile>/summary.json."""
+"""Collect every group of the experiment grid into results/<profile>/summary.json.
+
+The groups, their labels and run folders come from experiments.toml (pipeline.grid). Wall
+times, which differ from run to run, go to timing.json beside the summary, so the summary of
+a profile is the same file whenever its runs give the same records.
+"""
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from infra.atomic import save_json
+from infra.cli import InputError, OneLineParser, run_cli
+from infra.jsonl import read_json
 from infra.paths import results_dir
 from pipeline.aggregate import group_summary, load_group
+from pipeline.grid import Grid, load_grid
+from pipeline.profiles import load_profile
 
-# group name -> directory under results/<profile>/runs/ holding its *.jsonl records
-GROUPS = {
-    "otr10": "iql-otr10",
-    "otr1": "iql-otr1",
-    "true_reward": "iql-true-reward",
-    "bc": "bc",
-    "sac": "baselines/sac",
-    "ddpg": "baselines/ddpg",
-    "zero": "reference/zero",
-    "random": "reference/random",
-    "expert": "reference/expert",
-}
-LABELS = {
-    "otr10": "OTR + IQL (10 demos)",
-    "otr1": "OTR + IQL (1 demo)",
-    "true_reward": "IQL, true reward",
-    "bc": "BC",
-    "sac": "SAC (online)",
-    "ddpg": "DDPG (online)",
-    "zero": "zero action",
-    "random": "uniform random",
-    "expert": "scripted expert",
-}
+LABELLING_FIELDS = ("rewards", "expert_wins", "correlation", "n_episodes", "n_experts",
+                    "n_transitions", "max_marginal_error")
 
 
-def build_summary(profile: str) -> dict:
-    """Summaries of every group found; groups without records are listed as missing."""
-    runs = results_dir(profile) / "runs"
-    groups, missing = {}, []
-    for name, sub in GROUPS.items():
-        directory = runs / sub
-        if not any(directory.rglob("*.jsonl")):
-            missing.append(name)
+def build_summary(profile: str, grid: Grid | None = None,
+                  results: Path | None = None) -> tuple[dict, dict]:
+    """(summary, timing) of every group found; groups without records are listed as missing."""
+    grid = grid or load_grid()
+    res = results or results_dir(profile)
+    groups, missing, timing = {}, [], {}
+    for g in grid.groups:
+        directory = res / g.run_dir
+        if not directory.is_dir() or not any(directory.rglob("*.jsonl")):
+            missing.append(g.name)
             continue
-        groups[name] = {"label": LABELS[name], "dir": f"runs/{sub}",
-                        **group_summary(load_group(name, directory))}
+        loaded = load_group(g.name, directory)
+        groups[g.name] = {"label": g.label, "dir": g.run_dir, "kind": g.kind,
+                          "learner": g.learner, "dataset": g.dataset, "labeller": g.labeller,
+                          "task": g.task, **group_summary(loaded)}
+        timing[g.name] = {str(seed): wall for seed, wall in sorted(loaded.wall_s.items())}
     labelling = {}
-    for demos in (10, 1):
-        path = results_dir(profile) / f"otr_labels_{demos}.json"
+    for dataset, labeller in grid.labelled_datasets():
+        path = res / "labels" / dataset / f"{labeller}.json"
         if path.exists():
-            labelling[str(demos)] = json.loads(path.read_text())
+            sidecar = read_json(path)
+            labelling[f"{dataset}/{labeller}"] = {k: sidecar[k] for k in LABELLING_FIELDS
+                                                  if k in sidecar}
     datasets = {}
-    for key in ("experts", "unlabeled"):
-        path = results_dir(profile) / "data" / f"{key}.json"
-        if path.exists():
-            datasets[key] = json.loads(path.read_text())["normalized_returns"]
-    return {"profile": profile, "groups": groups, "missing": missing,
-            "otr_labelling": labelling, "datasets": datasets}
+    for dataset in grid.used_datasets():
+        parts = {}
+        for part in ("experts", "unlabeled"):
+            path = res / "datasets" / dataset / f"{part}.json"
+            if path.exists():
+                parts[part] = read_json(path)["normalized_returns"]
+        if parts:
+            datasets[dataset] = parts
+    summary = {"profile": profile, "groups": groups, "missing": missing,
+               "labelling": labelling, "datasets": datasets}
+    return summary, {"profile": profile, "wall_s_per_seed": timing}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pipeline.summary")
+def _main(argv: Sequence[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.summary")
     parser.add_argument("--profile", required=True)
     parser.add_argument("--out", type=Path, help="default: results/<profile>/summary.json")
     args = parser.parse_args(argv)
     try:
-        summary = build_summary(args.profile)
-    except (FileNotFoundError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 1
-    save_json(args.out or results_dir(args.profile) / "summary.json", summary)
+        load_profile(args.profile)
+    except KeyError as error:
+        raise InputError(error.args[0]) from None
+    if not results_dir(args.profile).is_dir():
+        raise InputError(f"{results_dir(args.profile)} does not exist (run the pipeline first)")
+    summary, timing = build_summary(args.profile)
+    if not summary["groups"]:
+        raise InputError(f"no group of profile {args.profile!r} has results")
+    out = args.out or results_dir(args.profile) / "summary.json"
+    save_json(out, summary)
+    save_json(out.with_name(out.stem.replace("summary", "timing") + out.suffix)
+              if "summary" in out.stem else out.with_name(out.stem + ".timing.json"), timing)
     for name, g in summary["groups"].items():
         f = g["final"]
         print(f"{name:12s} final {f['mean']:.3f} ± {f['std']:.3f} "
@@ -79,6 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     if summary["missing"]:
         print(f"missing groups: {', '.join(summary['missing'])}")
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

@@ -142,7 +142,8 @@ def test_iql_speed_values_extrapolate_the_paper_budget(tmp_path):
     lines = [{"seed": s, "step": step, "wall_s": step / 50} for step in (0, 1000)
              for s in (0, 1)]
     (tmp_path / "results.jsonl").write_text("\n".join(json.dumps(r) for r in lines) + "\n")
-    values = paper_inputs.iql_speed_values(tmp_path, {"iql_seeds": "0-9", "iql_steps": 10**6})
+    paper = {"budgets": {"headline": {"seeds": "0-9", "steps": 10**6}}}
+    values = paper_inputs.iql_speed_values(tmp_path, paper)
     # 2 seeds x 1000 steps in 20 s = 100 seed-steps/s; 10 x 1M / 100 / 3600 = 27.8 h
     assert values == [paper_inputs.entry("iql", "rate", "100"),
                       paper_inputs.entry("iql", "paperhours", "28")]

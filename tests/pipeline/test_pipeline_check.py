@@ -12,7 +12,9 @@ from infra.jsonl import append_jsonl
 from pipeline.aggregate import group_summary, load_group
 from pipeline.check import TOLERANCES, compare
 from pipeline.claims import FAILS, HOLDS, UNSURE, judge
-from pipeline.profiles import load_profile, seed_list
+from infra.seeds import parse_seed_list
+from pipeline.grid import budget
+from pipeline.profiles import load_profile
 from pipeline.stats import iqm, summarise
 
 
@@ -30,8 +32,10 @@ def summary(tmp_path):
     groups = {}
     for name, finals in {"otr10": np.linspace(0.7, 0.9, 10), "zero": [0.4, 0.41]}.items():
         write_group(tmp_path / name, finals)
-        groups[name] = group_summary(load_group(name, tmp_path / name))
-    return {"groups": groups, "otr_labelling": {}, "datasets": {"experts": [0.95, 0.94]}}
+        kind = "reference" if name == "zero" else "offline"
+        groups[name] = {"kind": kind, **group_summary(load_group(name, tmp_path / name))}
+    return {"groups": groups, "labelling": {},
+            "datasets": {"square-mixed-v1": {"experts": [0.95, 0.94]}}}
 
 
 def tolerances():
@@ -63,10 +67,10 @@ def test_check_passes_on_identical_and_fails_on_perturbed(summary):
     assert any("otr10 final mean" in f for f in compare(summary, stored, tol))
     stored = copy.deepcopy(summary)
     stored["groups"]["zero"]["final_per_seed"][1] += 1e-3
-    assert any("zero seed 1" in f for f in compare(summary, stored, tol))
+    assert any("zero.final_per_seed[1]" in f for f in compare(summary, stored, tol))
     stored = copy.deepcopy(summary)
-    stored["datasets"]["experts"][0] += 1e-4
-    assert any("dataset experts" in f for f in compare(summary, stored, tol))
+    stored["datasets"]["square-mixed-v1"]["experts"][0] += 1e-4
+    assert any("datasets.square-mixed-v1.experts[0]" in f for f in compare(summary, stored, tol))
     stored = copy.deepcopy(summary)
     del stored["groups"]["zero"]
     assert any("not in the stored" in f for f in compare(summary, stored, tol))
@@ -90,13 +94,14 @@ def test_claim_verdicts(summary):
 def test_profiles_file():
     for name in ("smoke", "standard", "paper"):
         profile = load_profile(name)
-        assert seed_list(profile["iql_seeds"])
-    assert load_profile("paper")["iql_steps"] == 1_000_000
-    assert len(seed_list(load_profile("standard")["iql_seeds"])) == 10
+        for b in profile["budgets"]:
+            assert budget(profile, b).seed_list
+    assert load_profile("paper")["budgets"]["headline"]["steps"] == 1_000_000
+    assert len(budget(load_profile("standard"), "headline").seed_list) == 10
     with pytest.raises(KeyError):
         load_profile("nope")
     with pytest.raises(ValueError):
-        seed_list("5-2")
+        parse_seed_list("5-2")
 
 
 def test_summary_json_roundtrip(summary, tmp_path):

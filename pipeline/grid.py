@@ -1,0 +1,421 @@
+"""The experiment grid (experiments.toml) and the make rules that follow from it.
+
+`python -m pipeline.grid makefile --profile P` writes build/grid/P.mk, which the Makefile
+includes, and one command file per stage under build/grid/P/ (rewritten only when the
+command changes, so a stage reruns when its own settings change and not otherwise).
+`python -m pipeline.grid groups --profile P` lists the profile's groups.
+
+Standard library only: the Makefile runs this module with the system Python.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from infra.paths import ROOT
+from infra.seeds import parse_seed_list
+from pipeline.profiles import PROFILES_FILE, load_profile
+
+EXPERIMENTS_FILE = ROOT / "experiments.toml"
+LEARNER_KINDS = ("offline", "online", "reference")
+LABELLER_KINDS = ("otr", "env", "none")
+TRAJECTORIES = ("square", "spline")
+
+
+class GridError(ValueError):
+    """An experiments.toml or profiles.toml entry that does not fit the grid."""
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Seeds, steps and evaluation cadence of one named budget of a profile."""
+
+    name: str
+    seeds: str
+    steps: int | None = None
+    eval_every: int | None = None
+
+    @property
+    def seed_list(self) -> list[int]:
+        return parse_seed_list(self.seeds)
+
+
+@dataclass(frozen=True)
+class Group:
+    """One compared setting: a learner on a dataset with a labeller, or on a task online."""
+
+    name: str
+    label: str
+    learner: str
+    kind: str
+    task: str
+    budget: str
+    dataset: str | None = None
+    labeller: str | None = None
+
+    @property
+    def run_dir(self) -> str:
+        """Folder of the group's runs, relative to results/<profile>/."""
+        return f"runs/{self.name}"
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The validated contents of experiments.toml."""
+
+    tasks: dict[str, dict]
+    datasets: dict[str, dict]
+    labellers: dict[str, dict]
+    learners: dict[str, dict]
+    groups: tuple[Group, ...]
+
+    def group(self, name: str) -> Group:
+        for g in self.groups:
+            if g.name == name:
+                return g
+        raise KeyError(f"no group {name!r} in the experiment grid")
+
+    @property
+    def labels(self) -> dict[str, str]:
+        return {g.name: g.label for g in self.groups}
+
+    def labelled_datasets(self) -> list[tuple[str, str]]:
+        """(dataset, labeller) pairs of the offline groups, in group order, without repeats."""
+        pairs: list[tuple[str, str]] = []
+        for g in self.groups:
+            if g.kind == "offline" and (g.dataset, g.labeller) not in pairs:
+                pairs.append((g.dataset, g.labeller))  # type: ignore[arg-type]
+        return pairs
+
+    def used_datasets(self) -> list[str]:
+        return list(dict.fromkeys(d for d, _ in self.labelled_datasets()))
+
+
+def _require(table: dict, key: str, where: str) -> object:
+    if key not in table:
+        raise GridError(f"{where}: missing key {key!r}")
+    return table[key]
+
+
+def _name_ok(name: str, where: str) -> None:
+    if not name or not all(c.isalnum() or c in "-_" for c in name):
+        raise GridError(f"{where}: name {name!r} may hold only letters, digits, - and _")
+
+
+def parse_grid(data: dict) -> Grid:
+    """Check every reference between the tables; GridError naming the entry otherwise."""
+    tasks = data.get("tasks", {})
+    datasets = data.get("datasets", {})
+    labellers = data.get("labellers", {})
+    learners = data.get("learners", {})
+    for name, task in tasks.items():
+        _name_ok(name, f"tasks.{name}")
+        if task.get("trajectory") not in TRAJECTORIES:
+            raise GridError(f"tasks.{name}: trajectory must be one of {TRAJECTORIES}")
+    for name, ds in datasets.items():
+        _name_ok(name, f"datasets.{name}")
+        if _require(ds, "task", f"datasets.{name}") not in tasks:
+            raise GridError(f"datasets.{name}: unknown task {ds['task']!r}")
+    for name, lab in labellers.items():
+        _name_ok(name, f"labellers.{name}")
+        kind = _require(lab, "kind", f"labellers.{name}")
+        if kind not in LABELLER_KINDS:
+            raise GridError(f"labellers.{name}: kind must be one of {LABELLER_KINDS}")
+        if kind == "otr" and not (isinstance(lab.get("demos"), int) and lab["demos"] >= 1):
+            raise GridError(f"labellers.{name}: an otr labeller needs demos >= 1")
+    for name, learner in learners.items():
+        _name_ok(name, f"learners.{name}")
+        kind = _require(learner, "kind", f"learners.{name}")
+        if kind not in LEARNER_KINDS:
+            raise GridError(f"learners.{name}: kind must be one of {LEARNER_KINDS}")
+        if kind == "offline":
+            _require(learner, "module", f"learners.{name}")
+            if not learner.get("variants"):
+                raise GridError(f"learners.{name}: an offline learner needs variants")
+    groups = []
+    for i, row in enumerate(data.get("groups", [])):
+        where = f"groups[{i}]"
+        name = str(_require(row, "name", where))
+        _name_ok(name, where)
+        where = f"group {name}"
+        learner = str(_require(row, "learner", where))
+        if learner not in learners:
+            raise GridError(f"{where}: unknown learner {learner!r}")
+        kind = learners[learner]["kind"]
+        dataset = labeller = None
+        if kind == "offline":
+            dataset = str(_require(row, "dataset", where))
+            labeller = str(_require(row, "labeller", where))
+            if dataset not in datasets:
+                raise GridError(f"{where}: unknown dataset {dataset!r}")
+            if labeller not in labellers:
+                raise GridError(f"{where}: unknown labeller {labeller!r}")
+            if labellers[labeller]["kind"] not in learners[learner]["variants"]:
+                raise GridError(f"{where}: learner {learner!r} cannot use a "
+                                f"{labellers[labeller]['kind']!r} labeller")
+            task = datasets[dataset]["task"]
+            if "task" in row and row["task"] != task:
+                raise GridError(f"{where}: task {row['task']!r} differs from its dataset's")
+        else:
+            task = str(_require(row, "task", where))
+            if task not in tasks:
+                raise GridError(f"{where}: unknown task {task!r}")
+        groups.append(Group(name=name, label=str(row.get("label", name)), learner=learner,
+                            kind=kind, task=task, budget=str(_require(row, "budget", where)),
+                            dataset=dataset, labeller=labeller))
+    names = [g.name for g in groups]
+    if len(set(names)) != len(names):
+        raise GridError(f"group names repeat: {sorted({n for n in names if names.count(n) > 1})}")
+    if not groups:
+        raise GridError("the grid declares no groups")
+    return Grid(tasks, datasets, labellers, learners, tuple(groups))
+
+
+def load_grid(path: Path = EXPERIMENTS_FILE) -> Grid:
+    """The grid of `path`, validated."""
+    try:
+        with Path(path).open("rb") as handle:
+            data = tomllib.load(handle)
+    except tomllib.TOMLDecodeError as error:
+        raise GridError(f"{path}: not valid TOML ({error})") from None
+    return parse_grid(data)
+
+
+def budget(profile: dict, name: str) -> Budget:
+    """Budget `name` of a loaded profile; GridError if the profile lacks it."""
+    table = profile.get("budgets", {}).get(name)
+    if table is None:
+        raise GridError(f"profile {profile['name']!r} has no budget {name!r}")
+    try:
+        b = Budget(name=name, seeds=str(table["seeds"]), steps=table.get("steps"),
+                   eval_every=table.get("eval_every"))
+        b.seed_list  # noqa: B018 - validates the seed list
+    except (KeyError, ValueError) as error:
+        raise GridError(f"profile {profile['name']!r} budget {name!r}: {error}") from None
+    for key in ("steps", "eval_every"):
+        value = getattr(b, key)
+        if value is not None and (not isinstance(value, int) or value < 1):
+            raise GridError(f"profile {profile['name']!r} budget {name!r}: {key} must be >= 1")
+    return b
+
+
+# ---------------------------------------------------------------------------------------
+# Stages and make rules
+
+@dataclass(frozen=True)
+class Stage:
+    """One make rule: targets, prerequisites, the command that makes them."""
+
+    key: str  # names the command file build/grid/<profile>/<key>.cmd
+    targets: tuple[str, ...]
+    prerequisites: tuple[str, ...]
+    recipe: tuple[str, ...]
+    command: str  # the settings that decide freshness (written to the command file)
+
+
+def _sources(*packages: str) -> str:
+    return " ".join(f"$(wildcard {p}/*.py)" for p in ("infra", *packages))
+
+
+def dataset_dir(profile: str, dataset: str) -> str:
+    return f"data/{profile}/{dataset}"
+
+
+def experts_file(grid: Grid, profile: dict, dataset: str, labeller: str) -> str:
+    """The demonstrations an OTR labeller uses: all of them, or a best-k subset."""
+    d = dataset_dir(profile["name"], dataset)
+    demos = grid.labellers[labeller]["demos"]
+    if demos > profile["experts"]:
+        raise GridError(f"labeller {labeller!r} wants {demos} demos; profile "
+                        f"{profile['name']!r} collects {profile['experts']}")
+    return f"{d}/experts.npz" if demos == profile["experts"] else f"{d}/experts-{demos}.npz"
+
+
+def labelled_file(grid: Grid, profile: str, dataset: str, labeller: str) -> str:
+    """The dataset file an offline learner reads for (dataset, labeller)."""
+    d = dataset_dir(profile, dataset)
+    if grid.labellers[labeller]["kind"] == "otr":
+        return f"{d}/labels-{labeller}.npz"
+    return f"{d}/unlabeled.npz"  # the true reward is stored with the data; none needs none
+
+
+def stamp(profile: str, group: str) -> str:
+    """Untracked marker of a finished run stage (a fresh clone has none, so every run
+    stage reruns there)."""
+    return f"build/stamps/{profile}/{group}"
+
+
+def stages(grid: Grid, profile: dict) -> list[Stage]:
+    """Every stage of `profile`, in dependency order."""
+    p = profile["name"]
+    out: list[Stage] = []
+    for ds in grid.used_datasets():
+        d = dataset_dir(p, ds)
+        trajectory = grid.tasks[grid.datasets[ds]["task"]]["trajectory"]
+        cmd = (f"$(PY) -m env collect --out {d} --seed {profile['data_seed']} "
+               f"--experts {profile['experts']} --unlabeled {profile['unlabeled']} "
+               f"--trajectory {trajectory}")
+        keep = f"results/{p}/datasets/{ds}"
+        out.append(Stage(
+            key=f"data-{ds}", targets=(f"{d}/experts.npz", f"{d}/unlabeled.npz"),
+            prerequisites=(_sources("env"),),
+            recipe=(f"rm -rf {d}", cmd, f"mkdir -p {keep}",
+                    f"cp {d}/experts.json {d}/unlabeled.json {keep}/"),
+            command=cmd))
+        subsets = sorted({grid.labellers[lab]["demos"] for ds2, lab in grid.labelled_datasets()
+                          if ds2 == ds and grid.labellers[lab]["kind"] == "otr"
+                          and grid.labellers[lab]["demos"] < profile["experts"]})
+        for k in subsets:
+            cmd = f"$(PY) -m env subset --data {d}/experts.npz --best {k} --out {d}/experts-{k}.npz"
+            out.append(Stage(key=f"subset-{ds}-{k}", targets=(f"{d}/experts-{k}.npz",),
+                             prerequisites=(f"{d}/experts.npz",), recipe=(cmd,), command=cmd))
+    for ds, lab in grid.labelled_datasets():
+        if grid.labellers[lab]["kind"] != "otr":
+            continue
+        d = dataset_dir(p, ds)
+        target = labelled_file(grid, p, ds, lab)
+        experts = experts_file(grid, profile, ds, lab)
+        cmd = f"$(PY) -m otr label --experts {experts} --dataset {d}/unlabeled.npz --out {target}"
+        keep = f"results/{p}/labels/{ds}"
+        out.append(Stage(
+            key=f"label-{ds}-{lab}", targets=(target,),
+            prerequisites=(experts, f"{d}/unlabeled.npz", _sources("otr")),
+            recipe=(cmd, f"mkdir -p {keep}", f"cp {target.removesuffix('.npz')}.json "
+                                             f"{keep}/{lab}.json"),
+            command=cmd))
+    for g in grid.groups:
+        out.append(run_stage(grid, profile, g))
+    return out
+
+
+def run_stage(grid: Grid, profile: dict, g: Group) -> Stage:
+    """The stage that trains or evaluates group `g` into results/<profile>/runs/<name>/."""
+    p = profile["name"]
+    b = budget(profile, g.budget)
+    run_dir = f"results/{p}/{g.run_dir}"
+    runs = f"results/{p}/runs"
+    trajectory = grid.tasks[g.task]["trajectory"]
+    episodes = profile["eval_episodes"]
+    learner = grid.learners[g.learner]
+    if g.kind in ("offline", "online") and (b.steps is None or b.eval_every is None):
+        raise GridError(f"profile {p!r} budget {b.name!r} needs steps and eval_every "
+                        f"(group {g.name})")
+    if g.kind == "offline":
+        variant = learner["variants"][grid.labellers[g.labeller]["kind"]]
+        data = labelled_file(grid, p, g.dataset, g.labeller)  # type: ignore[arg-type]
+        cmd = (f"$(PY) -m {learner['module']} train --dataset {data} --variant {variant} "
+               f"--seeds {b.seeds} --steps {b.steps} --eval-every {b.eval_every} "
+               f"--eval-episodes {episodes} --no-progress --out {run_dir}")
+        prereqs: tuple[str, ...] = (data, _sources(learner["module"], "env"))
+    elif g.kind == "online":
+        cmd = (f"$(PY) -m baselines train {g.learner} --seeds {b.seeds} --steps {b.steps} "
+               f"--eval-every {b.eval_every} --eval-episodes {episodes} "
+               f"--trajectory {trajectory} --out {runs}")
+        prereqs = (_sources("baselines", "env"),)
+    else:
+        cmd = (f"$(PY) -m baselines reference {g.learner} --seeds {b.seeds} "
+               f"--eval-episodes {episodes} --trajectory {trajectory} --out {runs}")
+        prereqs = (_sources("baselines", "env"),)
+    s = stamp(p, g.name)
+    # A run that never started (or whose stage is out of date) starts from an empty folder;
+    # one interrupted in this checkout (.started present) resumes from its checkpoint.
+    recipe = (f"if [ ! -f {s}.started ]; then rm -rf {run_dir}; mkdir -p $(dir {s}); "
+              f"touch {s}.started; fi", cmd, f"rm -f {s}.started", "touch $@")
+    return Stage(key=f"run-{g.name}", targets=(f"{s}.done",), prerequisites=prereqs,
+                 recipe=recipe, command=cmd)
+
+
+def command_file(profile: str, key: str) -> str:
+    return f"build/grid/{profile}/{key}.cmd"
+
+
+def write_if_changed(path: Path, text: str) -> None:
+    """Write `text` unless the file already holds it (keeps its mtime for make)."""
+    if path.is_file() and path.read_text() == text:
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def makefile(grid: Grid, profile: dict) -> str:
+    """The make rules of one profile (included by the Makefile)."""
+    p = profile["name"]
+    all_stages = stages(grid, profile)
+    runs = [s for s in all_stages if s.key.startswith("run-")]
+    lines = [f"# Generated by pipeline/grid.py from experiments.toml and profiles.toml "
+             f"(profile {p}). Do not edit.", ""]
+    lines.append(f"GRID_RUN_STAMPS := {' '.join(s.targets[0] for s in runs)}")
+    data = [t for s in all_stages if s.key.startswith("data-") for t in s.targets]
+    labels = [s.targets[0] for s in all_stages if s.key.startswith("label-")]
+    lines.append(f"GRID_DATASET_FILES := {' '.join(data)}")
+    lines.append(f"GRID_LABEL_FILES := {' '.join(labels)}")
+    lines.append(f"GRID_SUMMARY_CMD := {command_file(p, 'summary')}")
+    lines.append("")
+    for s in all_stages:
+        sep = "&:" if len(s.targets) > 1 else ":"
+        prereqs = " ".join((*s.prerequisites, command_file(p, s.key)))
+        lines.append(f"{' '.join(s.targets)} {sep} {prereqs} | setup")
+        lines += [f"\t{line}" for line in s.recipe]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def summary_command(grid: Grid, profile: dict) -> str:
+    """What the summary of a profile depends on besides the runs: its groups and labels."""
+    return "\n".join(f"{g.name}\t{g.label}\t{g.run_dir}" for g in grid.groups) + "\n"
+
+
+def write_makefile(profile_name: str, out: Path, grid_path: Path = EXPERIMENTS_FILE,
+                   profiles_path: Path = PROFILES_FILE) -> None:
+    """build/grid/<profile>.mk and the command files of its stages."""
+    grid = load_grid(grid_path)
+    try:
+        profile = load_profile(profile_name, profiles_path)
+    except KeyError as error:
+        raise GridError(error.args[0]) from None
+    for key in ("data_seed", "experts", "unlabeled", "eval_episodes"):
+        if key not in profile:
+            raise GridError(f"profile {profile_name!r} lacks {key!r}")
+    text = makefile(grid, profile)
+    for s in stages(grid, profile):
+        write_if_changed(ROOT / command_file(profile_name, s.key), s.command + "\n")
+    write_if_changed(ROOT / command_file(profile_name, "summary"),
+                     summary_command(grid, profile))
+    write_if_changed(out, text)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipeline.grid")
+    sub = parser.add_subparsers(dest="command", required=True)
+    mk = sub.add_parser("makefile", help="write the make rules of a profile")
+    mk.add_argument("--profile", required=True)
+    mk.add_argument("--out", type=Path, required=True)
+    gr = sub.add_parser("groups", help="list the groups of the grid")
+    gr.add_argument("--profile", required=True)
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "makefile":
+            write_makefile(args.profile, args.out)
+        else:
+            grid = load_grid()
+            profile = load_profile(args.profile)
+            for g in grid.groups:
+                b = budget(profile, g.budget)
+                print(f"{g.name:12s} {g.learner:8s} {g.dataset or g.task:18s} "
+                      f"{g.labeller or '-':8s} seeds {b.seeds} steps {b.steps or '-'}")
+    except (GridError, KeyError, OSError) as error:
+        message = error.args[0] if isinstance(error, KeyError) else str(error)
+        print(f"error: {message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
