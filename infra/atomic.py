@@ -13,23 +13,31 @@ from typing import IO, Any
 import numpy as np
 
 
+def temporary_beside(target: str | Path) -> Path:
+    """Create an empty hidden temporary file in `target`'s folder (usual permissions)."""
+    target = Path(target)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600 files; give the usual permissions
+    return Path(tmp)
+
+
 @contextmanager
 def atomic_open(path: str | Path, mode: str = "wb") -> Iterator[IO[Any]]:
     """Open a temporary file that replaces `path` only if the block finishes without error."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600 files; give the usual permissions
+    tmp = temporary_beside(path)
     try:
-        with os.fdopen(fd, mode) as handle:
+        with open(tmp, mode) as handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
 
 
@@ -44,3 +52,24 @@ def save_json(path: str | Path, data: Any) -> None:
     with atomic_open(path, "w") as handle:
         json.dump(data, handle, indent=2, sort_keys=True)
         handle.write("\n")
+
+
+def check_writable(path: str | Path, what: str = "output") -> None:
+    """Raise OSError (one line, naming `path`) unless a file could be placed at `path`.
+
+    `path` must not be a folder, and its nearest existing ancestor must be a folder in
+    which a file can be created (probed with a temporary that is removed at once), so
+    that a command can refuse an unwritable output before it does any work.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{what} {path} is a folder, expected a file")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise NotADirectoryError(f"{what} {path}: {folder} is not a folder")
+    try:
+        temporary_beside(folder / path.name).unlink()
+    except OSError as error:
+        raise OSError(f"{what} {path} cannot be written ({error.strerror or error})") from None

@@ -1,0 +1,164 @@
+"""Multi-file outputs placed as one set: data files (.npz) and their JSON sidecars.
+
+Every sidecar of a set carries the same manifest under `file_set`: the sha256 of each data
+file of the set (by name, all in one folder) and an `id`, the sha256 of those entries. A
+set is written in three steps: every file goes to a temporary next to its target, then the
+sidecars are moved into place, then the data files. A reader (`check_member`) recomputes
+the hashes of the whole set, so a process killed between two moves leaves a set that
+readers refuse instead of one that mixes old and new files.
+
+A data file without a sidecar, or with a sidecar written before manifests existed, is read
+as a file of its own (nothing to check).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import IO, Any
+
+from infra.atomic import temporary_beside
+from infra.cli import InputError
+from infra.jsonl import RecordError, read_json
+
+SET_KEY = "file_set"
+Writer = Callable[[IO[bytes]], None]
+
+
+def sidecar_of(path: str | Path) -> Path:
+    """The JSON sidecar of a data file: X.npz -> X.json."""
+    return Path(path).with_suffix(".json")
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex sha256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def set_id(files: Mapping[str, str]) -> str:
+    """The identity of a set: sha256 of its sorted `name sha256` lines."""
+    text = "".join(f"{name} {files[name]}\n" for name in sorted(files))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _write_temp(target: Path, mode: str, fill: Callable[[IO[Any]], None]) -> Path:
+    tmp = temporary_beside(target)
+    try:
+        with open(tmp, mode) as handle:
+            fill(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return tmp
+
+
+def _fsync_dir(directory: Path) -> None:
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_set(members: Mapping[str | Path, tuple[Writer, Mapping[str, Any]]]) -> dict[str, Any]:
+    """Write data files and their sidecars as one set; returns the manifest.
+
+    `members` maps each data file's path to (a function writing its bytes to a binary
+    handle, its sidecar's fields). All paths must share one folder, which is created if
+    needed. Nothing is moved into place until every file is written; on an error before
+    that, the previous files stay as they were.
+    """
+    paths = [Path(p) for p in members]
+    folders = {p.parent for p in paths}
+    if len(folders) != 1:
+        raise ValueError(f"the files of a set must share one folder, got {sorted(folders)}")
+    if len({p.name for p in paths}) != len(paths) or any(p.suffix == ".json" for p in paths):
+        raise ValueError("data files of a set need distinct names that do not end in .json")
+    folder = folders.pop()
+    folder.mkdir(parents=True, exist_ok=True)
+    temps: dict[Path, Path] = {}
+    try:
+        hashes = {}
+        for path, (write, _) in zip(paths, members.values(), strict=True):
+            temps[path] = _write_temp(path, "wb", write)
+            hashes[path.name] = file_sha256(temps[path])
+        manifest = {"id": set_id(hashes), "files": hashes}
+        for path, (_, fields) in zip(paths, members.values(), strict=True):
+            record = {**fields, SET_KEY: manifest}
+
+            def dump(handle: IO[str], record: dict = record) -> None:
+                json.dump(record, handle, indent=2, sort_keys=True, allow_nan=False)
+                handle.write("\n")
+
+            temps[sidecar_of(path)] = _write_temp(sidecar_of(path), "w", dump)
+        # Sidecars first: a data file written by this function never stands without the
+        # sidecar that names its hash.
+        order = [sidecar_of(p) for p in paths] + paths
+        for target in order:
+            os.replace(temps[target], target)
+            del temps[target]
+        _fsync_dir(folder)
+    finally:
+        for tmp in temps.values():
+            tmp.unlink(missing_ok=True)
+    return manifest
+
+
+def _inconsistent(path: Path, why: str) -> InputError:
+    return InputError(f"{path}: inconsistent file set ({why}); regenerate the set")
+
+
+def _manifest(sidecar: Path) -> dict[str, Any] | None:
+    try:
+        data = read_json(sidecar)
+    except RecordError as error:
+        raise InputError(str(error)) from None
+    manifest = data.get(SET_KEY)
+    if manifest is None:
+        return None
+    files = manifest.get("files") if isinstance(manifest, dict) else None
+    if not isinstance(files, dict) or manifest.get("id") != set_id(files):
+        raise InputError(f"{sidecar}: malformed {SET_KEY!r} manifest")
+    return manifest
+
+
+def check_member(path: str | Path) -> dict[str, Any] | None:
+    """Check that the data file `path` and the rest of its set belong together.
+
+    Returns the manifest, or None for a file without a manifest. InputError naming the
+    file otherwise: a data file whose bytes differ from its set's record, a missing
+    member, or a sidecar of another set.
+    """
+    path = Path(path)
+    sidecar = sidecar_of(path)
+    if not sidecar.is_file():
+        return None
+    manifest = _manifest(sidecar)
+    if manifest is None:
+        return None
+    files: dict[str, str] = manifest["files"]
+    if path.name not in files:
+        raise _inconsistent(path, f"{sidecar.name} describes other files")
+    for name, digest in sorted(files.items(), key=lambda item: item[0] != path.name):
+        member = path.parent / name
+        if not member.is_file():
+            raise _inconsistent(path, f"{name} is missing")
+        if file_sha256(member) != digest:
+            raise _inconsistent(path, f"{name} is not the file its set recorded")
+        other = sidecar_of(member)
+        if other != sidecar:
+            if not other.is_file():
+                raise _inconsistent(path, f"{other.name} is missing")
+            theirs = _manifest(other)
+            if theirs is None or theirs["id"] != manifest["id"]:
+                raise _inconsistent(path, f"{other.name} belongs to another set")
+    return manifest
