@@ -1,11 +1,30 @@
-"""Command line: `python -m env collect | record | check`."""
+"""Command line: `python -m env collect | subset | record`.
+
+Every argument and output path is checked before any work: counts and seeds are bounded,
+and an output that could not be written (a read-only folder, a file where a folder is
+expected) stops the command with one line and exit status 1, leaving nothing behind.
+"""
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
+from env.seeds import BLOCK
 from env.task import TaskConfig
-from infra.cli import OneLineParser, fail, non_negative_int, positive_int, run_cli, seed_int
+from infra.atomic import check_writable
+from infra.cli import (
+    OneLineParser,
+    bounded_int,
+    fail,
+    positive_int,
+    run_cli,
+    seed_int,
+    usage,
+)
+
+MAX_EPISODE_SEED = 2**31 - 1  # the largest seed a gymnasium episode is given
+episode_count = bounded_int(1, BLOCK, "episode count")
 
 
 def build_parser() -> OneLineParser:
@@ -15,26 +34,34 @@ def build_parser() -> OneLineParser:
     collect = sub.add_parser("collect", help="write expert demos and unlabeled trajectories")
     collect.add_argument("--out", required=True, type=Path, help="output directory")
     collect.add_argument("--seed", type=seed_int, default=0, help="dataset seed (0-999)")
-    collect.add_argument("--experts", type=positive_int, default=10)
-    collect.add_argument("--unlabeled", type=positive_int, default=100)
+    collect.add_argument("--experts", type=episode_count, default=10,
+                         help=f"expert demonstrations (1-{BLOCK})")
+    collect.add_argument("--unlabeled", type=episode_count, default=100,
+                         help=f"unlabeled trajectories (1-{BLOCK})")
     collect.add_argument("--trajectory", choices=["square", "spline"], default="square")
 
     subset = sub.add_parser("subset", help="keep the highest-return episodes of a dataset")
     subset.add_argument("--data", required=True, type=Path, help="input .npz")
     subset.add_argument("--best", required=True, type=positive_int, help="episodes to keep")
-    subset.add_argument("--out", required=True, type=Path, help="output .npz")
+    subset.add_argument("--out", required=True, type=Path,
+                        help="output .npz (and its .json sidecar); not the input")
 
     record = sub.add_parser("record", help="log one episode of a policy to a rerun .rrd file")
     record.add_argument("--out", required=True, type=Path, help="output .rrd file")
     record.add_argument("--policy", choices=["expert", "zero", "random"], default="expert")
-    record.add_argument("--episode-seed", type=non_negative_int,
-                        help="an explicit episode seed (instead of the two options below)")
+    record.add_argument("--episode-seed", type=bounded_int(0, MAX_EPISODE_SEED, "--episode-seed"),
+                        help="an explicit episode seed (instead of the options below); the "
+                             "random policy's generator is then seeded with it")
     record.add_argument("--run-seed", type=seed_int,
                         help="training-run seed whose evaluation episodes --eval-episode "
                              "indexes (default 0)")
     record.add_argument("--eval-episode", type=seed_int,
-                        help="the J-th evaluation episode of --run-seed (default 0)")
-    record.add_argument("--image-size", type=positive_int, default=128)
+                        help="the J-th evaluation episode of --run-seed (default 0); the very "
+                             "episode the evaluation ran, random actions included")
+    record.add_argument("--eval-episodes", type=episode_count,
+                        help="evaluation episodes per run, which the random policy's draws "
+                             "depend on (default 10, as `baselines reference`)")
+    record.add_argument("--image-size", type=bounded_int(16, 2048, "--image-size"), default=128)
     record.add_argument("--trajectory", choices=["square", "spline"], default="square")
     return parser
 
@@ -45,58 +72,81 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    if args.command == "subset":
-        import numpy as np
+    commands = {"collect": _collect, "subset": _subset, "record": _record}
+    return commands[args.command](args)
 
-        from env.collect import best_episodes
-        from infra.atomic import save_npz
 
-        if not args.data.is_file():
-            fail(f"--data {args.data} does not exist")
-        if args.out.suffix != ".npz":
-            fail(f"--out must end in .npz, got {args.out}")
-        with np.load(args.data) as data:
-            flat = {k: data[k] for k in data.files}
-        if "episode_ids" not in flat or "env_rewards" not in flat:
-            fail(f"{args.data} lacks episode_ids or env_rewards")
-        try:
-            kept = best_episodes(flat, args.best)
-        except ValueError as error:
-            fail(str(error))
-        save_npz(args.out, **kept)
-        print(f"{args.out}: {args.best} episode(s), seeds {kept['episode_seeds'].tolist()}")
-        return 0
+def _collect(args: argparse.Namespace) -> int:
+    from env.collect import collect
+
+    if args.out.exists() and not args.out.is_dir():
+        fail(f"--out {args.out} exists and is not a directory")
+    for name in ("experts.npz", "experts.json", "unlabeled.npz", "unlabeled.json"):
+        check_writable(args.out / name, "--out")
     task = TaskConfig(trajectory=args.trajectory)
-    if args.command == "collect":
-        from env.collect import collect
+    paths = collect(args.out, args.seed, args.experts, args.unlabeled, task, progress=print)
+    for name, path in paths.items():
+        print(f"{name}: {path}")
+    return 0
 
-        if args.out.exists() and not args.out.is_dir():
-            fail(f"--out {args.out} exists and is not a directory")
-        paths = collect(
-            args.out, args.seed, args.experts, args.unlabeled, task, progress=print
-        )
-        for name, path in paths.items():
-            print(f"{name}: {path}")
-        return 0
-    if args.command == "record":
-        from env.record import record_episode, reference_policy
-        from env.seeds import evaluation_seeds
 
-        if args.out.suffix != ".rrd":
-            fail(f"--out must end in .rrd, got {args.out}")
-        if args.episode_seed is not None and (args.run_seed, args.eval_episode) != (None, None):
-            fail("--episode-seed excludes --run-seed and --eval-episode")
-        if args.episode_seed is None:
-            run_seed, episode = args.run_seed or 0, args.eval_episode or 0
-            args.episode_seed = int(evaluation_seeds(run_seed, episode + 1)[episode])
-        summary = record_episode(
-            reference_policy(args.policy, task, seed=args.episode_seed),
-            args.episode_seed,
-            args.out,
-            task=task,
-            image_size=args.image_size,
-            name=args.policy,
-        )
-        print(f"{args.out}: {summary['length']} steps, return {summary['return']:.1f}")
-        return 0
-    return 2
+def _subset(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from env import dataset
+    from env.collect import best_episodes, episode_summary, npz_writer
+    from infra.fileset import file_sha256, sidecar_of, write_set
+
+    if args.out.suffix != ".npz":
+        usage(f"--out must end in .npz, got {args.out}")
+    data = args.data.resolve()
+    if args.out.resolve() in (data, sidecar_of(data)) or sidecar_of(args.out.resolve()) == data:
+        usage(f"--out {args.out} would overwrite the input --data {args.data}")
+    check_writable(args.out, "--out")
+    check_writable(sidecar_of(args.out), "--out sidecar")
+    flat = dataset.load(args.data, require=("env_rewards",), name="--data")
+    try:
+        kept = best_episodes(flat, args.best)
+    except ValueError as error:
+        fail(f"--data {args.data}: {error}")
+    sidecar = {
+        "command": "subset",
+        "source": str(args.data),
+        "source_sha256": file_sha256(args.data),
+        "best": args.best,
+        **episode_summary(kept),
+    }
+    if "episode_seeds" in kept:
+        sidecar["episode_seeds"] = np.asarray(kept["episode_seeds"]).tolist()
+    write_set({args.out: (npz_writer(kept), sidecar)})
+    seeds = sidecar.get("episode_seeds", "unknown")
+    print(f"{args.out}: {args.best} episode(s), seeds {seeds}")
+    return 0
+
+
+def _record(args: argparse.Namespace) -> int:
+    from env.record import evaluated_episode_policy, record_episode, reference_policy
+    from env.seeds import evaluation_seeds
+
+    if args.out.suffix != ".rrd":
+        usage(f"--out must end in .rrd, got {args.out}")
+    evaluation = (args.run_seed, args.eval_episode, args.eval_episodes)
+    if args.episode_seed is not None and evaluation != (None, None, None):
+        usage("--episode-seed excludes --run-seed, --eval-episode and --eval-episodes")
+    run_seed, episode = args.run_seed or 0, args.eval_episode or 0
+    n_episodes = args.eval_episodes or 10
+    if args.episode_seed is None and episode >= n_episodes:
+        usage(f"--eval-episode {episode} is not one of the {n_episodes} evaluation episodes "
+              "(--eval-episodes)")
+    check_writable(args.out, "--out")
+    task = TaskConfig(trajectory=args.trajectory)
+    if args.episode_seed is None:
+        episode_seed = int(evaluation_seeds(run_seed, n_episodes)[episode])
+        policy = evaluated_episode_policy(args.policy, task, run_seed, n_episodes, episode)
+    else:
+        episode_seed = args.episode_seed
+        policy = reference_policy(args.policy, task, seed=episode_seed)
+    summary = record_episode(policy, episode_seed, args.out, task=task,
+                             image_size=args.image_size, name=args.policy)
+    print(f"{args.out}: {summary['length']} steps, return {summary['return']:.3f}")
+    return 0

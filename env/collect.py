@@ -6,25 +6,19 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 
 from env.batched import BatchedActiveTrack
 from env.behaviour import MIXTURE, BehaviourPolicy, BehaviourSpec
+from env.dataset import EPISODE_KEYS, TRANSITION_KEYS, episode_slices, validate
 from env.expert import ExpertConfig, expert_action
 from env.seeds import expert_seeds, unlabeled_seeds
 from env.task import OBS_NAMES, TaskConfig
-from infra.atomic import save_json, save_npz
+from infra.fileset import write_set
 
-DATASET_KEYS = (
-    "observations",
-    "actions",
-    "next_observations",
-    "terminals",
-    "timeouts",
-    "episode_ids",
-    "env_rewards",
-)
+DATASET_KEYS = (*TRANSITION_KEYS, "env_rewards")  # written for every episode
 
 
 def run_episode(
@@ -130,15 +124,10 @@ def collect(
         "generation_seconds": round(time.perf_counter() - start, 2),
     }
     paths = {"experts": out_dir / "experts.npz", "unlabeled": out_dir / "unlabeled.npz"}
-    save_npz(paths["experts"], **experts)
-    save_json(
-        out_dir / "experts.json",
-        {**common, "kind": "expert", "episode_seeds": e_seeds.tolist(), **episode_summary(experts)},
-    )
-    save_npz(paths["unlabeled"], **unlabeled)
-    save_json(
-        out_dir / "unlabeled.json",
-        {
+    sidecars = {
+        "experts": {**common, "kind": "expert", "episode_seeds": e_seeds.tolist(),
+                    **episode_summary(experts)},
+        "unlabeled": {
             **common,
             "kind": "unlabeled",
             "episode_seeds": u_seeds.tolist(),
@@ -146,24 +135,40 @@ def collect(
             "mixture": [{**spec.as_dict(), "count": c} for spec, c in MIXTURE],
             **episode_summary(unlabeled),
         },
-    )
+    }
+    arrays = {"experts": experts, "unlabeled": unlabeled}
+    for name, flat in arrays.items():
+        validate(flat, name, require=DATASET_KEYS)  # what is written follows the schema
+    write_set({paths[k]: (npz_writer(arrays[k]), sidecars[k]) for k in paths})
     return paths
 
 
+def npz_writer(arrays: dict[str, np.ndarray]) -> Callable[[IO[bytes]], None]:
+    """A function that writes `arrays` as an .npz archive to a binary handle."""
+
+    def write(handle: IO[bytes]) -> None:
+        np.savez(handle, **arrays)
+
+    return write
+
+
 def best_episodes(flat: dict[str, np.ndarray], count: int) -> dict[str, np.ndarray]:
-    """The `count` highest-return episodes of a flat dataset, renumbered from 0 in order.
+    """The `count` highest-return episodes of a checked dataset (env.dataset), renumbered
+    from 0 in order. Episodes are the runs of `episode_ids`.
 
     Like the OTR reference, demonstrations are ranked by their ground-truth return.
     """
-    ids = flat["episode_ids"]
-    n = int(ids.max()) + 1
+    slices = episode_slices(flat["episode_ids"])
+    n = len(slices)
     if not 0 < count <= n:
         raise ValueError(f"cannot keep {count} of {n} episodes")
-    returns = np.bincount(ids, weights=flat["env_rewards"], minlength=n)
+    run = np.repeat(np.arange(n), [s.stop - s.start for s in slices])
+    returns = np.bincount(run, weights=flat["env_rewards"], minlength=n)
     keep = np.sort(np.argsort(-returns, kind="stable")[:count])
-    rows = np.isin(ids, keep)
-    out = {k: v[rows] for k, v in flat.items() if k not in ("episode_ids", "episode_seeds")}
-    out["episode_ids"] = np.searchsorted(keep, ids[rows]).astype(np.int64)
-    if "episode_seeds" in flat:
-        out["episode_seeds"] = flat["episode_seeds"][keep]
+    rows = np.isin(run, keep)
+    out = {k: v[rows] for k, v in flat.items() if k not in EPISODE_KEYS and k != "episode_ids"}
+    out["episode_ids"] = np.searchsorted(keep, run[rows]).astype(np.int64)
+    for key in EPISODE_KEYS:
+        if key in flat:
+            out[key] = flat[key][keep]
     return out

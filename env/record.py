@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +21,12 @@ Policy = Callable[[np.ndarray], np.ndarray]
 
 
 def reference_policy(name: str, task: TaskConfig, seed: int = 0) -> Policy:
-    """Single-observation policies: 'expert', 'zero' or 'random' (uniform in [-1, 1])."""
+    """Single-observation policies: 'expert', 'zero' or 'random' (uniform in [-1, 1]).
+
+    The random policy draws 3 numbers from `default_rng(seed)` per call; under the shared
+    evaluation protocol it is seeded with the run seed and called once per observation,
+    episode after episode (see `evaluated_episode_policy`).
+    """
     if name == "expert":
         config = ExpertConfig()
         return lambda obs: expert_action(obs, task, config)[0]
@@ -30,6 +36,40 @@ def reference_policy(name: str, task: TaskConfig, seed: int = 0) -> Policy:
         rng = np.random.default_rng(seed)
         return lambda obs: rng.uniform(-1.0, 1.0, 3).astype(np.float32)
     raise ValueError(f"unknown policy {name!r}")
+
+
+def evaluated_episode_policy(name: str, task: TaskConfig, run_seed: int, n_episodes: int,
+                             episode: int) -> Policy:
+    """The actions that policy `name` takes in evaluation episode `episode` of run `run_seed`.
+
+    The evaluation of a reference policy (baselines.reference) steps `n_episodes` episodes
+    together and asks `reference_policy(name, task, seed=run_seed)` for one action per
+    episode at every step, finished episodes included. Replaying episode J therefore means
+    making the same calls and keeping the J-th: for the random policy the draws depend on
+    `n_episodes` and J; the expert and zero policies depend on the observation only.
+    """
+    if not 0 <= episode < n_episodes:
+        raise ValueError(f"episode {episode} is not one of {n_episodes} evaluation episodes")
+    base = reference_policy(name, task, seed=run_seed)
+    if name != "random":
+        return base
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        actions = [base(obs) for _ in range(n_episodes)]
+        return actions[episode]
+
+    return act
+
+
+def scene_renderer(task: TaskConfig, image_size: int) -> Any:
+    """A SceneRenderer; OSError (one line) when no Vulkan render device can be used."""
+    try:
+        from env.scene import SceneRenderer
+
+        return SceneRenderer(task, image_size)
+    except Exception as error:  # SAPIEN raises RuntimeError (or ImportError) without Vulkan
+        first = (str(error).strip().splitlines() or [type(error).__name__])[0]
+        raise OSError(f"cannot render: no usable Vulkan device ({first})") from None
 
 
 def record_episode(
@@ -42,15 +82,13 @@ def record_episode(
     name: str = "policy",
 ) -> dict:
     """Run one episode with `policy`, log it to `out` (written atomically) and summarise it."""
+    task = task or TaskConfig()
+    renderer = scene_renderer(task, image_size)  # before any file is made
     import rerun as rr
 
-    from env.scene import SceneRenderer
-
-    task = task or TaskConfig()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp")
-    renderer = SceneRenderer(task, image_size)
     sim = BatchedActiveTrack(1, task)
     obs = sim.reset(np.array([episode_seed]))[0]
     rec = rr.RecordingStream("activetrack", recording_id=f"{name}-{episode_seed}")

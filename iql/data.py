@@ -7,8 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-REQUIRED = ("observations", "actions", "next_observations", "terminals", "timeouts",
-            "episode_ids")
+from env import dataset
+
+REQUIRED = dataset.TRANSITION_KEYS
 REWARD_FIELD = {"iql": "rewards", "true-reward": "env_rewards", "bc": None}
 
 
@@ -51,37 +52,13 @@ def return_range_scale(rewards: np.ndarray, episode_ids: np.ndarray, target: flo
 
 
 def load_npz(path: str | os.PathLike, variant: str) -> dict[str, np.ndarray]:
-    """Read and validate the arrays a variant needs; raises ValueError with a one-line reason."""
-    if not os.path.isfile(path):
-        raise ValueError(f"dataset not found: {path}")
-    try:
-        with np.load(path, allow_pickle=False) as f:
-            arrays = {k: f[k] for k in f.files}
-    except Exception as exc:  # corrupt or not an npz
-        raise ValueError(f"cannot read dataset {path}: {exc}") from None
+    """The arrays a variant needs, read and checked by the shared dataset schema
+    (env.dataset); raises ValueError (InputError) with a one-line reason."""
     need = list(REQUIRED)
     field = REWARD_FIELD[variant]
     if field is not None:
         need.append(field)
-    missing = [k for k in need if k not in arrays]
-    if missing:
-        raise ValueError(f"dataset {path} lacks field(s) {missing} needed by variant {variant!r}")
-    n = arrays["observations"].shape[0]
-    if n == 0:
-        raise ValueError(f"dataset {path} is empty")
-    for k in need:
-        if arrays[k].shape[0] != n:
-            raise ValueError(f"field {k!r} has {arrays[k].shape[0]} rows, observations {n}")
-    if arrays["observations"].ndim != 2 or arrays["actions"].ndim != 2:
-        raise ValueError("observations and actions must be 2-D [N, dim]")
-    if arrays["next_observations"].shape != arrays["observations"].shape:
-        raise ValueError("next_observations must have the shape of observations")
-    for k in ("terminals", "timeouts", "episode_ids") + ((field,) if field else ()):
-        if arrays[k].ndim != 1:
-            raise ValueError(f"field {k!r} must be 1-D [N]")
-    for k in ("observations", "actions", "next_observations") + ((field,) if field else ()):
-        if not np.all(np.isfinite(arrays[k])):
-            raise ValueError(f"field {k!r} contains non-finite values")
+    arrays = dataset.load(path, require=need, name="dataset")
     return {k: arrays[k] for k in need}
 
 

@@ -1,30 +1,49 @@
-"""Command line: `python -m otr label --experts E.npz --dataset D.npz --out L.npz`."""
+"""Command line: `python -m otr label --experts E.npz --dataset D.npz --out L.npz`.
+
+Writes L.npz (the dataset with OTR `rewards` and per-episode `expert_index`,
+`episode_index`, `expert_scores`) and its sidecar L.json as one file set. Every numeric
+option is range-checked before any work. Each Sinkhorn solve's L1 column-marginal error is
+recorded in the sidecar (`marginal_error`); above 1e-4 (otr.config.MARGINAL_ERROR_WARN) a
+warning goes to stderr, above 1e-2 (MARGINAL_ERROR_FAIL) nothing is written and the exit
+status is 1. The defaults give at most 2e-6 on the collected data.
+"""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import math
+import sys
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from infra.cli import OneLineParser, run_cli
+from infra.atomic import check_writable
+from infra.cli import OneLineParser, UsageError, bounded_float, bounded_int, run_cli
 from otr import io
-from otr.config import OTRConfig
+from otr.config import MARGINAL_ERROR_FAIL, MARGINAL_ERROR_WARN, OTRConfig
 from otr.labelling import default_chunk_size, default_workers, label_dataset, memory_bound_bytes
 from otr.validation import InputError
 
 ADDED_KEYS = ("rewards", "expert_index", "episode_index", "expert_scores")
 
 
+def _number(name: str) -> Callable[[str], Any]:
+    """The argparse type of OTRConfig field `name`: its bounds, checked at parse time."""
+    f = next(f for f in dataclasses.fields(OTRConfig) if f.name == name)
+    meta, option = f.metadata, "--" + name.replace("_", "-")
+    if meta["kind"] is int:
+        return bounded_int(meta["low"], meta["high"], option)
+    return bounded_float(meta["low"], meta["high"], option, open_low=meta["open_low"])
+
+
 def build_parser() -> argparse.ArgumentParser:
     defaults = OTRConfig()
-    parser = OneLineParser(prog="python -m otr", description="OTR reward labelling")
+    parser = OneLineParser(prog="python -m otr", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     p = sub.add_parser("label", help="label a dataset with OTR rewards")
     p.add_argument("--experts", required=True, help="expert demonstrations (.npz)")
@@ -32,24 +51,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="labelled output (.npz); sidecar: .json")
     p.add_argument("--preset", choices=("paper", "locomotion"), default="paper",
                    help="paper: alpha=5, beta=1; locomotion: alpha=5, beta=5/obs_dim")
-    p.add_argument("--alpha", type=float, help=f"reward scale (default {defaults.alpha})")
-    p.add_argument("--beta", type=float, help=f"reward temperature (default {defaults.beta})")
+    p.add_argument("--alpha", type=_number("alpha"),
+                   help=f"reward scale (default {defaults.alpha})")
+    p.add_argument("--beta", type=_number("beta"),
+                   help=f"reward temperature (default {defaults.beta})")
     p.add_argument("--normalize-beta-by-dim", action="store_true", default=None,
                    help="divide beta by the atom dimension")
-    p.add_argument("--epsilon", type=float, default=defaults.epsilon,
+    p.add_argument("--epsilon", type=_number("epsilon"), default=defaults.epsilon,
                    help=f"absolute entropic regularisation (default {defaults.epsilon})")
-    p.add_argument("--iterations", type=int, default=defaults.iterations,
+    p.add_argument("--iterations", type=_number("iterations"), default=defaults.iterations,
                    help=f"Sinkhorn iterations, g then f (default {defaults.iterations})")
-    p.add_argument("--tolerance", type=float, default=None,
+    p.add_argument("--tolerance", type=_number("tolerance"), default=None,
                    help="stop on L1 column-marginal error < tolerance (default: fixed count)")
     p.add_argument("--cost", choices=("cosine", "sqeuclidean"), default=defaults.cost)
     p.add_argument("--standardize", action="store_true", help="standardise with expert stats")
     p.add_argument("--use-actions", action="store_true", help="atoms are (s_t, a_t)")
-    p.add_argument("--chunk-size", type=int, default=None,
+    p.add_argument("--chunk-size", type=_number("chunk_size"), default=None,
                    help="(trajectory, expert) pairs per solve; default 4 on CPU, 64 on GPU")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=_number("workers"), default=None,
                    help="chunks in flight; default 2 on CPU, 1 on GPU")
-    p.add_argument("--pad-multiple", type=int, default=defaults.pad_multiple,
+    p.add_argument("--pad-multiple", type=_number("pad_multiple"),
+                   default=defaults.pad_multiple,
                    help="round padded lengths up to a multiple (reuses compiled shapes)")
     p.add_argument("--dtype", choices=("float32", "float64"), default=defaults.dtype)
     return parser
@@ -75,7 +97,34 @@ def config_from_args(args: argparse.Namespace) -> OTRConfig:
     try:
         return dataclasses.replace(base, **overrides)
     except ValueError as exc:
-        raise InputError(str(exc)) from exc
+        raise UsageError(str(exc)) from None
+
+
+def convergence(errors: np.ndarray) -> dict[str, Any]:
+    """Summary of the per-pair marginal errors against the documented bounds."""
+    return {
+        "max": float(errors.max()),
+        "median": float(np.median(errors)),
+        "pairs": int(errors.size),
+        "pairs_above_warn": int(np.count_nonzero(errors > MARGINAL_ERROR_WARN)),
+        "warn_above": MARGINAL_ERROR_WARN,
+        "fail_above": MARGINAL_ERROR_FAIL,
+    }
+
+
+def check_paths(args: argparse.Namespace) -> Path:
+    """The resolved output path, once it is known to be writable and not an input."""
+    out = Path(args.out).resolve()
+    if out.suffix != ".npz":
+        raise UsageError(f"--out must end in .npz, got {args.out}")
+    inputs = (Path(args.experts).resolve(), Path(args.dataset).resolve())
+    if out in inputs or io.sidecar_path(out) in inputs:
+        raise UsageError(f"--out {args.out} would overwrite an input file")
+    if not out.parent.is_dir():
+        raise InputError(f"output directory {out.parent} does not exist")
+    check_writable(out, "--out")
+    check_writable(io.sidecar_path(out), "sidecar")
+    return out
 
 
 def _correlation(x: np.ndarray, y: np.ndarray) -> dict[str, float | int | None]:
@@ -96,18 +145,12 @@ def _correlation(x: np.ndarray, y: np.ndarray) -> dict[str, float | int | None]:
 def label(args: argparse.Namespace) -> dict[str, Any]:
     """Run the `label` command; returns the sidecar."""
     config = config_from_args(args)
-    out = Path(args.out).resolve()
-    if out.suffix != ".npz":
-        raise InputError(f"--out must end in .npz, got {args.out}")
-    if out in (Path(args.experts).resolve(), Path(args.dataset).resolve()):
-        raise InputError(f"--out {args.out} would overwrite an input file")
-    if not out.parent.is_dir():
-        raise InputError(f"output directory {out.parent} does not exist")
+    check_paths(args)
     t0 = time.perf_counter()
-    experts = io.load_npz(args.experts, "experts")
-    dataset = io.load_npz(args.dataset, "dataset")
-    e_obs, e_ids, e_act = io.dataset_arrays(experts, "experts", config.use_actions)
-    d_obs, d_ids, d_act = io.dataset_arrays(dataset, "dataset", config.use_actions)
+    experts = io.load_npz(args.experts, "experts", config.use_actions)
+    dataset = io.load_npz(args.dataset, "dataset", config.use_actions, unchecked=ADDED_KEYS)
+    e_obs, e_ids, e_act = io.dataset_arrays(experts, config.use_actions)
+    d_obs, d_ids, d_act = io.dataset_arrays(dataset, config.use_actions)
     if e_obs.shape[1] != d_obs.shape[1]:
         raise InputError(f"observation dimension differs: experts have {e_obs.shape[1]}, "
                          f"dataset has {d_obs.shape[1]}")
@@ -117,6 +160,15 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
     t1 = time.perf_counter()
     labels = label_dataset(d_obs, d_ids, e_obs, e_ids, config, d_act, e_act)
     t2 = time.perf_counter()
+    solves = convergence(labels.details.marginal_error)
+    if not solves["max"] <= MARGINAL_ERROR_FAIL:  # NaN fails too
+        raise InputError(f"Sinkhorn did not converge: marginal error {solves['max']:.3g} > "
+                         f"{MARGINAL_ERROR_FAIL:g} (raise --iterations or --epsilon); "
+                         "nothing written")
+    if solves["max"] > MARGINAL_ERROR_WARN:
+        print(f"warning: Sinkhorn marginal error {solves['max']:.3g} > {MARGINAL_ERROR_WARN:g} "
+              f"in {solves['pairs_above_warn']} of {solves['pairs']} solves; the labels are "
+              "approximate", file=sys.stderr)
 
     out_arrays = dict(dataset)
     out_arrays["rewards"] = labels.rewards
@@ -153,27 +205,22 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
             "dataset": int(np.count_nonzero(~np.any(d_obs != 0, axis=1))),
             "experts": int(np.count_nonzero(~np.any(e_obs != 0, axis=1))),
         },
-        "max_marginal_error": float(labels.details.marginal_error.max()),
+        "max_marginal_error": solves["max"],
+        "marginal_error": solves,
         "kernel_rebuilds": int(labels.details.n_absorptions.sum()),
         "replaced_keys": sorted(k for k in ADDED_KEYS if k in dataset),
         "timing_s": {"load": t1 - t0, "label": t2 - t1},
     }
-    if "env_rewards" in dataset:
-        env = np.asarray(dataset["env_rewards"], np.float64).reshape(-1)
-        if env.shape[0] == labels.rewards.shape[0] and np.all(np.isfinite(env)):
-            ends = np.cumsum(lengths)
-            starts = ends - np.asarray(lengths)
-            otr_ret = np.add.reduceat(labels.rewards.astype(np.float64), starts)
-            env_ret = np.add.reduceat(env, starts)
-            sidecar["correlation"] = {
-                "per_step": _correlation(labels.rewards.astype(np.float64), env),
-                "per_episode_return": _correlation(otr_ret, env_ret),
-            }
-        else:
-            sidecar["correlation"] = None
-            sidecar["correlation_note"] = "env_rewards has the wrong length or non-finite values"
-    else:
-        sidecar["correlation"] = None
+    sidecar["correlation"] = None
+    if "env_rewards" in dataset:  # finite and one per transition (env.dataset)
+        env = np.asarray(dataset["env_rewards"], np.float64)
+        starts = np.cumsum(lengths) - np.asarray(lengths)
+        otr_ret = np.add.reduceat(labels.rewards.astype(np.float64), starts)
+        env_ret = np.add.reduceat(env, starts)
+        sidecar["correlation"] = {
+            "per_step": _correlation(labels.rewards.astype(np.float64), env),
+            "per_episode_return": _correlation(otr_ret, env_ret),
+        }
     t3 = time.perf_counter()
     sidecar["timing_s"]["total_before_write"] = t3 - t0
     io.write_outputs(args.out, out_arrays, sidecar)

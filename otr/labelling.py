@@ -23,10 +23,11 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from env.dataset import validate
 from otr import costs, rewards
 from otr.atoms import atoms, pad, standardize
 from otr.config import OTRConfig
-from otr.episodes import episode_slices, split
+from otr.episodes import split
 from otr.problem import LinearProblem, uniform_weights
 from otr.sinkhorn import Sinkhorn, log_domain
 from otr.validation import InputError, check_same_dim, check_trajectories
@@ -249,17 +250,10 @@ def label_dataset(
 ) -> DatasetLabels:
     """Label flat D4RL-style arrays; rewards are never read, only observations (and actions
     if `config.use_actions`) and episode boundaries."""
-    for name, arr, ids in (
-        ("observations", observations, episode_ids),
-        ("expert observations", expert_observations, expert_episode_ids),
-    ):
-        if np.ndim(arr) != 2:
-            raise InputError(f"{name}: expected a 2-D [N, D] array, got shape {np.shape(arr)}")
-        if np.shape(ids) != np.shape(arr)[:1]:
-            raise InputError(f"{name}: {np.shape(arr)[0]} rows but episode ids of shape "
-                             f"{np.shape(ids)}")
-    slices = episode_slices(episode_ids, "episode_ids")
-    expert_slices = episode_slices(expert_episode_ids, "expert episode_ids")
+    slices = validate({"observations": np.asarray(observations),
+                       "episode_ids": np.asarray(episode_ids)}, "dataset")
+    expert_slices = validate({"observations": np.asarray(expert_observations),
+                              "episode_ids": np.asarray(expert_episode_ids)}, "experts")
     act = split(actions, slices) if actions is not None else None
     expert_act = split(expert_actions, expert_slices) if expert_actions is not None else None
     labels = compute_rewards(

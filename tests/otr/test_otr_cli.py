@@ -15,7 +15,7 @@ from otr_synth import make_episodes
 from otr import cli
 
 ROOT = Path(__file__).resolve().parents[2]
-FAST = ["--pad-multiple", "32"]  # shares compiled shapes with the other OTR tests
+FAST = ["--pad-multiple", "32", "--epsilon", "0.1"]  # converged on these short curves
 
 
 def _write(path: Path, arrays: dict[str, np.ndarray]) -> Path:
@@ -58,7 +58,7 @@ def test_good_run_writes_both_files(files: dict[str, Path], capsys) -> None:
         assert np.all((labelled["rewards"] > 0) & (labelled["rewards"] <= 5))
     side = json.loads(meta.read_text())
     assert side["config"]["alpha"] == 5.0 and side["config"]["beta"] == 1.0
-    assert side["config"]["epsilon"] == 0.01 and side["config"]["iterations"] == 100
+    assert side["config"]["epsilon"] == 0.1 and side["config"]["iterations"] == 100
     assert side["n_episodes"] == 5 and side["n_experts"] == 3
     assert side["timing_s"]["label"] > 0
     assert side["zero_norm_states"] == {"dataset": 0, "experts": 0}
@@ -113,6 +113,7 @@ def _empty(a: dict) -> dict:
 
 def _dim(a: dict) -> None:
     a["observations"] = a["observations"][:, :5]
+    a["next_observations"] = a["next_observations"][:, :5]
 
 
 def _noncontiguous(a: dict) -> None:
@@ -173,7 +174,9 @@ def test_bad_expert_file_and_paths(files: dict[str, Path], capsys, tmp_path: Pat
 @pytest.mark.parametrize(
     "extra,needle",
     [(["--epsilon", "0"], "epsilon"), (["--iterations", "0"], "iterations"),
-     (["--cost", "l1"], "invalid choice"), (["--alpha", "x"], "invalid float")],
+     (["--cost", "l1"], "invalid choice"), (["--alpha", "x"], "not a number"),
+     (["--alpha", "nan"], "finite"), (["--tolerance", "0.5"], "tolerance"),
+     (["--workers", "0"], "workers")],
 )
 def test_bad_options_fail_cleanly(files: dict[str, Path], capsys, extra, needle) -> None:
     _assert_failed(cli.main(_args(files, *extra)), files, capsys, needle)

@@ -42,6 +42,6 @@ def test_label_dataset_rejects_mismatched_dimensions(rng: np.random.Generator) -
     with pytest.raises(InputError, match="dimension"):
         label_dataset(data["observations"], data["episode_ids"], experts["observations"],
                       experts["episode_ids"], CFG)
-    with pytest.raises(InputError, match="rows but episode ids"):
+    with pytest.raises(InputError, match="episode_ids.*has shape"):
         label_dataset(data["observations"], data["episode_ids"][:-1], data["observations"],
                       data["episode_ids"], CFG)
