@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from gymnasium.error import ResetNeeded
 
 from env import geometry as geo
 from env.task import (
@@ -71,6 +72,7 @@ class BatchedActiveTrack:
         self.active = np.zeros(num_envs, dtype=bool)
         self.seeds = np.zeros(num_envs, dtype=np.int64)
         self._rcm_axes: np.ndarray | None = None  # rcm_rotation(joints), cached by observe()
+        self._was_reset = False
 
     # --- state ----------------------------------------------------------------------------
     def reset(self, seeds: np.ndarray) -> np.ndarray:
@@ -85,6 +87,7 @@ class BatchedActiveTrack:
         self.t = np.zeros(self.num_envs, dtype=np.int64)
         self.active = np.ones(self.num_envs, dtype=bool)
         self._rcm_axes = None
+        self._was_reset = True
         return self.observe()["obs"]
 
     def camera(self) -> tuple[np.ndarray, np.ndarray]:
@@ -158,8 +161,17 @@ class BatchedActiveTrack:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Advance active episodes; returns obs, reward, terminated, truncated, info arrays.
 
-        Episodes that were already finished are left untouched and report reward 0.
+        Episodes that were already finished are left untouched and report reward 0; their
+        actions are ignored, whatever they are. ResetNeeded before the first `reset`;
+        ValueError for a NaN or infinite action of an active episode.
         """
+        if not self._was_reset:
+            raise ResetNeeded("BatchedActiveTrack.step called before reset")
+        actions = np.reshape(actions, (self.num_envs, 3))
+        bad = self.active & ~np.isfinite(actions).all(axis=1)
+        if bad.any():
+            rows = np.flatnonzero(bad)[:5].tolist()
+            raise ValueError(f"non-finite action (NaN or inf) for active episode(s) {rows}")
         was_active = self.active.copy()
         self.apply_action(actions)
         self.t = np.where(was_active, self.t + 1, self.t)

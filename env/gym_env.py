@@ -6,6 +6,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.error import ResetNeeded
 
 from env import geometry as geo
 from env.batched import BatchedActiveTrack
@@ -39,6 +40,7 @@ class ActiveTrackEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), dtype=np.float32)
         self.sim = BatchedActiveTrack(1, task)
         self._renderer: Any = None
+        self._running: bool | None = None  # None: never reset; False: the episode ended
 
     def _info(self, state: dict[str, np.ndarray]) -> dict[str, Any]:
         return {
@@ -62,11 +64,23 @@ class ActiveTrackEnv(gym.Env):
         super().reset(seed=seed)
         episode_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
         self.sim.reset(np.array([episode_seed]))
+        self._running = True
         state = self.sim.observe()
         return state["obs"][0], self._info(state)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        obs, r, terminated, truncated, state = self.sim.step(np.asarray(action)[None])
+        """One step. ResetNeeded before `reset` and after the episode has ended (the
+        Gymnasium convention: the caller resets); ValueError for a NaN or infinite action."""
+        if not self._running:
+            when = "before reset" if self._running is None else "after the episode ended"
+            raise ResetNeeded(f"step called {when}; call reset() first")
+        action = np.asarray(action)
+        if action.size != ACT_DIM:
+            raise ValueError(f"action must have {ACT_DIM} entries, got shape {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"non-finite action (NaN or inf): {action.tolist()}")
+        obs, r, terminated, truncated, state = self.sim.step(action[None])
+        self._running = not (terminated[0] or truncated[0])
         return obs[0], float(r[0]), bool(terminated[0]), bool(truncated[0]), self._info(state)
 
     def render(self) -> np.ndarray | None:

@@ -69,7 +69,9 @@ def test_same_seed_same_episode_and_different_seeds_differ():
     for a in actions:
         s1, s2 = e1.step(a), e2.step(a)
         np.testing.assert_array_equal(s1[0], s2[0])
-        assert s1[1] == s2[1]
+        assert s1[1:4] == s2[1:4]
+        if s1[2] or s1[3]:
+            break
     o3, _ = e1.reset(seed=43)
     assert not np.array_equal(o1, o3)
 
