@@ -118,7 +118,10 @@ def add_dataclass_options(parser: argparse.ArgumentParser, cls: type, *,
     """One option per field of a dataclass of scalars (bool, int, float, str, tuple of int).
 
     A field's metadata may carry `help`, `choices`, and `low`/`high`/`open_low` bounds; the
-    default is the dataclass's. Values are bound-checked again when the dataclass is built.
+    default is the dataclass's. Optional keys: `aliases` (extra option strings, e.g.
+    ("--hidden",)), `required` (no default: the option must be given) and `parse` (an argparse
+    type replacing the one derived from the default). Values are bound-checked again when the
+    dataclass is built.
     """
     defaults = cls()
     for f in dataclasses.fields(cls):
@@ -127,23 +130,27 @@ def add_dataclass_options(parser: argparse.ArgumentParser, cls: type, *,
         meta: dict[str, Any] = dict(f.metadata)
         default = getattr(defaults, f.name)
         help_text = meta.get("help", "")
-        help_text = f"{help_text} (default {default})".strip()
-        name = option_name(f.name)
-        if isinstance(default, bool):
-            parser.add_argument(name, action=argparse.BooleanOptionalAction, default=default,
-                                help=help_text)
+        if not meta.get("required"):
+            help_text = f"{help_text} (default {default})".strip()
+        names = [option_name(f.name), *meta.get("aliases", ())]
+        name = names[0]
+        kw: dict[str, Any] = {"help": help_text, "dest": f.name}
+        kw.update({"required": True} if meta.get("required") else {"default": default})
+        if "parse" in meta:
+            parser.add_argument(*names, type=meta["parse"], **kw)
+        elif isinstance(default, bool):
+            parser.add_argument(*names, action=argparse.BooleanOptionalAction, **kw)
         elif isinstance(default, int):
-            parser.add_argument(name, type=bounded_int(meta.get("low"), meta.get("high"), name),
-                                default=default, help=help_text)
+            parser.add_argument(*names, type=bounded_int(meta.get("low"), meta.get("high"), name),
+                                **kw)
         elif isinstance(default, float):
             parse = bounded_float(meta.get("low"), meta.get("high"), name,
                                   open_low=meta.get("open_low", False))
-            parser.add_argument(name, type=parse, default=default, help=help_text)
+            parser.add_argument(*names, type=parse, **kw)
         elif isinstance(default, tuple):
-            parser.add_argument(name, type=int_tuple(name), default=default, help=help_text)
+            parser.add_argument(*names, type=int_tuple(name), **kw)
         elif isinstance(default, str) or default is None:
-            parser.add_argument(name, default=default, choices=meta.get("choices"),
-                                help=help_text)
+            parser.add_argument(*names, choices=meta.get("choices"), **kw)
         else:
             raise TypeError(f"{cls.__name__}.{f.name}: no option for {type(default).__name__}")
 
@@ -160,12 +167,16 @@ def dataclass_from_args(cls: type, args: argparse.Namespace, **overrides: Any) -
 
 
 def check_fields(obj: object) -> None:
-    """Bound-check every numeric field of a dataclass instance against its metadata."""
+    """Bound-check every numeric field of a dataclass instance against its metadata (NaN and
+    infinity always fail), and every string field against its `choices`."""
     for f in dataclasses.fields(obj):  # type: ignore[arg-type]
         value = getattr(obj, f.name)
+        meta = f.metadata
+        choices = meta.get("choices")
+        if choices is not None and isinstance(value, str) and value not in choices:
+            raise ValueError(f"{f.name} must be one of {tuple(choices)}, got {value!r}")
         if isinstance(value, bool) or not isinstance(value, int | float):
             continue
-        meta = f.metadata
         check_range(f.name, value, meta.get("low"), meta.get("high"),
                     open_low=meta.get("open_low", False))
 

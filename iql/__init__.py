@@ -1,11 +1,12 @@
-"""Implicit Q-Learning (IQL) for offline ActiveTrack data, with N seeds trained in one
-vectorised JAX program.
+"""Offline learners for ActiveTrack data (IQL and behaviour cloning), with N seeds trained in
+one vectorised JAX program.
 
-Modules: config (hyper-parameters), networks (MLPs), losses (IQL terms), learner (update and
-seed-vectorised training call), data (loading and reward rescaling), checkpoint (atomic npz),
-train (evaluation, records, resume), cli (`python -m iql train ...`).
+Modules: config (hyper-parameters and run settings), networks (MLPs), losses (IQL terms),
+learner (IQL update and the seed-vectorised training call), bc (behaviour cloning), registry
+(the learners by name), data (loading and reward rescaling), task (the data set's task),
+checkpoint (atomic npz), train (the run lifecycle), cli (`python -m iql train ...`).
 """
 
-from iql.config import VARIANTS, IQLConfig
+from iql.config import VARIANTS, BCConfig, IQLConfig, RunSettings
 
-__all__ = ["VARIANTS", "IQLConfig"]
+__all__ = ["VARIANTS", "BCConfig", "IQLConfig", "RunSettings"]

@@ -32,6 +32,12 @@ def save(path: str | os.PathLike, tree: Any, meta: dict) -> None:
     atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
+def read_meta(path: str | os.PathLike) -> dict:
+    """The JSON `meta` dict of a checkpoint, without its arrays."""
+    with np.load(path, allow_pickle=False) as f:
+        return json.loads(f[_META].tobytes().decode())
+
+
 def load(path: str | os.PathLike, template: Any) -> tuple[Any, dict]:
     """Read a checkpoint into the structure of `template`; leaves must match in path, shape
     and dtype."""

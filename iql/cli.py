@@ -1,6 +1,7 @@
 """Command line: `python -m iql train --dataset L.npz --seeds 0-9 --steps N --eval-every E
---out DIR` and `python -m iql record --run DIR --out-dir D`. Every argument is checked before
-anything is written."""
+--out DIR` and `python -m iql record --run DIR --out-dir D`. The options of `train` come from
+the fields of iql.config's dataclasses (run settings and hyper-parameters); every argument is
+range-checked before anything is written."""
 
 from __future__ import annotations
 
@@ -8,9 +9,16 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from infra.cli import InputError, OneLineParser, UsageError, run_cli
+from infra.cli import (
+    InputError,
+    OneLineParser,
+    UsageError,
+    add_dataclass_options,
+    dataclass_from_args,
+    run_cli,
+)
 from infra.seeds import parse_seed_list
-from iql.config import VARIANTS, IQLConfig
+from iql.config import HYPERPARAMETERS, VARIANT_LEARNER, VARIANTS, IQLConfig, RunSettings
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -21,46 +29,21 @@ def parse_seeds(text: str) -> list[int]:
         raise UsageError(str(exc)) from None
 
 
-def parse_steps_list(text: str) -> tuple[int, ...]:
-    try:
-        return tuple(int(s) for s in text.split(",") if s.strip())
-    except ValueError:
-        raise UsageError(f"bad step list {text!r} (use e.g. 10000,500000,1000000)") from None
-
-
-def parse_dims(text: str) -> tuple[int, ...]:
-    try:
-        dims = tuple(int(s) for s in text.split(","))
-    except ValueError:
-        raise UsageError(f"bad hidden sizes {text!r} (use e.g. 256,256)") from None
-    return dims
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="python -m iql", description="Offline IQL on ActiveTrack data.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
-    d = IQLConfig()
     t = sub.add_parser("train", help="train N seeds in one vectorised program")
     t.add_argument("--dataset", required=True, help="offline .npz data set")
     t.add_argument("--seeds", required=True, help="e.g. 0-9")
-    t.add_argument("--steps", required=True, type=int, help="gradient steps per seed")
-    t.add_argument("--eval-every", required=True, type=int, help="steps between evaluations")
     t.add_argument("--out", required=True, help="run folder (resumed if it holds this run)")
-    t.add_argument("--variant", choices=VARIANTS, default="iql")
-    t.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
-    t.add_argument("--keep-paths-at", default=None,
-                   help="evaluation steps whose cube/aim paths are kept (default: first, "
-                        "middle and last evaluation)")
-    t.add_argument("--keep-paths", type=int, default=d.keep_paths,
-                   help="episodes per seed whose paths are kept")
-    t.add_argument("--expectile", type=float, default=d.expectile)
-    t.add_argument("--temperature", type=float, default=d.temperature)
-    t.add_argument("--batch-size", type=int, default=d.batch_size)
-    t.add_argument("--hidden", default=",".join(map(str, d.hidden_dims)))
-    t.add_argument("--updates-per-call", type=int, default=d.updates_per_call,
-                   help="gradient steps fused into one compiled call")
-    t.add_argument("--fast-compile", action="store_true",
-                   help="low XLA optimisation: quicker start, slower steps (smoke runs)")
+    t.add_argument("--variant", choices=VARIANTS, default="iql",
+                   help="iql (OTR rewards), true-reward (the environment's) or bc")
+    t.add_argument("--trajectory", choices=("square", "spline"), default=None,
+                   help="evaluation task when the data set's sidecar records none (default: "
+                        "the data set's task, else square)")
+    add_dataclass_options(t.add_argument_group("run settings"), RunSettings)
+    add_dataclass_options(t.add_argument_group("hyper-parameters (bc uses the actor's)"),
+                          IQLConfig)
     t.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     r = sub.add_parser("record", help="rerun recordings of a run's kept policies "
                                       "(first, middle and last evaluation by default)")
@@ -72,51 +55,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def config_from_args(args: argparse.Namespace) -> IQLConfig:
-    keep_at = parse_steps_list(args.keep_paths_at) if args.keep_paths_at else None
-    if args.steps <= 0:
-        raise UsageError(f"--steps must be > 0, got {args.steps}")
-    if args.eval_every <= 0:
-        raise UsageError(f"--eval-every must be > 0, got {args.eval_every}")
-    try:
-        return IQLConfig(
-            hidden_dims=parse_dims(args.hidden), batch_size=args.batch_size,
-            expectile=args.expectile, temperature=args.temperature, variant=args.variant,
-            steps=args.steps, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-            keep_paths=args.keep_paths, keep_paths_at=keep_at,
-            updates_per_call=args.updates_per_call, fast_compile=args.fast_compile)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+def configs_from_args(args: argparse.Namespace) -> tuple[object, RunSettings]:
+    """(hyper-parameters of the variant's learner, run settings); UsageError if out of range."""
+    hp_cls = HYPERPARAMETERS[VARIANT_LEARNER[args.variant]]
+    return dataclass_from_args(hp_cls, args), dataclass_from_args(RunSettings, args)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     from iql import data as data_mod
     from iql import train as train_mod
+    from iql.task import resolve_task
 
     seeds = parse_seeds(args.seeds)
-    cfg = config_from_args(args)
-    if args.eval_episodes > 1000:
-        raise UsageError("--eval-episodes must be <= 1000")
+    hp, run = configs_from_args(args)
+    scale = getattr(hp, "reward_scale", IQLConfig().reward_scale)  # unused by bc
     try:
-        data = data_mod.load_dataset(args.dataset, cfg.variant, cfg.reward_scale)
+        data = data_mod.load_dataset(args.dataset, args.variant, scale)
+        task, _ = resolve_task(args.dataset, args.trajectory)
     except ValueError as exc:
         raise InputError(str(exc)) from None
-    settings = train_mod.run_settings(cfg, seeds, data, args.dataset)
-    try:
-        status = train_mod.run_status(args.out, settings)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    settings = train_mod.run_settings(args.variant, hp, run, seeds, data, args.dataset, task)
+    status = train_mod.run_status(args.out, settings)
     try:
         backend = train_mod.env_backend()
     except ImportError as exc:
         raise UsageError(f"the evaluation package env.evaluation is unavailable: {exc}") from None
     if status == "done":
         print(f"run in {args.out} is already complete", file=sys.stderr)
-    try:
-        summary = train_mod.train(cfg, data, seeds, args.out, backend, dataset_path=args.dataset,
-                                  progress=not args.no_progress)
-    except train_mod.RunInUse as exc:
-        raise UsageError(str(exc)) from None
+    summary = train_mod.train(args.variant, hp, run, data, seeds, args.out, backend, task=task,
+                              dataset_path=args.dataset, progress=not args.no_progress)
     print(f"final mean normalised return over {len(seeds)} seeds at step "
           f"{summary['final_step']}: {summary['mean_final_normalized_return']:.4f}")
     return 0

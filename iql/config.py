@@ -1,59 +1,112 @@
-"""All IQL hyper-parameters and run settings in one frozen dataclass (CORL style)."""
+"""Hyper-parameters (one frozen dataclass per learner, CleanRL style) and run settings of the
+offline learners, apart. Every field's metadata holds its help text and bounds; the command
+line is derived from them (infra.cli.add_dataclass_options) and every value is range-checked
+when a dataclass is built (NaN and infinity are always refused)."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
+
+from infra.cli import check_fields
 
 VARIANTS = ("iql", "bc", "true-reward")
+VARIANT_LEARNER = {"iql": "iql", "true-reward": "iql", "bc": "bc"}
+MAX_STEPS = 10**9  # the learners count steps in int32
+
+
+def _f(default: Any, help: str, **bounds: Any) -> Any:  # noqa: A002 - mirrors argparse
+    return field(default=default, metadata={"help": help, **bounds})
+
+
+def _parse_steps_list(text: str) -> tuple[int, ...]:
+    import argparse
+
+    try:
+        return tuple(int(s) for s in text.split(",") if s.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"bad step list {text!r} (use e.g. 10000,500000,1000000)") from None
 
 
 @dataclass(frozen=True)
-class IQLConfig:
-    """Hyper-parameters of one IQL run; defaults follow the official IQL MuJoCo config."""
+class BCConfig:
+    """Behaviour cloning: the Gaussian actor of IQL fitted with unit weights."""
 
-    # networks
-    hidden_dims: tuple[int, ...] = (256, 256)
-    init_gain: float = math.sqrt(2.0)  # orthogonal init gain for every kernel (official)
-    log_std_min: float = -5.0
-    log_std_max: float = 2.0
-    # optimisation
-    actor_lr: float = 3e-4  # cosine-decayed to 0 over `steps`
-    value_lr: float = 3e-4
-    critic_lr: float = 3e-4
-    batch_size: int = 256
-    discount: float = 0.99
-    tau: float = 0.005  # Polyak rate of the target twin Q
-    # IQL
-    expectile: float = 0.7
-    temperature: float = 3.0  # AWR inverse temperature beta
-    max_weight: float = 100.0  # clip of exp(beta * advantage)
-    reward_scale: float = 1000.0  # rewards *= reward_scale / (max - min trajectory return)
-    variant: str = "iql"  # "iql" (OTR rewards), "bc" (unit weights), "true-reward"
-    # run
-    steps: int = 1_000_000  # total gradient steps; also the cosine schedule horizon
-    eval_every: int = 10_000
-    eval_episodes: int = 10
-    keep_paths: int = 3  # episodes per seed whose cube/aim paths are kept
-    keep_paths_at: tuple[int, ...] | None = None  # None: first, middle and last evaluation
-    updates_per_call: int = 1_000  # gradient steps fused into one compiled lax.scan
-    fast_compile: bool = False  # low XLA optimisation: ~4x faster compiles (tests, tiny runs)
+    hidden_dims: tuple[int, ...] = _f((256, 256), "hidden layer sizes of every network",
+                                      aliases=("--hidden",))
+    init_gain: float = _f(math.sqrt(2.0), "orthogonal init gain of every kernel",
+                          low=0.0, high=100.0, open_low=True)
+    log_std_min: float = _f(-5.0, "lower clip of the actor's log-std", low=-20.0, high=2.0)
+    log_std_max: float = _f(2.0, "upper clip of the actor's log-std", low=-20.0, high=5.0)
+    actor_lr: float = _f(3e-4, "actor Adam rate, cosine-decayed to 0 over the run's steps",
+                         low=0.0, high=1.0, open_low=True)
+    batch_size: int = _f(256, "transitions per gradient step", low=1, high=1 << 16)
 
     def __post_init__(self) -> None:
-        if self.variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
-        for name in ("steps", "eval_every", "eval_episodes", "batch_size", "updates_per_call"):
-            if int(getattr(self, name)) <= 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if self.keep_paths < 0:
-            raise ValueError(f"keep_paths must be >= 0, got {self.keep_paths}")
-        if not 0.0 < self.expectile < 1.0:
+        check_fields(self)
+        if not self.hidden_dims or min(self.hidden_dims) <= 0 or max(self.hidden_dims) > 8192:
+            raise ValueError(f"hidden_dims must be in [1, 8192], got {self.hidden_dims}")
+        if self.log_std_min >= self.log_std_max:
+            raise ValueError(f"log_std_min {self.log_std_min} must be below log_std_max "
+                             f"{self.log_std_max}")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Any:
+        d = {k: v for k, v in d.items() if k in {f.name for f in dataclasses.fields(cls)}}
+        d["hidden_dims"] = tuple(d["hidden_dims"])
+        return cls(**d)
+
+
+@dataclass(frozen=True)
+class IQLConfig(BCConfig):
+    """IQL (Kostrikov et al. 2022); defaults follow the official MuJoCo config."""
+
+    value_lr: float = _f(3e-4, "value Adam rate", low=0.0, high=1.0, open_low=True)
+    critic_lr: float = _f(3e-4, "twin-Q Adam rate", low=0.0, high=1.0, open_low=True)
+    discount: float = _f(0.99, "discount factor", low=0.0, high=1.0)
+    tau: float = _f(0.005, "Polyak rate of the target twin Q", low=0.0, high=1.0, open_low=True)
+    expectile: float = _f(0.7, "expectile of the value regression, in (0, 1)",
+                          low=0.0, high=1.0, open_low=True)
+    temperature: float = _f(3.0, "AWR inverse temperature beta", low=0.0, high=1000.0)
+    max_weight: float = _f(100.0, "clip of exp(beta * advantage)",
+                           low=0.0, high=1e6, open_low=True)
+    reward_scale: float = _f(1000.0, "rewards *= scale / (max - min trajectory return)",
+                             low=0.0, high=1e9, open_low=True)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.expectile < 1.0:
             raise ValueError(f"expectile must be in (0, 1), got {self.expectile}")
-        if not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"tau must be in (0, 1], got {self.tau}")
-        if not self.hidden_dims or min(self.hidden_dims) <= 0:
-            raise ValueError(f"hidden_dims must be positive, got {self.hidden_dims}")
+
+
+HYPERPARAMETERS: dict[str, type[BCConfig]] = {"iql": IQLConfig, "bc": BCConfig}
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """Budget, evaluation schedule and compilation of one run (not part of the algorithm)."""
+
+    steps: int = _f(1_000_000, "gradient steps per seed (also the actor's cosine horizon)",
+                    low=1, high=MAX_STEPS, required=True)
+    eval_every: int = _f(10_000, "gradient steps between evaluations", low=1, high=MAX_STEPS,
+                         required=True)
+    eval_episodes: int = _f(10, "evaluation episodes per seed", low=1, high=1000)
+    keep_paths: int = _f(3, "episodes per seed whose cube/aim paths are kept", low=0, high=1000)
+    keep_paths_at: tuple[int, ...] | None = _f(
+        None, "evaluation steps whose paths and policies are kept (default: first, middle and "
+              "last evaluation)", parse=_parse_steps_list)
+    updates_per_call: int = _f(1_000, "gradient steps fused into one compiled call",
+                               low=1, high=MAX_STEPS)
+    fast_compile: bool = _f(False, "low XLA optimisation: quicker start, slower steps")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
         if self.keep_paths_at is not None:
             bad = [s for s in self.keep_paths_at if s not in self.eval_steps()]
             if bad:
@@ -84,9 +137,19 @@ class IQLConfig:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> IQLConfig:
-        d = dict(d)
-        d["hidden_dims"] = tuple(d["hidden_dims"])
+    def from_dict(cls, d: dict) -> RunSettings:
+        d = {k: v for k, v in d.items() if k in {f.name for f in dataclasses.fields(cls)}}
         if d.get("keep_paths_at") is not None:
             d["keep_paths_at"] = tuple(d["keep_paths_at"])
         return cls(**d)
+
+
+def split_legacy_config(config: dict) -> tuple[str, dict, dict]:
+    """(variant, hyper-parameters, run settings) of a settings file written before the split
+    (one `config` dict holding all three)."""
+    variant = config.get("variant", "iql")
+    hp_cls = HYPERPARAMETERS[VARIANT_LEARNER[variant]]
+    hp_names = {f.name for f in dataclasses.fields(hp_cls)}
+    run_names = {f.name for f in dataclasses.fields(RunSettings)}
+    return (variant, {k: v for k, v in config.items() if k in hp_names},
+            {k: v for k, v in config.items() if k in run_names})

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import re
 from collections.abc import Callable
@@ -12,10 +11,12 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from iql import checkpoint, learner
+from iql import checkpoint
 from iql import networks as nets
-from iql.config import IQLConfig
-from iql.train import POLICIES_DIR, SETTINGS_FILE
+from iql.config import VARIANT_LEARNER
+from iql.registry import LEARNERS, make_learner
+from iql.task import task_from_dict
+from iql.train import POLICIES_DIR, read_run_settings
 
 _STEP_FILE = re.compile(r"step_(\d{8})\.npz")
 
@@ -28,22 +29,25 @@ def policy_steps(run: str | os.PathLike) -> list[int]:
     return sorted(int(m.group(1)) for p in folder.iterdir() if (m := _STEP_FILE.fullmatch(p.name)))
 
 
-def load_actors(run: str | os.PathLike, step: int) -> tuple[nets.Params, list[int], IQLConfig]:
-    """The stacked actor parameters of every seed of `run` at `step`, the seeds, the config."""
+def load_actors(run: str | os.PathLike, step: int) -> tuple[nets.Params, list[int], dict]:
+    """The stacked actor parameters of every seed of `run` at `step`, the seeds, the settings."""
     run = Path(run)
-    settings = json.loads((run / SETTINGS_FILE).read_text())
-    cfg = IQLConfig.from_dict(settings["config"])
+    settings = read_run_settings(run)
     seeds = [int(s) for s in settings["seeds"]]
     path = run / POLICIES_DIR / f"step_{step:08d}.npz"
     if not path.is_file():
         raise ValueError(f"run {run} kept no policy at step {step} "
                          f"(kept: {policy_steps(run) or 'none'})")
-    template = learner.init_states(cfg, seeds, settings["obs_dim"], settings["act_dim"]).actor
+    variant = settings["variant"]
+    spec = LEARNERS[VARIANT_LEARNER[variant]]
+    hp = spec.config.from_dict(settings["hyperparameters"])
+    fit = make_learner(variant, hp, settings["run"]["steps"])
+    template = fit.policy_params(fit.init(seeds, settings["obs_dim"], settings["act_dim"]))
     actors, meta = checkpoint.load(path, template)
     if meta.get("step") != step or meta.get("seeds") != seeds:
         raise ValueError(f"{path} holds step {meta.get('step')} seeds {meta.get('seeds')}, "
                          f"expected step {step} seeds {seeds}")
-    return actors, seeds, cfg
+    return actors, seeds, settings
 
 
 def single_policy(actors: nets.Params, index: int) -> Callable[[np.ndarray], np.ndarray]:
@@ -69,14 +73,16 @@ def record_run(run: str | os.PathLike, out_dir: str | os.PathLike, seed: int, ep
         raise ValueError(f"run {run} kept no policies (no {POLICIES_DIR}/ folder)")
     written = []
     for step in steps:
-        actors, seeds, cfg = load_actors(run, step)
+        actors, seeds, settings = load_actors(run, step)
+        task = task_from_dict(settings["task"])
         if seed not in seeds:
             raise ValueError(f"seed {seed} is not one of the run's seeds {seeds}")
         policy = single_policy(actors, seeds.index(seed))
         for j, episode_seed in enumerate(evaluation_seeds(seed, episodes)):
             out = Path(out_dir) / f"step_{step:08d}_seed{seed}_ep{j}.rrd"
-            summary = record_episode(policy, int(episode_seed), out, image_size=image_size,
-                                     name=f"{cfg.variant}-step{step}-seed{seed}")
+            summary = record_episode(policy, int(episode_seed), out, task=task,
+                                     image_size=image_size,
+                                     name=f"{settings['variant']}-step{step}-seed{seed}")
             print(f"{out}: {summary['length']} steps, return {summary['return']:.1f}")
             written.append(out)
     return written

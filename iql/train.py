@@ -1,13 +1,16 @@
-"""The training loop: seed-vectorised IQL chunks, periodic evaluation, JSONL records and
-resumable checkpoints."""
+"""The offline training lifecycle of every learner in iql.registry (and any other
+infra.learner.OfflineLearner): seed-vectorised training chunks, periodic evaluation on the data
+set's task, JSON-lines records, resumable checkpoints, provenance beside the results.
+
+Run folder: settings.json, results.jsonl, checkpoint.npz (after every evaluation),
+provenance.json (time and machine), paths/step_<k>.npz and policies/step_<k>.npz, .lock.
+"""
 
 from __future__ import annotations
 
-import fcntl
+import dataclasses
 import hashlib
-import json
 import os
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,22 +21,36 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from infra.jsonl import append_jsonl, read_jsonl
+from env.task import TaskConfig
+from infra.learner import OfflineLearner
+from infra.machine import machine_info
+from infra.run import (
+    Diverged,
+    Records,
+    Run,
+    RunError,
+    RunFiles,
+    Status,
+    check_finite,
+    check_settings,
+    load_or_fail,
+    read_settings,
+    writer_lock,
+)
 from iql import checkpoint, learner
-from iql.config import IQLConfig
+from iql.config import VARIANT_LEARNER, RunSettings, split_legacy_config
 from iql.data import OfflineData
+from iql.registry import METHOD_NAMES, make_learner
+from iql.task import task_to_dict
 
-METHOD_NAMES = {"iql": "iql", "bc": "bc", "true-reward": "iql-true-reward"}
 SETTINGS_FILE = "settings.json"
 RECORDS_FILE = "results.jsonl"
 CHECKPOINT_FILE = "checkpoint.npz"
+PROVENANCE_FILE = "provenance.json"
 PATHS_DIR = "paths"
 POLICIES_DIR = "policies"  # actor parameters at the path steps, for recordings
 LOCK_FILE = ".lock"
-
-
-class RunInUse(RuntimeError):
-    """Another process is training in the same run folder."""
+PROVENANCE_ONLY = ("dataset_path",)  # settings not compared on resume (a moved data set)
 
 
 @dataclass(frozen=True)
@@ -61,12 +78,17 @@ def file_sha256(path: str | os.PathLike) -> str:
     return h.hexdigest()
 
 
-def run_settings(cfg: IQLConfig, seeds: Sequence[int], data: OfflineData,
-                 dataset_path: str | os.PathLike | None = None) -> dict:
+def run_settings(variant: str, hp: Any, run: RunSettings, seeds: Sequence[int],
+                 data: OfflineData, dataset_path: str | os.PathLike | None = None,
+                 task: TaskConfig | None = None, learner_name: str | None = None) -> dict:
     """Everything that determines a run's results (checked again on resume, except the data
     set's path: its SHA-256 is checked instead)."""
     return {
-        "config": cfg.to_dict(),
+        "variant": variant,
+        "learner": learner_name or VARIANT_LEARNER[variant],
+        "hyperparameters": dataclasses.asdict(hp),
+        "run": run.to_dict(),
+        "task": task_to_dict(task or TaskConfig()),
         "seeds": [int(s) for s in seeds],
         "dataset_path": None if dataset_path is None else str(Path(dataset_path).resolve()),
         "dataset_sha256": None if dataset_path is None else file_sha256(dataset_path),
@@ -77,39 +99,54 @@ def run_settings(cfg: IQLConfig, seeds: Sequence[int], data: OfflineData,
     }
 
 
-def run_status(out: str | os.PathLike, settings: dict) -> str:
-    """'new', 'resume' or 'done' for output folder `out`; ValueError if it holds something else."""
+def upgrade_settings(stored: dict) -> dict:
+    """Settings written before hyper-parameters and run settings were split (one `config`
+    dict, no task: those runs were evaluated on the default task) in today's form."""
+    if "config" not in stored:
+        return stored
+    stored = dict(stored)
+    variant, hp, run = split_legacy_config(stored.pop("config"))
+    return {**stored, "variant": variant, "learner": VARIANT_LEARNER[variant],
+            "hyperparameters": hp, "run": run, "task": task_to_dict(TaskConfig())}
+
+
+def read_run_settings(out: str | os.PathLike) -> dict:
+    """The (upgraded) settings of a run folder; RunError if it has none or they are corrupt."""
+    path = Path(out) / SETTINGS_FILE
+    stored = read_settings(path)
+    if stored is None:
+        raise RunError(f"{out} is not an IQL run folder (no {SETTINGS_FILE})")
+    return upgrade_settings(stored)
+
+
+def _checkpoint_meta(path: Path) -> dict:
+    def read() -> dict:
+        meta = checkpoint.read_meta(path)
+        for key in ("step", "records_offset", "records"):
+            if key not in meta:
+                raise ValueError(f"its metadata lacks {key!r}")
+        return meta
+
+    return load_or_fail(path, "checkpoint", read)
+
+
+def run_status(out: str | os.PathLike, settings: dict) -> Status:
+    """'new', 'partial' or 'done' for run folder `out`; RunError if it holds something else."""
     out = Path(out)
     if not out.exists():
         return "new"
     if not out.is_dir():
-        raise ValueError(f"output path {out} exists and is not a folder")
+        raise RunError(f"output path {out} exists and is not a folder")
     if not any(p.name != LOCK_FILE for p in out.iterdir()):
         return "new"
-    if not (out / SETTINGS_FILE).is_file():
-        raise ValueError(f"output folder {out} is not empty and holds no resumable IQL run")
-    stored = json.loads((out / SETTINGS_FILE).read_text())
-    stored.pop("dataset_path", None)  # provenance only: a moved data set may be resumed
-    wanted = json.loads(json.dumps({k: v for k, v in settings.items() if k != "dataset_path"}))
-    if stored != wanted:
-        diff = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
-        raise ValueError(f"output folder {out} holds a run with different settings ({diff})")
+    stored = read_settings(out / SETTINGS_FILE)
+    if stored is None:
+        raise RunError(f"output folder {out} is not empty and holds no resumable IQL run")
+    check_settings(upgrade_settings(stored), settings, out / SETTINGS_FILE, PROVENANCE_ONLY)
     if not (out / CHECKPOINT_FILE).is_file():
         return "new"  # this run was started but wrote no checkpoint yet: start it again
-    with np.load(out / CHECKPOINT_FILE) as f:
-        meta = json.loads(f["__meta__"].tobytes().decode())
-    return "done" if meta["step"] >= settings["config"]["steps"] else "resume"
-
-
-def lock_run(out: Path):
-    """Exclusive lock on OUT/.lock for this process's lifetime; RunInUse if already held."""
-    handle = open(out / LOCK_FILE, "a")  # kept open (and locked) until the run ends
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        handle.close()
-        raise RunInUse(f"run folder {out} is in use by another process") from None
-    return handle
+    meta = _checkpoint_meta(out / CHECKPOINT_FILE)
+    return "done" if meta["step"] >= settings["run"]["steps"] else "partial"
 
 
 def device_data(data: OfflineData) -> learner.Batch:
@@ -123,34 +160,27 @@ def device_data(data: OfflineData) -> learner.Batch:
     )
 
 
-class _Clock:
-    """Wall and CPU seconds, accumulated over resumed segments."""
+def checked_policy(policy: Callable[[np.ndarray], np.ndarray], obs_dim: int, act_dim: int,
+                   step: int) -> Callable[[np.ndarray], np.ndarray]:
+    """`policy` with its observations' shape and its actions' shape and finiteness checked
+    before the environment sees them (the environment's clipping lets NaN through)."""
 
-    def __init__(self, wall: float = 0.0, cpu: float = 0.0) -> None:
-        self._wall0 = time.perf_counter() - wall
-        self._cpu0 = time.process_time() - cpu
-
-    def totals(self) -> dict[str, float]:
-        return {"wall_s": round(time.perf_counter() - self._wall0, 3),
-                "cpu_s": round(time.process_time() - self._cpu0, 3)}
-
-
-def _policy(policy_fn, actor, obs_dim: int) -> Callable[[np.ndarray], np.ndarray]:
-    def policy(obs: np.ndarray) -> np.ndarray:
+    def act(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, np.float32)
         if obs.ndim != 3 or obs.shape[-1] != obs_dim:
             raise ValueError(f"policy expects observations [G, E, {obs_dim}], got {obs.shape}")
-        return np.asarray(policy_fn(actor, obs))
+        actions = np.asarray(policy(obs))
+        if actions.shape != (*obs.shape[:-1], act_dim):
+            raise ValueError(f"policy returned actions {actions.shape}, expected "
+                             f"{(*obs.shape[:-1], act_dim)}")
+        if not np.all(np.isfinite(actions)):
+            bad = int(np.count_nonzero(~np.isfinite(actions)))
+            raise Diverged(f"training diverged by step {step}: the policy returned {bad} "
+                           f"non-finite action values; the run stops here, its last "
+                           f"checkpoint is kept (change the hyper-parameters)")
+        return actions
 
-    return policy
-
-
-def _truncate_records(path: Path, offset: int) -> None:
-    if path.exists() and path.stat().st_size > offset:
-        with path.open("r+b") as f:
-            f.truncate(offset)
-            f.flush()
-            os.fsync(f.fileno())
+    return act
 
 
 def _save_paths(path: Path, seeds: Sequence[int], paths: list) -> None:
@@ -162,81 +192,107 @@ def _save_paths(path: Path, seeds: Sequence[int], paths: list) -> None:
     checkpoint.atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
-def _finite_or_none(x) -> float | None:
-    """JSON has no NaN/inf: a diverged loss is recorded as null."""
-    x = float(x)
-    return x if np.isfinite(x) else None
-
-
 def read_records(out: str | os.PathLike) -> list[dict]:
     """All records of a run folder."""
-    return read_jsonl(Path(out) / RECORDS_FILE)
+    return Records(Path(out) / RECORDS_FILE).read()
+
+
+def provenance_machine() -> dict[str, object]:
+    """The machine, JAX device and library versions of this session."""
+    return machine_info(("jax", "jaxlib", "optax", "numpy"), device=jax.default_backend(),
+                        device_kind=jax.devices()[0].device_kind)
 
 
 def train(
-    cfg: IQLConfig,
+    variant: str,
+    hp: Any,
+    run: RunSettings,
     data: OfflineData,
     seeds: Sequence[int],
     out: str | os.PathLike,
     backend: EvalBackend,
     *,
+    task: TaskConfig | None = None,
     dataset_path: str | os.PathLike | None = None,
     progress: bool = True,
 ) -> dict:
-    """Train one model per seed in a single vmapped program, evaluating at `cfg.eval_steps()`.
+    """Train the learner of `variant` (iql.registry) for every seed in one vmapped program,
+    evaluating at `run.eval_steps()` on `task`; see `train_learner`."""
+    fit = make_learner(variant, hp, run.steps, run.fast_compile)
+    settings = run_settings(variant, hp, run, seeds, data, dataset_path, task)
+    return train_learner(fit, run, data, seeds, out, backend, settings, task=task,
+                         method=METHOD_NAMES[variant], variant=variant, progress=progress)
+
+
+def train_learner(
+    fit: OfflineLearner,
+    run: RunSettings,
+    data: OfflineData,
+    seeds: Sequence[int],
+    out: str | os.PathLike,
+    backend: EvalBackend,
+    settings: dict,
+    *,
+    task: TaskConfig | None = None,
+    method: str | None = None,
+    variant: str | None = None,
+    progress: bool = True,
+) -> dict:
+    """Train `fit` for every seed, evaluating at `run.eval_steps()`.
 
     Writes OUT/settings.json, OUT/results.jsonl (one record per seed and evaluation step),
-    OUT/checkpoint.npz (after every evaluation), OUT/paths/step_<k>.npz and the actor
-    parameters at those steps in OUT/policies/step_<k>.npz. A folder holding
-    an interrupted run with the same settings is resumed. Returns a short summary.
+    OUT/checkpoint.npz (after every evaluation), OUT/provenance.json, OUT/paths/step_<k>.npz
+    and the policy parameters at those steps in OUT/policies/step_<k>.npz. A folder holding
+    an interrupted run with the same settings is resumed; one held by another process, or
+    holding other settings or a corrupt file, is refused (RunError). Non-finite losses,
+    actions or returns stop the run (Diverged) before anything of that evaluation is
+    written. Returns a short summary.
     """
     seeds = [int(s) for s in seeds]
     out = Path(out)
-    settings = run_settings(cfg, seeds, data, dataset_path)
     run_status(out, settings)  # refuse a foreign folder before creating anything
     out.mkdir(parents=True, exist_ok=True)
-    lock = lock_run(out)
-    try:
-        return _train_locked(cfg, data, seeds, out, backend, settings, progress)
-    finally:
-        lock.close()
+    files = RunFiles.in_folder(out, RECORDS_FILE)
+    with writer_lock(files.lock):
+        status = run_status(out, settings)  # again, now that no one else can change it
+        session = Run(files, settings)
+        if status == "done":
+            return summarize(session.records.read(), seeds)
+        return _train_locked(fit, run, data, seeds, session, backend, status, task,
+                             method or fit.name, variant or fit.name, progress)
 
 
-def _train_locked(cfg: IQLConfig, data: OfflineData, seeds: list[int], out: Path,
-                  backend: EvalBackend, settings: dict, progress: bool) -> dict:
-    status = run_status(out, settings)  # again, now that no one else can change it
-    records_path, ckpt_path = out / RECORDS_FILE, out / CHECKPOINT_FILE
-    method = METHOD_NAMES[cfg.variant]
-
-    states = learner.init_states(cfg, seeds, data.obs_dim, data.act_dim)
+def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seeds: list[int],
+                  session: Run, backend: EvalBackend, status: Status, task: TaskConfig | None,
+                  method: str, variant: str, progress: bool) -> dict:
+    out = session.files.root
+    ckpt_path = out / CHECKPOINT_FILE
+    states = fit.init(seeds, data.obs_dim, data.act_dim)
     if status == "new":
-        checkpoint.atomic_write(
-            out / SETTINGS_FILE,
-            lambda f: f.write(json.dumps(settings, indent=1, sort_keys=True).encode()))
-        _truncate_records(records_path, 0)
-        clock, step = _Clock(), 0
+        session.start()
+        step = 0
     else:
-        states, meta = checkpoint.load(ckpt_path, states)
-        states = jax.tree_util.tree_map(jnp.asarray, states)
-        _truncate_records(records_path, meta["records_offset"])
-        if not records_path.exists() or records_path.stat().st_size < meta["records_offset"]:
-            raise ValueError(f"{records_path} is shorter than its checkpoint says")
-        append_jsonl(records_path, meta["records"])  # in case the crash came before
-        clock, step = _Clock(meta["wall_s"], meta["cpu_s"]), int(meta["step"])
-    if status == "done":
-        return summarize(read_records(out), seeds)
+        template = fit.to_checkpoint(states)
+        tree, meta = load_or_fail(ckpt_path, "checkpoint",
+                                  lambda: checkpoint.load(ckpt_path, template))
+        states = fit.from_checkpoint(tree)
+        session.resume(meta.get("time", meta), int(meta["records_offset"]), meta["records"])
+        step = int(meta["step"])
+    machine = provenance_machine()
+    session.provenance(machine)
 
     jdata = device_data(data)
-    train_fn = learner.make_train_fn(cfg)
-    policy_fn = learner.make_policy_fn(cfg)
     episode_seeds = np.stack([
-        np.asarray(backend.evaluation_seeds(s, cfg.eval_episodes), np.int64) for s in seeds])
-    path_steps = set(cfg.path_steps())
+        np.asarray(backend.evaluation_seeds(s, run.eval_episodes), np.int64) for s in seeds])
+    path_steps = set(run.path_steps())
+    clock = session.clock
 
     def evaluate_and_commit(at: int, metrics: dict | None) -> None:
-        keep = cfg.keep_paths if at in path_steps else 0
-        policy = _policy(policy_fn, states.actor, data.obs_dim)
-        result = backend.rollout_batch(policy, episode_seeds, keep_paths=keep)
+        keep = run.keep_paths if at in path_steps else 0
+        policy = checked_policy(fit.policy(states), data.obs_dim, data.act_dim, at)
+        with clock.phase("eval_s"):
+            result = backend.rollout_batch(policy, episode_seeds, keep_paths=keep, task=task)
+        check_finite("returns", {"returns": np.asarray(result.returns, np.float64)}, at)
         extra: dict[str, Any] = {}
         if keep and result.paths:
             rel = f"{PATHS_DIR}/step_{at:08d}.npz"
@@ -245,43 +301,47 @@ def _train_locked(cfg: IQLConfig, data: OfflineData, seeds: list[int], out: Path
             extra["paths_file"] = rel
             (out / POLICIES_DIR).mkdir(exist_ok=True)
             checkpoint.save(out / POLICIES_DIR / f"step_{at:08d}.npz",
-                            jax.device_get(states.actor), {"step": at, "seeds": seeds})
+                            fit.policy_params(states), {"step": at, "seeds": seeds})
         spent = clock.totals()
         records = []
         for i, seed in enumerate(seeds):
-            losses = {k: _finite_or_none(v[i]) for k, v in (metrics or {}).items()}
+            losses = {k: float(v[i]) for k, v in (metrics or {}).items()}
             records.append(backend.eval_record(
                 method, seed, at, result.returns[i], result.lengths[i],
-                max_steps=int(getattr(result, "max_steps", 500)), variant=cfg.variant,
+                max_steps=int(getattr(result, "max_steps", 500)), variant=variant,
                 losses=losses, wall_s=spent["wall_s"], cpu_s=spent["cpu_s"],
                 device=jax.default_backend(), **extra))
-        offset = records_path.stat().st_size if records_path.exists() else 0
-        meta = {"step": at, "records_offset": offset, "records": records, **spent}
-        checkpoint.save(ckpt_path, jax.device_get(states), meta)
-        append_jsonl(records_path, records)
+        meta = {"step": at, "records_offset": session.records.size(), "records": records,
+                "time": spent}
+        with clock.phase("checkpoint_s"):
+            checkpoint.save(ckpt_path, fit.to_checkpoint(states), meta)
+        session.records.append(records)
+        session.provenance(machine)
         bar.set_postfix(step=at, norm_return=f"{np.mean(result.normalized):.3f}")
 
-    bar = tqdm(total=cfg.steps, initial=step, disable=not progress, unit="step",
+    bar = tqdm(total=run.steps, initial=step, disable=not progress, unit="step",
                desc=f"{method} x{len(seeds)} seeds", dynamic_ncols=True)
     try:
         if status == "new":
             evaluate_and_commit(0, None)
-        for target in cfg.eval_steps():
+        for target in run.eval_steps():
             if target <= step:
                 continue
             metrics = None
             while step < target:
-                n = min(cfg.updates_per_call, target - step)
-                states, metrics = train_fn(states, jdata, n)
-                states.step.block_until_ready()  # one host sync per chunk, for the bar
+                n = min(run.updates_per_call, target - step)
+                with clock.phase("train_s"):
+                    states, metrics = fit.train(states, jdata, n)
+                    metrics = jax.device_get(metrics)  # one host sync per chunk
                 step += n
+                check_finite("losses", metrics, step)
                 bar.update(n)
-            if int(states.step[0]) != step:
-                raise RuntimeError(f"state step {int(states.step[0])} != loop step {step}")
-            evaluate_and_commit(target, jax.device_get(metrics))
+            if fit.step(states) != step:
+                raise RuntimeError(f"state step {fit.step(states)} != loop step {step}")
+            evaluate_and_commit(target, metrics)
     finally:
         bar.close()
-    return summarize(read_records(out), seeds)
+    return summarize(session.records.read(), seeds)
 
 
 def summarize(records: list[dict], seeds: Sequence[int]) -> dict:

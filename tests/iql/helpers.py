@@ -2,23 +2,57 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from env.evaluation import eval_record, evaluation_seeds
-from iql.config import IQLConfig
+from iql import learner, train
+from iql.config import HYPERPARAMETERS, VARIANT_LEARNER, BCConfig, IQLConfig, RunSettings
 from iql.train import EvalBackend
 
 OBS_DIM, ACT_DIM = 15, 3
 
 
-def tiny_config(**kw) -> IQLConfig:
+@dataclass(frozen=True)
+class Tiny:
+    """A variant with its hyper-parameters and run settings; other attributes are looked up
+    on the run settings, then on the hyper-parameters."""
+
+    variant: str
+    hp: BCConfig
+    run: RunSettings
+
+    @property
+    def setup(self) -> learner.Setup:
+        return learner.Setup(self.hp, self.run.steps, self.run.fast_compile)
+
+    def __getattr__(self, name: str):
+        for part in (self.run, self.hp):
+            if hasattr(part, name):
+                return getattr(part, name)
+        raise AttributeError(name)
+
+
+def tiny_config(**kw) -> Tiny:
     base = dict(hidden_dims=(16, 16), batch_size=32, steps=40, eval_every=20, eval_episodes=2,
                 keep_paths=1, updates_per_call=10, fast_compile=True)
     base.update(kw)
-    return IQLConfig(**base)
+    variant = base.pop("variant", "iql")
+    hp_cls = HYPERPARAMETERS[VARIANT_LEARNER[variant]]
+    hp_names = {f.name for f in dataclasses.fields(hp_cls)}
+    run_names = {f.name for f in dataclasses.fields(RunSettings)}
+    unknown = set(base) - hp_names - run_names - {f.name for f in dataclasses.fields(IQLConfig)}
+    assert not unknown, unknown
+    return Tiny(variant, hp_cls(**{k: v for k, v in base.items() if k in hp_names}),
+                RunSettings(**{k: v for k, v in base.items() if k in run_names}))
+
+
+def train_tiny(cfg: Tiny, data, seeds, out, backend, **kw) -> dict:
+    """iql.train.train with the parts of `cfg`."""
+    return train.train(cfg.variant, cfg.hp, cfg.run, data, seeds, out, backend, **kw)
 
 
 def synthetic_arrays(n_episodes: int = 6, length: int = 20, seed: int = 0,

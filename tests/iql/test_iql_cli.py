@@ -38,14 +38,19 @@ def _base(dataset, out, **over):
     ({"--seeds": "a-b"}, "bad seed range"),
     ({"--seeds": "0-1,1"}, "repeats"),
     ({"--seeds": "0-5000"}, "seeds must be in"),
-    ({"--steps": "0"}, "--steps must be > 0"),
-    ({"--steps": "-5"}, "--steps must be > 0"),
-    ({"--steps": "ten"}, "invalid int value"),
-    ({"--eval-every": "0"}, "--eval-every must be > 0"),
+    ({"--steps": "0"}, "--steps must be in [1,"),
+    ({"--steps": "-5"}, "--steps must be in [1,"),
+    ({"--steps": str(10**30)}, "--steps must be in [1,"),
+    ({"--steps": "ten"}, "not an integer"),
+    ({"--eval-every": "0"}, "--eval-every must be in [1,"),
     ({"--variant": "sac"}, "invalid choice"),
     ({"--keep-paths-at": "15"}, "not evaluation steps"),
-    ({"--eval-episodes": "0"}, "eval_episodes must be > 0"),
+    ({"--eval-episodes": "0"}, "--eval-episodes must be in [1, 1000]"),
     ({"--expectile": "1.5"}, "expectile"),
+    ({"--expectile": "1"}, "expectile must be in (0, 1)"),
+    ({"--temperature": "nan"}, "--temperature must be finite"),
+    ({"--actor-lr": "inf"}, "--actor-lr must be finite"),
+    ({"--hidden": "0,4"}, "entries must be >= 1"),
     ({"--seeds": None}, "required"),
 ])
 def test_bad_arguments_fail_on_one_line_without_output(tmp_path, capsys, over, message):
@@ -70,7 +75,7 @@ def test_non_empty_foreign_out_folder(tmp_path, capsys):
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "keep.txt").write_text("mine")
     code, err = _run(capsys, *_base(dataset, tmp_path / "out"))
-    assert code == 2 and "not empty" in err
+    assert code == 1 and "not empty" in err
     assert os.listdir(tmp_path / "out") == ["keep.txt"]
 
 

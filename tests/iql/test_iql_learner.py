@@ -7,8 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from iql import bc, learner
 from iql import data as data_mod
-from iql import learner
 from iql import networks as nets
 from iql.train import device_data
 from tests.iql.helpers import ACT_DIM, OBS_DIM, synthetic_arrays, tiny_config
@@ -28,9 +28,9 @@ def _leaves(tree):
 
 def test_update_shapes_and_target_moves_by_exactly_tau():
     cfg = tiny_config(tau=0.05)
-    state = learner.init_state(cfg, 0, OBS_DIM, ACT_DIM)
+    state = learner.init_state(cfg.setup, 0, OBS_DIM, ACT_DIM)
     batch = _batch(_data())
-    new, metrics = learner.make_update_fn(cfg)(state, batch)
+    new, metrics = learner.make_update_fn(cfg.setup)(state, batch)
     assert int(new.step) == 1
     for k in ("v_loss", "q_loss", "actor_loss", "adv_mean", "weight_mean"):
         assert metrics[k].shape == () and np.isfinite(float(metrics[k])), k
@@ -47,37 +47,40 @@ def test_update_shapes_and_target_moves_by_exactly_tau():
 
 def test_value_regresses_onto_target_q_not_online_q():
     cfg = tiny_config()
-    state = learner.init_state(cfg, 0, OBS_DIM, ACT_DIM)
+    state = learner.init_state(cfg.setup, 0, OBS_DIM, ACT_DIM)
     batch = _batch(_data())
     # perturb the online critic only: the V step must not notice
     shifted = state._replace(critic=jax.tree_util.tree_map(lambda x: x + 1.0, state.critic))
-    a, _ = learner.make_update_fn(cfg)(state, batch)
-    b, _ = learner.make_update_fn(cfg)(shifted, batch)
+    a, _ = learner.make_update_fn(cfg.setup)(state, batch)
+    b, _ = learner.make_update_fn(cfg.setup)(shifted, batch)
     for x, y in zip(_leaves(a.value), _leaves(b.value), strict=True):
         np.testing.assert_array_equal(x, y)
 
 
-def test_bc_variant_uses_unit_weights_and_no_critics():
+def test_bc_uses_unit_weights_and_only_an_actor():
     cfg = tiny_config(variant="bc")
-    state = learner.init_state(cfg, 0, OBS_DIM, ACT_DIM)
+    state = bc.init_state(cfg.setup, 0, OBS_DIM, ACT_DIM)
+    assert set(state._fields) == {"actor", "actor_opt", "rng", "step"}
     batch = _batch(_data())._replace(rewards=jnp.full((32,), jnp.nan))  # rewards unused
-    new, metrics = learner.make_update_fn(cfg)(state, batch)
+    new, metrics = bc.make_update_fn(cfg.setup)(state, batch)
     assert set(metrics) == {"actor_loss"} and np.isfinite(float(metrics["actor_loss"]))
-    for name in ("value", "critic", "target_critic"):
-        for x, y in zip(_leaves(getattr(state, name)), _leaves(getattr(new, name)), strict=True):
-            np.testing.assert_array_equal(x, y)
     mean = nets.actor_mean(state.actor, batch.observations)
     log_std = nets.actor_log_std(state.actor, cfg.log_std_min, cfg.log_std_max)
     from iql import losses
     expected = -jnp.mean(losses.gaussian_log_prob(mean, log_std, batch.actions))
     assert float(metrics["actor_loss"]) == pytest.approx(float(expected), rel=1e-5)
+    # BC starts from the actor and PRNG stream IQL would start from
+    iql_state = learner.init_state(tiny_config().setup, 0, OBS_DIM, ACT_DIM)
+    for x, y in zip(_leaves((state.actor, state.rng)), _leaves((iql_state.actor, iql_state.rng)),
+                    strict=True):
+        np.testing.assert_array_equal(x, y)
 
 
 def test_actor_learning_rate_decays_to_zero_at_the_last_step():
     cfg = tiny_config(steps=4)
-    state = learner.init_state(cfg, 0, OBS_DIM, ACT_DIM)
+    state = learner.init_state(cfg.setup, 0, OBS_DIM, ACT_DIM)
     batch = _batch(_data())
-    update = learner.make_update_fn(cfg)
+    update = learner.make_update_fn(cfg.setup)
     for _ in range(4):
         state, _ = update(state, batch)
     after, _ = update(state, batch)  # schedule is 0 from step `steps` on
@@ -110,8 +113,8 @@ def test_learns_the_best_in_data_action_on_a_bandit():
                       temperature=30.0, expectile=0.9, actor_lr=3e-3, value_lr=3e-3,
                       critic_lr=3e-3, updates_per_call=500)
     data = device_data(data_mod.prepare(arrays, "iql", cfg.reward_scale))
-    states = learner.init_states(cfg, [0], 4, 3)
-    states, metrics = learner.make_train_fn(cfg)(states, data, 500)
+    states = learner.init_states(cfg.setup, [0], 4, 3)
+    states, metrics = learner.make_train_fn(cfg.setup)(states, data, 500)
     actor = jax.tree_util.tree_map(lambda x: x[0], states.actor)
     action = np.asarray(nets.deterministic_action(actor, jnp.ones((1, 4))))[0]
     np.testing.assert_allclose(action, best, atol=0.05)
@@ -125,9 +128,9 @@ def test_learns_the_best_in_data_action_on_a_bandit():
 def test_seed_in_a_batch_matches_seed_alone():
     cfg = tiny_config()
     data = _data()
-    fn = learner.make_train_fn(cfg)
-    batch3, _ = fn(learner.init_states(cfg, [0, 1, 2], OBS_DIM, ACT_DIM), data, 20)
-    alone, _ = fn(learner.init_states(cfg, [1], OBS_DIM, ACT_DIM), data, 20)
+    fn = learner.make_train_fn(cfg.setup)
+    batch3, _ = fn(learner.init_states(cfg.setup, [0, 1, 2], OBS_DIM, ACT_DIM), data, 20)
+    alone, _ = fn(learner.init_states(cfg.setup, [1], OBS_DIM, ACT_DIM), data, 20)
     for x, y in zip(_leaves(batch3), _leaves(alone), strict=True):
         np.testing.assert_allclose(np.asarray(x)[1], np.asarray(y)[0], rtol=2e-5, atol=2e-6)
     # and the seeds differ from each other
@@ -138,11 +141,11 @@ def test_seed_in_a_batch_matches_seed_alone():
 def test_deterministic_given_seed_and_chunking():
     cfg = tiny_config()
     data = _data()
-    fn = learner.make_train_fn(cfg)
-    s1, _ = fn(learner.init_states(cfg, [3, 4], OBS_DIM, ACT_DIM), data, 20)
-    s2, _ = fn(learner.init_states(cfg, [3, 4], OBS_DIM, ACT_DIM), data, 10)
+    fn = learner.make_train_fn(cfg.setup)
+    s1, _ = fn(learner.init_states(cfg.setup, [3, 4], OBS_DIM, ACT_DIM), data, 20)
+    s2, _ = fn(learner.init_states(cfg.setup, [3, 4], OBS_DIM, ACT_DIM), data, 10)
     s2, _ = fn(s2, data, 10)
-    s3, _ = fn(learner.init_states(cfg, [3, 4], OBS_DIM, ACT_DIM), data, 20)
+    s3, _ = fn(learner.init_states(cfg.setup, [3, 4], OBS_DIM, ACT_DIM), data, 20)
     for x, y, z in zip(_leaves(s1), _leaves(s2), _leaves(s3), strict=True):
         np.testing.assert_array_equal(x, z)
         np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-7)
@@ -150,7 +153,7 @@ def test_deterministic_given_seed_and_chunking():
 
 def test_policy_fn_is_vmapped_over_seeds():
     cfg = tiny_config()
-    states = learner.init_states(cfg, [0, 1], OBS_DIM, ACT_DIM)
+    states = learner.init_states(cfg.setup, [0, 1], OBS_DIM, ACT_DIM)
     obs = np.random.default_rng(0).normal(size=(2, 5, OBS_DIM)).astype(np.float32)
     act = np.asarray(learner.make_policy_fn(cfg)(states.actor, obs))
     assert act.shape == (2, 5, ACT_DIM) and np.abs(act).max() <= 1.0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import jax
 import numpy as np
 import pytest
@@ -10,7 +12,7 @@ from iql import checkpoint, learner, record, train
 from iql import data as data_mod
 from iql.cli import main
 from tests.conftest import requires_render
-from tests.iql.helpers import fake_backend, synthetic_arrays, tiny_config
+from tests.iql.helpers import fake_backend, synthetic_arrays, tiny_config, train_tiny
 
 SEEDS = [0, 3]
 
@@ -19,7 +21,7 @@ SEEDS = [0, 3]
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("rec") / "run"
     data = data_mod.prepare(synthetic_arrays(), "iql", 1000.0)
-    train.train(tiny_config(), data, SEEDS, out, fake_backend(), progress=False)
+    train_tiny(tiny_config(), data, SEEDS, out, fake_backend(), progress=False)
     return out
 
 
@@ -29,9 +31,11 @@ def test_policies_are_kept_at_the_path_steps(run):
 
 def test_kept_final_policy_equals_the_final_checkpoint(run):
     cfg = tiny_config()
-    actors, seeds, loaded_cfg = record.load_actors(run, 40)
-    assert seeds == SEEDS and loaded_cfg == cfg
-    template = learner.init_states(cfg, SEEDS, 15, 3)
+    actors, seeds, settings = record.load_actors(run, 40)
+    assert seeds == SEEDS
+    assert settings["hyperparameters"] == json.loads(json.dumps(cfg.hp.to_dict()))
+    assert settings["run"] == json.loads(json.dumps(cfg.run.to_dict()))
+    template = learner.init_states(cfg.setup, SEEDS, 15, 3)
     final, _ = checkpoint.load(run / train.CHECKPOINT_FILE, template)
     for a, b in zip(jax.tree_util.tree_leaves(actors), jax.tree_util.tree_leaves(final.actor),
                     strict=True):
@@ -39,9 +43,9 @@ def test_kept_final_policy_equals_the_final_checkpoint(run):
 
 
 def test_single_policy_matches_the_vectorised_policy(run):
-    actors, seeds, cfg = record.load_actors(run, 20)
+    actors, seeds, _ = record.load_actors(run, 20)
     obs = np.random.default_rng(0).normal(size=(len(seeds), 4, 15)).astype(np.float32)
-    batched = np.asarray(learner.make_policy_fn(cfg)(actors, obs))
+    batched = np.asarray(learner.make_policy_fn(True)(actors, obs))
     for i in range(len(seeds)):
         policy = record.single_policy(actors, i)
         for j in range(4):

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
 
+from infra.run import RunInUse, writer_lock
 from iql import checkpoint, learner, train
 from iql import data as data_mod
-from tests.iql.helpers import fake_backend, synthetic_arrays, tiny_config
+from tests.iql.helpers import fake_backend, synthetic_arrays, tiny_config, train_tiny
 
 SEEDS = [0, 1, 2]
 
@@ -23,14 +25,14 @@ def _strip(records):
 
 
 def _params(out, cfg, data):
-    template = learner.init_states(cfg, SEEDS, data.obs_dim, data.act_dim)
+    template = learner.init_states(cfg.setup, SEEDS, data.obs_dim, data.act_dim)
     return checkpoint.load(out / train.CHECKPOINT_FILE, template)
 
 
 def test_records_and_paths(tmp_path):
     cfg = tiny_config()
     data = _data()
-    summary = train.train(cfg, data, SEEDS, tmp_path / "run", fake_backend(), progress=False)
+    summary = train_tiny(cfg, data, SEEDS, tmp_path / "run", fake_backend(), progress=False)
     records = train.read_records(tmp_path / "run")
     assert [(r["step"], r["seed"]) for r in records] == [
         (s, k) for s in cfg.eval_steps() for k in SEEDS]
@@ -58,16 +60,16 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
     cfg = tiny_config(eval_every=10)  # evaluations at 0, 10, 20, 30, 40
     data = _data()
     full = tmp_path / "full"
-    train.train(cfg, data, SEEDS, full, fake_backend(), progress=False)
+    train_tiny(cfg, data, SEEDS, full, fake_backend(), progress=False)
 
     part = tmp_path / "part"
     with pytest.raises(KeyboardInterrupt):  # killed during the evaluation at step 30
-        train.train(cfg, data, SEEDS, part, fake_backend(fail_at_call=4), progress=False)
+        train_tiny(cfg, data, SEEDS, part, fake_backend(fail_at_call=4), progress=False)
     assert max(r["step"] for r in train.read_records(part)) == 20
     # a record written after the last checkpoint (a kill between the two) is dropped
     with (part / train.RECORDS_FILE).open("a") as f:
         f.write(json.dumps({"step": 999}) + "\n")
-    train.train(cfg, data, SEEDS, part, fake_backend(), progress=False)
+    train_tiny(cfg, data, SEEDS, part, fake_backend(), progress=False)
 
     assert _strip(train.read_records(part)) == _strip(train.read_records(full))
     (a, meta_a), (b, meta_b) = _params(full, cfg, data), _params(part, cfg, data)
@@ -78,7 +80,7 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
         np.testing.assert_array_equal(x, y)
     # rerunning a finished run changes nothing
     before = (part / train.RECORDS_FILE).read_text()
-    train.train(cfg, data, SEEDS, part, fake_backend(fail_at_call=1), progress=False)
+    train_tiny(cfg, data, SEEDS, part, fake_backend(fail_at_call=1), progress=False)
     assert (part / train.RECORDS_FILE).read_text() == before
 
 
@@ -88,15 +90,15 @@ def test_refuses_foreign_or_different_run_folders(tmp_path):
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("x")
     with pytest.raises(ValueError, match="not empty"):
-        train.train(cfg, data, SEEDS, tmp_path / "other", fake_backend(), progress=False)
-    train.train(cfg, data, SEEDS, tmp_path / "run", fake_backend(), progress=False)
-    with pytest.raises(ValueError, match="different settings"):
-        train.train(cfg, data, [0, 1], tmp_path / "run", fake_backend(), progress=False)
+        train_tiny(cfg, data, SEEDS, tmp_path / "other", fake_backend(), progress=False)
+    train_tiny(cfg, data, SEEDS, tmp_path / "run", fake_backend(), progress=False)
+    with pytest.raises(ValueError, match=r"other settings \(differing: seeds\)"):
+        train_tiny(cfg, data, [0, 1], tmp_path / "run", fake_backend(), progress=False)
 
 
 def test_bc_variant_runs_without_rewards(tmp_path):
     cfg = tiny_config(variant="bc", steps=20)
-    train.train(cfg, _data("bc"), [5], tmp_path / "bc", fake_backend(), progress=False)
+    train_tiny(cfg, _data("bc"), [5], tmp_path / "bc", fake_backend(), progress=False)
     records = train.read_records(tmp_path / "bc")
     assert {r["method"] for r in records} == {"bc"}
     assert set(records[-1]["losses"]) == {"actor_loss"}
@@ -106,21 +108,18 @@ def test_a_second_process_cannot_train_in_the_same_folder(tmp_path):
     cfg = tiny_config(steps=20)
     out = tmp_path / "run"
     out.mkdir()
-    held = train.lock_run(out)  # as another process would hold it
-    try:
-        with pytest.raises(train.RunInUse):
-            train.train(cfg, _data(), [0], out, fake_backend(), progress=False)
-    finally:
-        held.close()
+    with writer_lock(out / train.LOCK_FILE):  # as another process would hold it
+        with pytest.raises(RunInUse, match=f"run folder {out} is in use by pid {os.getpid()}"):
+            train_tiny(cfg, _data(), [0], out, fake_backend(), progress=False)
     assert sorted(p.name for p in out.iterdir()) == [train.LOCK_FILE]
-    train.train(cfg, _data(), [0], out, fake_backend(), progress=False)
+    train_tiny(cfg, _data(), [0], out, fake_backend(), progress=False)
 
 
 def test_kill_before_the_first_checkpoint_restarts_cleanly(tmp_path):
     cfg = tiny_config(steps=20)
     with pytest.raises(KeyboardInterrupt):
-        train.train(cfg, _data(), [0], tmp_path / "a", fake_backend(fail_at_call=1),
+        train_tiny(cfg, _data(), [0], tmp_path / "a", fake_backend(fail_at_call=1),
                     progress=False)
-    train.train(cfg, _data(), [0], tmp_path / "a", fake_backend(), progress=False)
-    train.train(cfg, _data(), [0], tmp_path / "b", fake_backend(), progress=False)
+    train_tiny(cfg, _data(), [0], tmp_path / "a", fake_backend(), progress=False)
+    train_tiny(cfg, _data(), [0], tmp_path / "b", fake_backend(), progress=False)
     assert _strip(train.read_records(tmp_path / "a")) == _strip(train.read_records(tmp_path / "b"))

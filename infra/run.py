@@ -1,0 +1,231 @@
+"""The lifecycle every training run shares: a settings file checked on resume, one writer at a
+time (an flock), JSON-lines records cut back to the last checkpoint, one status vocabulary,
+one-line errors for corrupt files, and provenance (time, machine) beside the results.
+
+A run is described by `RunFiles`: the folder that holds its lock, settings and provenance, and
+the records file (which may live elsewhere: SB3 keeps OUT/<method>/seed<k>.jsonl). The
+checkpoint format belongs to the learner; `load_or_fail` turns any failure to read it into
+one line that names the file and what to do.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, TypeVar
+
+from infra.atomic import save_json
+from infra.cli import InputError
+from infra.jsonl import RecordError, append_jsonl, non_finite_fields, read_json, read_jsonl
+from infra.timing import Clock
+
+Status = Literal["new", "partial", "done"]
+STATUSES: tuple[Status, ...] = ("new", "partial", "done")
+LOCK_FILE = ".lock"
+AFRESH = "delete the run folder to start afresh"
+T = TypeVar("T")
+
+
+class RunError(InputError):
+    """A run that cannot go on: a corrupt file, other settings, a diverged learner (exit 1)."""
+
+
+class RunInUse(RunError):
+    """Another process holds the run's writer lock."""
+
+
+class Diverged(RunError):
+    """A learner produced non-finite losses, actions or returns."""
+
+
+@dataclass(frozen=True)
+class RunFiles:
+    """Where one run keeps its lock, settings, records and provenance."""
+
+    root: Path
+    settings: Path
+    records: Path
+    provenance: Path
+    lock: Path
+
+    @classmethod
+    def in_folder(cls, root: str | os.PathLike, records: str = "results.jsonl") -> RunFiles:
+        """The layout of a run that owns its folder: ROOT/settings.json, ROOT/<records>,
+        ROOT/provenance.json and ROOT/.lock."""
+        root = Path(root)
+        return cls(root, root / "settings.json", root / records, root / "provenance.json",
+                   root / LOCK_FILE)
+
+
+def differences(found: Any, wanted: Any, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two JSON-like dicts."""
+    if isinstance(found, dict) and isinstance(wanted, dict):
+        out: list[str] = []
+        for key in sorted(set(found) | set(wanted)):
+            out += differences(found.get(key), wanted.get(key), f"{prefix}{key}.")
+        return out
+    return [] if found == wanted else [prefix.rstrip(".") or "<settings>"]
+
+
+def as_json(data: Any) -> Any:
+    """`data` as it reads back from JSON (tuples become lists)."""
+    return json.loads(json.dumps(data))
+
+
+def check_settings(found: dict, wanted: dict, where: Path, ignore: Sequence[str] = ()) -> None:
+    """RunError listing the differing keys unless the two settings agree (keys in `ignore` are
+    provenance only and not compared)."""
+    found = {k: v for k, v in found.items() if k not in ignore}
+    wanted = {k: v for k, v in as_json(wanted).items() if k not in ignore}
+    diff = differences(found, wanted)
+    if diff:
+        shown = ", ".join(diff[:8]) + (f" and {len(diff) - 8} more" if len(diff) > 8 else "")
+        raise RunError(f"{where} holds a run with other settings (differing: {shown}); "
+                       f"use another output folder or {AFRESH}")
+
+
+def read_settings(path: Path) -> dict | None:
+    """The stored settings, None if there are none; RunError for a corrupt file."""
+    if not path.exists():
+        return None
+    try:
+        return read_json(path)
+    except RecordError as error:
+        raise RunError(f"{error}; {AFRESH}") from None
+
+
+def write_settings(path: Path, settings: dict) -> None:
+    save_json(path, as_json(settings))
+
+
+def load_or_fail(path: Path, what: str, loader: Callable[[], T]) -> T:
+    """`loader()`, or RunError naming `path` if it fails (a corrupt or truncated file)."""
+    try:
+        return loader()
+    except (KeyboardInterrupt, SystemExit, MemoryError, RunError):
+        raise
+    except Exception as error:  # noqa: BLE001 - any failure to read means a damaged file
+        reason = " ".join((str(error) or type(error).__name__).split())
+        raise RunError(f"cannot read the {what} {path} ({reason[:200]}); {AFRESH}") from None
+
+
+def _holder(path: Path) -> str:
+    try:
+        pid = path.read_text().strip()
+    except OSError:
+        pid = ""
+    return f"pid {pid}" if pid.isdigit() else "another process"
+
+
+@contextmanager
+def writer_lock(path: Path) -> Iterator[None]:
+    """Hold an exclusive, non-blocking flock on `path` for the block; RunInUse if another
+    process holds it. The holder's pid is written into the file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunInUse(f"run folder {path.parent} is in use by {_holder(path)}") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        yield
+    finally:
+        os.close(fd)
+
+
+class Records:
+    """The JSON-lines records of one run; each checkpoint stores the file's size at its commit
+    and the records that follow it, so a resume cuts the file back and re-appends them."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def size(self) -> int:
+        return self.path.stat().st_size if self.path.exists() else 0
+
+    def append(self, records: Sequence[dict]) -> None:
+        append_jsonl(self.path, records)
+
+    def restore(self, offset: int, records: Sequence[dict]) -> None:
+        """Cut the file back to `offset` bytes and append `records` (a checkpoint's own)."""
+        if self.size() < offset:
+            raise RunError(f"{self.path} is shorter than its checkpoint says "
+                           f"({self.size()} < {offset} bytes); {AFRESH}")
+        if self.path.exists():
+            with self.path.open("r+b") as handle:
+                handle.truncate(offset)
+                handle.flush()
+                os.fsync(handle.fileno())
+        if records:
+            self.append(records)
+
+    def clear(self) -> None:
+        self.restore(0, [])
+
+    def read(self) -> list[dict]:
+        try:
+            return read_jsonl(self.path)
+        except RecordError as error:
+            raise RunError(f"{error}; {AFRESH}") from None
+
+
+def check_finite(what: str, values: dict[str, Any], step: int) -> None:
+    """Diverged naming the fields of `values` that hold NaN or infinite numbers."""
+    from infra.jsonl import jsonable
+
+    bad = non_finite_fields(jsonable(values))
+    if bad:
+        raise Diverged(f"training diverged by step {step}: non-finite {what} "
+                       f"({', '.join(bad[:5])}); the run stops here, its last checkpoint is "
+                       f"kept (change the hyper-parameters and use another output folder)")
+
+
+def write_provenance(path: Path, clock: Clock, machine: dict[str, object],
+                     **extra: object) -> None:
+    """Time spent over every session and the machine of the latest one, beside the results
+    (kept out of the records, which must match across reproductions)."""
+    save_json(path, {"time": clock.totals(), "machine": machine, **extra})
+
+
+class Run:
+    """One run held by this process: its files, records and clock, under the writer lock."""
+
+    def __init__(self, files: RunFiles, settings: dict) -> None:
+        self.files = files
+        self.settings = as_json(settings)
+        self.records = Records(files.records)
+        self.clock = Clock()
+
+    def stored_settings(self) -> dict | None:
+        return read_settings(self.files.settings)
+
+    def check(self, ignore: Sequence[str] = ()) -> bool:
+        """True if the folder already holds this run's settings; RunError for others."""
+        stored = self.stored_settings()
+        if stored is None:
+            return False
+        check_settings(stored, self.settings, self.files.settings, ignore)
+        return True
+
+    def start(self) -> None:
+        """Begin a new run: write its settings, drop stale records."""
+        self.files.root.mkdir(parents=True, exist_ok=True)
+        write_settings(self.files.settings, self.settings)
+        self.records.clear()
+
+    def resume(self, carried_time: dict[str, float] | None, offset: int,
+               records: Sequence[dict]) -> None:
+        """Continue from a checkpoint: carry its time, cut the records back to it."""
+        self.clock = Clock(carried_time)
+        self.records.restore(offset, records)
+
+    def provenance(self, machine: dict[str, object], **extra: object) -> None:
+        write_provenance(self.files.provenance, self.clock, machine, **extra)
+

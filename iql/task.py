@@ -1,0 +1,103 @@
+"""The task a data set was collected on, read from its JSON sidecar, so that a learner is
+evaluated on the task its data came from."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from env.task import TaskConfig
+from env.trajectories import SplineParams, SquareParams
+
+_NESTED = {"square": SquareParams, "spline": SplineParams}
+
+
+def _tuples(value: Any) -> Any:
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def _build(cls: type, d: dict, where: str) -> Any:
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(d) - names)
+    if unknown:
+        raise ValueError(f"{where}: unknown task field(s) {unknown}")
+    return cls(**{k: _tuples(v) for k, v in d.items()})
+
+
+def task_from_dict(d: dict, where: str = "task") -> TaskConfig:
+    """A TaskConfig from `dataclasses.asdict(task)` as written to JSON; ValueError otherwise."""
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: a task must be a JSON object")
+    d = dict(d)
+    for key, cls in _NESTED.items():
+        if key in d:
+            d[key] = _build(cls, d[key], f"{where}.{key}")
+    try:
+        task = _build(TaskConfig, d, where)
+    except TypeError as error:
+        raise ValueError(f"{where}: {error}") from None
+    if task.trajectory not in ("square", "spline"):
+        raise ValueError(f"{where}: unknown trajectory {task.trajectory!r}")
+    return task
+
+
+def task_to_dict(task: TaskConfig) -> dict:
+    """The task as JSON-ready data (tuples become lists)."""
+    return json.loads(json.dumps(dataclasses.asdict(task)))
+
+
+def sidecar_path(dataset: str | os.PathLike) -> Path:
+    """D.npz -> D.json."""
+    return Path(dataset).with_suffix(".json")
+
+
+def _candidates(named: str, beside: Path) -> list[Path]:
+    p = Path(named)
+    return [p, beside.parent / p, beside.parent / p.name]
+
+
+def dataset_task(dataset: str | os.PathLike, hops: int = 3) -> dict | None:
+    """The task recorded by `env collect` in the data set's sidecar. A labelled data set's
+    sidecar (`otr label`) names its source data set instead; that one's sidecar is read
+    (up to `hops` links). None if no sidecar records a task; ValueError for a corrupt one."""
+    path = Path(dataset)
+    for _ in range(hops + 1):
+        side = sidecar_path(path)
+        if not side.is_file():
+            return None
+        try:
+            meta = json.loads(side.read_text())
+        except (ValueError, UnicodeDecodeError) as error:
+            raise ValueError(f"data set sidecar {side} is not valid JSON ({error})") from None
+        if not isinstance(meta, dict):
+            return None
+        if "task" in meta:
+            task_from_dict(meta["task"], f"{side}: task")  # check it now
+            return meta["task"]
+        source = meta.get("dataset")
+        if not isinstance(source, str):
+            return None
+        found = [c for c in _candidates(source, path) if c.is_file() and c != path]
+        if not found:
+            return None
+        path = found[0]
+    return None
+
+
+def resolve_task(dataset: str | os.PathLike, trajectory: str | None) -> tuple[TaskConfig, str]:
+    """The evaluation task of a run on `dataset` and where it came from: the data set's own
+    task ("dataset"), else TaskConfig(trajectory=...) ("option") or TaskConfig() ("default").
+    ValueError if an explicit trajectory contradicts the data set's."""
+    recorded = dataset_task(dataset)
+    if recorded is not None:
+        task = task_from_dict(recorded)
+        if trajectory is not None and trajectory != task.trajectory:
+            raise ValueError(f"--trajectory {trajectory} contradicts the data set, which was "
+                             f"collected on the {task.trajectory} task")
+        return task, "dataset"
+    if trajectory is not None:
+        return TaskConfig(trajectory=trajectory), "option"  # type: ignore[arg-type]
+    return TaskConfig(), "default"
