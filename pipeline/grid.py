@@ -107,6 +107,15 @@ def _name_ok(name: str, where: str) -> None:
         raise GridError(f"{where}: name {name!r} may hold only letters, digits, - and _")
 
 
+def _kind(table: dict, where: str, kinds: tuple[str, ...]) -> str:
+    """The checked name and `kind` of one labeller or learner row."""
+    _name_ok(where.split(".", 1)[1], where)
+    kind = _require(table, "kind", where)
+    if kind not in kinds:
+        raise GridError(f"{where}: kind must be one of {kinds}")
+    return str(kind)
+
+
 def parse_grid(data: dict) -> Grid:
     """Check every reference between the tables; GridError naming the entry otherwise."""
     tasks = data.get("tasks", {})
@@ -122,18 +131,11 @@ def parse_grid(data: dict) -> Grid:
         if _require(ds, "task", f"datasets.{name}") not in tasks:
             raise GridError(f"datasets.{name}: unknown task {ds['task']!r}")
     for name, lab in labellers.items():
-        _name_ok(name, f"labellers.{name}")
-        kind = _require(lab, "kind", f"labellers.{name}")
-        if kind not in LABELLER_KINDS:
-            raise GridError(f"labellers.{name}: kind must be one of {LABELLER_KINDS}")
+        kind = _kind(lab, f"labellers.{name}", LABELLER_KINDS)
         if kind == "otr" and not (isinstance(lab.get("demos"), int) and lab["demos"] >= 1):
             raise GridError(f"labellers.{name}: an otr labeller needs demos >= 1")
     for name, learner in learners.items():
-        _name_ok(name, f"learners.{name}")
-        kind = _require(learner, "kind", f"learners.{name}")
-        if kind not in LEARNER_KINDS:
-            raise GridError(f"learners.{name}: kind must be one of {LEARNER_KINDS}")
-        if kind == "offline":
+        if _kind(learner, f"learners.{name}", LEARNER_KINDS) == "offline":
             _require(learner, "module", f"learners.{name}")
             if not learner.get("variants"):
                 raise GridError(f"learners.{name}: an offline learner needs variants")

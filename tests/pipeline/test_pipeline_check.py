@@ -9,10 +9,10 @@ import pytest
 
 from env.evaluation import eval_record
 from infra.jsonl import append_jsonl
+from infra.seeds import parse_seed_list
 from pipeline.aggregate import group_summary, load_group
 from pipeline.check import TOLERANCES, compare
 from pipeline.claims import FAILS, HOLDS, UNSURE, judge
-from infra.seeds import parse_seed_list
 from pipeline.grid import budget
 from pipeline.profiles import load_profile
 from pipeline.stats import iqm, summarise

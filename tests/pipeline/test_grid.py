@@ -1,0 +1,150 @@
+"""The experiment grid: validation, generated make rules, and a test-only learner and dataset
+declared in a temporary experiments file flowing through summary, check and tables."""
+
+import copy
+import tomllib
+
+import numpy as np
+import pytest
+
+from env.evaluation import eval_record
+from infra.jsonl import append_jsonl
+from pipeline.check import TOLERANCES, compare
+from pipeline.grid import (
+    EXPERIMENTS_FILE,
+    GridError,
+    load_grid,
+    makefile,
+    parse_grid,
+    stages,
+    write_makefile,
+)
+from pipeline.profiles import load_profile
+from pipeline.summary import build_summary
+from pipeline.tables import comparison_rows
+
+EXTRA = """
+[datasets.square-tiny-v0]
+task = "square"
+description = "a test-only dataset"
+
+[learners.cqltest]
+kind = "offline"
+module = "cqltest"
+variants = { otr = "cql" }
+description = "a test-only offline learner"
+
+[[groups]]
+name = "cql_tiny"
+label = "CQL-test on tiny"
+learner = "cqltest"
+dataset = "square-tiny-v0"
+labeller = "otr10"
+budget = "headline"
+"""
+
+
+def grid_data() -> dict:
+    with EXPERIMENTS_FILE.open("rb") as handle:
+        return tomllib.load(handle)
+
+
+def extended_grid(tmp_path):
+    path = tmp_path / "experiments.toml"
+    path.write_text(EXPERIMENTS_FILE.read_text() + EXTRA)
+    return path, load_grid(path)
+
+
+def test_repository_grid_is_valid_and_names_every_group_once():
+    grid = load_grid()
+    names = [g.name for g in grid.groups]
+    assert names[:2] == ["otr10", "otr1"] and len(set(names)) == len(names)
+    for name in ("smoke", "standard", "paper"):
+        assert stages(grid, load_profile(name))
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d["groups"][0].update(learner="nope"), "unknown learner"),
+    (lambda d: d["groups"][0].update(dataset="nope"), "unknown dataset"),
+    (lambda d: d["groups"][0].update(labeller="none"), "cannot use a 'none' labeller"),
+    (lambda d: d["groups"][1].update(name="otr10"), "group names repeat"),
+    (lambda d: d["labellers"]["otr1"].update(demos=0), "demos >= 1"),
+    (lambda d: d["tasks"]["square"].update(trajectory="circle"), "trajectory"),
+    (lambda d: d["groups"][0].update(name="a b"), "may hold only"),
+])
+def test_bad_grid_entries_are_named(edit, message):
+    data = copy.deepcopy(grid_data())
+    edit(data)
+    with pytest.raises(GridError, match=message):
+        parse_grid(data)
+
+
+def test_makefile_has_one_rule_per_stage_and_only_untracked_stamps():
+    grid = load_grid()
+    text = makefile(grid, load_profile("smoke"))
+    for g in grid.groups:
+        assert f"build/stamps/smoke/{g.name}.done :" in text
+        assert f"results/smoke/runs/{g.name}" in text
+    done = [w for w in text.split() if w.endswith(".done")]
+    assert done and all(w.startswith("build/stamps/smoke/") for w in done)
+
+
+def test_command_files_change_only_with_their_own_settings(tmp_path, monkeypatch):
+    import pipeline.grid as grid_module
+
+    monkeypatch.setattr(grid_module, "ROOT", tmp_path)
+    profiles = tmp_path / "profiles.toml"
+    original = (grid_module.PROFILES_FILE).read_text()
+    profiles.write_text(original)
+    write_makefile("smoke", tmp_path / "smoke.mk", profiles_path=profiles)
+    cmd = tmp_path / "build/grid/smoke/run-otr10.cmd"
+    before = cmd.stat().st_mtime_ns
+    # Editing another profile leaves smoke's command files untouched.
+    profiles.write_text(original.replace("expected_minutes = 60", "expected_minutes = 61"))
+    write_makefile("smoke", tmp_path / "smoke.mk", profiles_path=profiles)
+    assert cmd.stat().st_mtime_ns == before
+    # Editing smoke's headline budget rewrites the headline run's command file.
+    profiles.write_text(original.replace(
+        'budgets.headline = { seeds = "0-1", steps = 2000',
+        'budgets.headline = { seeds = "0-1", steps = 3000'))
+    write_makefile("smoke", tmp_path / "smoke.mk", profiles_path=profiles)
+    assert "--steps 3000" in cmd.read_text()
+
+
+def test_unknown_profile_is_one_error(tmp_path):
+    with pytest.raises(GridError, match="unknown profile 'nope'"):
+        write_makefile("nope", tmp_path / "x.mk")
+
+
+def _write_runs(directory, finals, steps=(0, 1000, 2000)):
+    for seed, final in enumerate(finals):
+        records = [eval_record("m", seed, step, np.full(3, final * 500 * (k + 1) / len(steps)),
+                               [500, 500, 500]) for k, step in enumerate(steps)]
+        append_jsonl(directory / f"seed{seed}.jsonl", records)
+
+
+def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(tmp_path):
+    path, grid = extended_grid(tmp_path)
+    group = grid.group("cql_tiny")
+    assert (group.learner, group.dataset, group.kind) == ("cqltest", "square-tiny-v0", "offline")
+    text = makefile(grid, load_profile("smoke"))
+    assert ("$(PY) -m cqltest train --dataset data/smoke/square-tiny-v0/labels-otr10.npz "
+            "--variant cql") in text
+    assert "data/smoke/square-tiny-v0/experts.npz data/smoke/square-tiny-v0/unlabeled.npz &:" \
+        in text
+    results = tmp_path / "results"
+    _write_runs(results / "runs" / "otr10", [0.8, 0.82])
+    _write_runs(results / "runs" / "cql_tiny", [0.6, 0.64, 0.62])
+    summary, timing = build_summary("smoke", grid=grid, results=results)
+    assert set(summary["groups"]) == {"otr10", "cql_tiny"}
+    assert summary["groups"]["cql_tiny"]["label"] == "CQL-test on tiny"
+    assert "cql_tiny" in timing["wall_s_per_seed"]
+    with TOLERANCES.open("rb") as handle:
+        tolerances = tomllib.load(handle)
+    assert compare(summary, copy.deepcopy(summary), tolerances) == []
+    moved = copy.deepcopy(summary)
+    moved["groups"]["cql_tiny"]["final"]["mean"] += 0.3
+    assert any("cql_tiny final mean" in f for f in compare(summary, moved, tolerances))
+    rows = comparison_rows(summary, grid)
+    assert [r[0] for r in rows] == ["OTR + IQL (10 demos)", "CQL-test on tiny"]
+    assert rows[1][2] == "2,000" and rows[1][3] == "–"  # gradient steps, no env steps
