@@ -1,6 +1,7 @@
 """Command line: `python -m baselines train | reference | speed`.
 
 train sac|ddpg --seeds 0-9 --steps 100000 --eval-every 10000 --out DIR [--workers 2]
+    [--<hyper-parameter> VALUE ...]   (every field of SACConfig / DDPGConfig)
 reference zero random expert --seeds 0-9 --out DIR
 speed sac ddpg --steps 3000 [--out FILE.json]
 """
@@ -13,10 +14,19 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.config import METHODS, RunConfig
+from baselines.config import HYPERPARAMETERS, METHODS, RunConfig
 from baselines.reference import REFERENCE_POLICIES
-from baselines.run_state import SettingsMismatch, check_runs
-from infra.cli import OneLineParser, fail, positive_int, run_cli
+from baselines.run_state import check_runs
+from infra.cli import (
+    InputError,
+    OneLineParser,
+    add_dataclass_options,
+    bounded_int,
+    dataclass_from_args,
+    fail,
+    positive_int,
+    run_cli,
+)
 from infra.seeds import parse_seed_list
 
 
@@ -28,15 +38,11 @@ def parse_seeds(text: str) -> tuple[int, ...]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _add_task_args(parser: argparse.ArgumentParser) -> None:
+def _add_task_args(parser: argparse.ArgumentParser, exclude: tuple[str, ...] = ()) -> None:
     parser.add_argument(
         "--seeds", type=parse_seeds, default=parse_seeds("0-9"), help="e.g. 0-9 or 0,3,5-7"
     )
-    parser.add_argument("--eval-episodes", type=positive_int, default=10)
-    parser.add_argument(
-        "--max-episode-steps", type=positive_int, default=500, help="500 in the paper"
-    )
-    parser.add_argument("--trajectory", choices=["square", "spline"], default="square")
+    add_dataclass_options(parser.add_argument_group("run settings"), RunConfig, exclude=exclude)
 
 
 def build_parser() -> OneLineParser:
@@ -44,16 +50,20 @@ def build_parser() -> OneLineParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     train = sub.add_parser("train", help="train SB3 SAC or DDPG, one process per seed")
-    train.add_argument("method", choices=METHODS)
-    _add_task_args(train)
-    train.add_argument("--steps", type=positive_int, default=100_000, help="env steps per run")
-    train.add_argument("--eval-every", type=positive_int, default=10_000)
-    train.add_argument("--workers", type=positive_int, default=2, help="seeds run at once")
-    train.add_argument("--out", type=Path, required=True, help="output directory")
+    methods = train.add_subparsers(dest="method", required=True, parser_class=OneLineParser,
+                                   metavar="{sac,ddpg}")
+    for method in METHODS:
+        one = methods.add_parser(method, help=f"train {method.upper()}")
+        _add_task_args(one)
+        one.add_argument("--workers", type=bounded_int(1, 64, "--workers"), default=2,
+                         help="seeds run at once (default 2)")
+        one.add_argument("--out", type=Path, required=True, help="output directory")
+        add_dataclass_options(one.add_argument_group(f"{method.upper()} hyper-parameters"),
+                              HYPERPARAMETERS[method])
 
     reference = sub.add_parser("reference", help="evaluate the zero, random or expert policy")
     reference.add_argument("policies", nargs="+", choices=REFERENCE_POLICIES)
-    _add_task_args(reference)
+    _add_task_args(reference, exclude=("steps", "eval_every", "torch_threads"))
     reference.add_argument("--out", type=Path, required=True, help="output directory")
 
     speed = sub.add_parser("speed", help="measure training env steps per second")
@@ -69,29 +79,17 @@ def _check_out_dir(out: Path) -> None:
 
 
 def _run_config(args: argparse.Namespace) -> RunConfig:
-    try:
-        return RunConfig(
-            steps=getattr(args, "steps", 1),
-            eval_every=getattr(args, "eval_every", 1),
-            eval_episodes=args.eval_episodes,
-            max_episode_steps=args.max_episode_steps,
-            trajectory=args.trajectory,
-        )
-    except ValueError as error:
-        fail(str(error))
-        raise
+    return dataclass_from_args(RunConfig, args)
 
 
 def _train(args: argparse.Namespace) -> int:
     _check_out_dir(args.out)
     run = _run_config(args)
-    try:
-        status = check_runs(args.method, args.seeds, run, args.out)
-    except SettingsMismatch as error:
-        fail(str(error))
-    from baselines.sb3_runs import train_seeds
+    hp = dataclass_from_args(HYPERPARAMETERS[args.method], args)
+    status = check_runs(args.method, args.seeds, run, args.out, hp)
+    from baselines.sb3_runs import WorkerFailed, train_seeds
 
-    todo = [s for s, state in status.items() if state != "finished"]
+    todo = [s for s, state in status.items() if state != "done"]
     at_once = min(args.workers, max(len(todo), 1))
     print(
         f"{args.method}: {len(args.seeds)} seeds, {len(todo)} to run, {at_once} at a time, "
@@ -99,7 +97,7 @@ def _train(args: argparse.Namespace) -> int:
         flush=True,
     )
     try:
-        results = train_seeds(args.method, args.seeds, run, args.out, args.workers)
+        results = train_seeds(args.method, args.seeds, run, args.out, args.workers, hp)
     except KeyboardInterrupt:
         print(f"error: interrupted; rerun the same command to resume {args.out}", file=sys.stderr)
         return 130
@@ -113,7 +111,11 @@ def _train(args: argparse.Namespace) -> int:
             f"over {len(done)} seeds; {hours:.2f} h of wall-clock in total"
         )
     for seed, error in failed.items():
-        print(f"error: {args.method} seed {seed}: {type(error).__name__}: {error}", file=sys.stderr)
+        if isinstance(error, WorkerFailed):
+            continue  # the seed's process printed its own error line
+        what = "" if isinstance(error, InputError | OSError) else f"{type(error).__name__}: "
+        message = " ".join(str(error).split())
+        print(f"error: {args.method} seed {seed}: {what}{message}", file=sys.stderr)
     return 1 if failed else 0
 
 

@@ -1,4 +1,6 @@
-"""Every SAC / DDPG hyper-parameter and run setting, one frozen dataclass each.
+"""Every SAC / DDPG hyper-parameter and run setting, one frozen dataclass each; each field's
+metadata holds its help text and bounds, from which the command line is derived and against
+which every value is checked (NaN and infinity are always refused).
 
 Defaults are stable-baselines3 2.9's own defaults, except DDPG's exploration noise (SB3 adds
 none unless asked; we use Gaussian noise with sigma 0.1, as SB3's docs and RL Zoo do). The
@@ -8,13 +10,15 @@ replay buffer is capped at the run's step budget, which changes nothing but its 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
 from env.seeds import BLOCK
 from env.task import ACT_DIM, TaskConfig
+from infra.cli import check_fields
 
 METHODS = ("sac", "ddpg")
 ACTIVATIONS = ("relu", "tanh")
@@ -33,38 +37,63 @@ def _replay_size(buffer_size: int, steps: int) -> int:
     return min(buffer_size, steps)
 
 
+def _f(default: Any, help: str, **bounds: Any) -> Any:  # noqa: A002 - mirrors argparse
+    return field(default=default, metadata={"help": help, **bounds})
+
+
+def _check_auto_or_float(name: str, value: str, low: float, positive: bool) -> None:
+    """SB3 takes "auto", "auto_<initial value>" (ent_coef only) or a number as a string."""
+    text = value[5:] if positive and value.startswith("auto_") else value
+    if text == "auto":
+        return
+    try:
+        number = float(text)
+    except ValueError:
+        raise ValueError(f"{name} must be 'auto' or a number, got {value!r}") from None
+    if not math.isfinite(number) or (positive and number <= low):
+        raise ValueError(f"{name} must be {'a positive' if positive else 'a finite'} number "
+                         f"or 'auto', got {value!r}")
+
+
 def _check_common(config: SACConfig | DDPGConfig) -> None:
-    if config.activation not in ACTIVATIONS:
-        raise ValueError(f"activation must be one of {ACTIVATIONS}, got {config.activation!r}")
-    if not config.net_arch or min(config.net_arch) <= 0:
-        raise ValueError(f"net_arch must be positive layer sizes, got {config.net_arch}")
-    for name in ("buffer_size", "batch_size", "train_freq", "gradient_steps", "n_critics"):
-        if int(getattr(config, name)) <= 0:
-            raise ValueError(f"{name} must be > 0, got {getattr(config, name)}")
+    check_fields(config)
+    if not config.net_arch or min(config.net_arch) <= 0 or max(config.net_arch) > 8192:
+        raise ValueError(f"net_arch must be layer sizes in [1, 8192], got {config.net_arch}")
+
+
+_MAX = 10**9
+_LR = {"low": 0.0, "high": 1.0, "open_low": True}
 
 
 @dataclass(frozen=True)
 class SACConfig:
     """SAC (Haarnoja et al. 2018) as `stable_baselines3.SAC`; all values are SB3 defaults."""
 
-    learning_rate: float = 3e-4  # Adam, shared by actor, both critics and the entropy coef
-    buffer_size: int = 1_000_000  # capped at the run's step budget (see _replay_size)
-    learning_starts: int = 100  # uniform random actions (and no updates) before this step
-    batch_size: int = 256
-    tau: float = 0.005  # Polyak rate of the target critics
-    gamma: float = 0.99
-    train_freq: int = 1  # env steps between updates
-    gradient_steps: int = 1  # updates per train_freq
-    ent_coef: str = "auto"  # learned temperature alpha, initialised at 1.0
-    target_entropy: str = "auto"  # -dim(A) = -3
-    target_update_interval: int = 1
-    net_arch: tuple[int, ...] = (256, 256)  # actor and each critic
-    activation: str = "relu"
-    n_critics: int = 2  # clipped double Q
-    handle_timeout_termination: bool = True  # bootstrap through 500-step truncations
+    learning_rate: float = _f(3e-4, "Adam rate of actor, critics and entropy coefficient", **_LR)
+    buffer_size: int = _f(1_000_000, "replay capacity (capped at the run's steps)",
+                          low=1, high=_MAX)
+    learning_starts: int = _f(100, "uniform random actions (and no updates) before this step",
+                              low=0, high=_MAX)
+    batch_size: int = _f(256, "transitions per update", low=1, high=1 << 16)
+    tau: float = _f(0.005, "Polyak rate of the target critics", low=0.0, high=1.0,
+                    open_low=True)
+    gamma: float = _f(0.99, "discount factor", low=0.0, high=1.0)
+    train_freq: int = _f(1, "env steps between updates", low=1, high=_MAX)
+    gradient_steps: int = _f(1, "updates per train_freq", low=1, high=10_000)
+    ent_coef: str = _f("auto", "entropy coefficient: auto (learned from 1.0), auto_<init> or "
+                               "a fixed positive number")
+    target_entropy: str = _f("auto", "target entropy of the learned coefficient: auto "
+                                     "(-dim(A) = -3) or a number")
+    target_update_interval: int = _f(1, "updates between target updates", low=1, high=_MAX)
+    net_arch: tuple[int, ...] = _f((256, 256), "hidden layer sizes of actor and each critic")
+    activation: str = _f("relu", "hidden activation", choices=ACTIVATIONS)
+    n_critics: int = _f(2, "critics (clipped double Q)", low=1, high=10)
+    handle_timeout_termination: bool = _f(True, "bootstrap through time-limit truncations")
 
     def __post_init__(self) -> None:
         _check_common(self)
+        _check_auto_or_float("ent_coef", self.ent_coef, 0.0, positive=True)
+        _check_auto_or_float("target_entropy", self.target_entropy, 0.0, positive=False)
 
     def sb3_kwargs(self, steps: int) -> dict[str, Any]:
         """Keyword arguments of `stable_baselines3.SAC` for a run of `steps` env steps."""
@@ -81,19 +110,23 @@ class DDPGConfig:
     """DDPG as `stable_baselines3.DDPG` (TD3 with one critic, no policy delay and no target
     smoothing); SB3 defaults plus Gaussian exploration noise."""
 
-    learning_rate: float = 1e-3  # Adam, actor and critic
-    buffer_size: int = 1_000_000  # capped at the run's step budget (see _replay_size)
-    learning_starts: int = 100  # uniform random actions (and no updates) before this step
-    batch_size: int = 256
-    tau: float = 0.005  # Polyak rate of the target actor and critic
-    gamma: float = 0.99
-    train_freq: int = 1
-    gradient_steps: int = 1
-    action_noise_sigma: float = 0.1  # NormalActionNoise(0, sigma) per action dim, then clipped
-    net_arch: tuple[int, ...] = (400, 300)  # SB3's TD3/DDPG default (Fujimoto et al.)
-    activation: str = "relu"
-    n_critics: int = 1
-    handle_timeout_termination: bool = True
+    learning_rate: float = _f(1e-3, "Adam rate of actor and critic", **_LR)
+    buffer_size: int = _f(1_000_000, "replay capacity (capped at the run's steps)",
+                          low=1, high=_MAX)
+    learning_starts: int = _f(100, "uniform random actions (and no updates) before this step",
+                              low=0, high=_MAX)
+    batch_size: int = _f(256, "transitions per update", low=1, high=1 << 16)
+    tau: float = _f(0.005, "Polyak rate of the target actor and critic", low=0.0, high=1.0,
+                    open_low=True)
+    gamma: float = _f(0.99, "discount factor", low=0.0, high=1.0)
+    train_freq: int = _f(1, "env steps between updates", low=1, high=_MAX)
+    gradient_steps: int = _f(1, "updates per train_freq", low=1, high=10_000)
+    action_noise_sigma: float = _f(0.1, "std of the Gaussian exploration noise per action "
+                                         "dimension (then clipped)", low=0.0, high=10.0)
+    net_arch: tuple[int, ...] = _f((400, 300), "hidden layer sizes (SB3's TD3/DDPG default)")
+    activation: str = _f("relu", "hidden activation", choices=ACTIVATIONS)
+    n_critics: int = _f(1, "critics", low=1, high=10)
+    handle_timeout_termination: bool = _f(True, "bootstrap through time-limit truncations")
 
     def __post_init__(self) -> None:
         _check_common(self)
@@ -133,6 +166,10 @@ def _off_policy_kwargs(config: Hyperparameters, steps: int) -> dict[str, Any]:
     }
 
 
+HYPERPARAMETERS: dict[str, type[SACConfig] | type[DDPGConfig]] = {
+    "sac": SACConfig, "ddpg": DDPGConfig}
+
+
 def default_hyperparameters(method: str) -> Hyperparameters:
     """The frozen defaults of `method` ("sac" or "ddpg")."""
     if method == "sac":
@@ -144,23 +181,21 @@ def default_hyperparameters(method: str) -> Hyperparameters:
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Budget, evaluation schedule and task of one training run."""
+    """Budget, evaluation schedule and task of one training run (not hyper-parameters)."""
 
-    steps: int = 100_000  # env steps (the paper's budget for SAC and DDPG)
-    eval_every: int = 10_000  # env steps between evaluations (plus step 0 and the last step)
-    eval_episodes: int = 10  # deterministic episodes per evaluation, held-out seeds
-    max_episode_steps: int = 500
-    trajectory: Literal["square", "spline"] = "square"
-    torch_threads: int = 1  # per process
+    steps: int = _f(100_000, "env steps per run (the paper's budget)", low=1, high=_MAX)
+    eval_every: int = _f(10_000, "env steps between evaluations (plus step 0 and the last)",
+                         low=1, high=_MAX)
+    eval_episodes: int = _f(10, "deterministic episodes per evaluation, held-out seeds",
+                            low=1, high=BLOCK)
+    max_episode_steps: int = _f(500, "episode time limit (500 in the paper)", low=1,
+                                high=100_000)
+    trajectory: Literal["square", "spline"] = _f("square", "target trajectory",
+                                                 choices=("square", "spline"))
+    torch_threads: int = _f(1, "torch threads per process", low=1, high=256)
 
     def __post_init__(self) -> None:
-        for name in ("steps", "eval_every", "eval_episodes", "max_episode_steps", "torch_threads"):
-            if int(getattr(self, name)) <= 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if self.eval_episodes > BLOCK:
-            raise ValueError(f"eval_episodes must be <= {BLOCK}, got {self.eval_episodes}")
-        if self.trajectory not in ("square", "spline"):
-            raise ValueError(f"unknown trajectory {self.trajectory!r}")
+        check_fields(self)
 
     def task(self) -> TaskConfig:
         return TaskConfig(trajectory=self.trajectory, max_steps=self.max_episode_steps)

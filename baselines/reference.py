@@ -7,7 +7,6 @@ with the run seed, so its scores are reproducible.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -16,6 +15,7 @@ from env.evaluation import eval_record
 from env.record import reference_policy
 from env.task import TaskConfig
 from infra.atomic import atomic_open
+from infra.jsonl import dumps
 
 REFERENCE_POLICIES = ("zero", "random", "expert")
 
@@ -38,5 +38,5 @@ def write_reference(name: str, seed: int, out: Path, episodes: int, task: TaskCo
     """Evaluate `name` for `seed` and write its record to OUT/<name>/seed<k>.jsonl (atomic)."""
     record = reference_record(name, seed, episodes, task)
     with atomic_open(Path(out) / name / f"seed{seed}.jsonl", "w") as handle:
-        handle.write(json.dumps(record, sort_keys=True) + "\n")
+        handle.write(dumps(record) + "\n")
     return record

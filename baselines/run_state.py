@@ -1,8 +1,12 @@
-"""Where a run keeps its files and whether it is new, interrupted or finished (no SB3 needed).
+"""Where a run keeps its files and whether it is new, partial or done (no SB3 needed).
 
 OUT/<method>/seed<k>.jsonl                records, one per evaluation
-OUT/<method>/seed<k>.summary.json         written when the run is finished
+OUT/<method>/seed<k>.settings.json        the run's settings (hyper-parameters and run)
+OUT/<method>/seed<k>.provenance.json      time spent and machine, beside the records
+OUT/<method>/seed<k>.summary.json         written when the run is done
 OUT/<method>/checkpoints/seed<k>/         last checkpoint; state.json commits it
+OUT/<method>/.seed<k>.lock                held by the process training seed k
+OUT/<method>/.lock                        held by the command training the method
 """
 
 from __future__ import annotations
@@ -11,25 +15,29 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from baselines.config import Hyperparameters, RunConfig, default_hyperparameters, to_dict
+from infra.jsonl import RecordError, read_json
+from infra.run import AFRESH, RunError, RunFiles, Status, check_settings, read_settings
 
 STATE = "state.json"
-Status = Literal["new", "resume", "finished"]
 
 
-class SettingsMismatch(ValueError):
+class SettingsMismatch(RunError):
     """An existing run in the output directory was made with other settings."""
 
 
 @dataclass(frozen=True)
 class RunPaths:
-    """Where one run writes its records, summary and checkpoints."""
+    """Where one run writes its records, summary, settings, provenance and checkpoints."""
 
     records: Path
     summary: Path
     checkpoints: Path
+    settings: Path
+    provenance: Path
+    lock: Path
 
     @classmethod
     def of(cls, out: Path, method: str, seed: int) -> RunPaths:
@@ -38,16 +46,47 @@ class RunPaths:
             records=root / f"seed{seed}.jsonl",
             summary=root / f"seed{seed}.summary.json",
             checkpoints=root / "checkpoints" / f"seed{seed}",
+            settings=root / f"seed{seed}.settings.json",
+            provenance=root / f"seed{seed}.provenance.json",
+            lock=root / f".seed{seed}.lock",
         )
+
+    def files(self) -> RunFiles:
+        """The infra.run view of these paths."""
+        return RunFiles(self.records.parent, self.settings, self.records, self.provenance,
+                        self.lock)
+
+
+def method_lock(out: Path, method: str) -> Path:
+    """The lock held by a command training `method` into `out`."""
+    return Path(out) / method / ".lock"
 
 
 def read_state(directory: Path) -> dict[str, Any] | None:
-    """The committed state of the checkpoint in `directory`, or None if there is none."""
+    """The committed state of the checkpoint in `directory`, or None if there is none;
+    RunError naming the file if it is corrupt."""
     path = Path(directory) / STATE
     if not path.exists():
         return None
-    with path.open() as handle:
-        return json.load(handle)
+    try:
+        state = read_json(path)
+    except RecordError as error:
+        raise RunError(f"{error}; {AFRESH}") from None
+    for key in ("step", "settings", "records_offset", "record", "tag"):
+        if key not in state:
+            raise RunError(f"{path}: not a checkpoint state (no {key!r}); {AFRESH}")
+    return state
+
+
+def read_summary(path: Path) -> dict[str, Any]:
+    """A finished run's summary; RunError naming the file if it is corrupt."""
+    try:
+        summary = read_json(path)
+    except RecordError as error:
+        raise RunError(f"{error}; {AFRESH}") from None
+    if "settings" not in summary:
+        raise RunError(f"{path}: not a run summary (no 'settings'); {AFRESH}")
+    return summary
 
 
 def run_settings(method: str, seed: int, hp: Hyperparameters, run: RunConfig) -> dict[str, Any]:
@@ -61,41 +100,37 @@ def run_settings(method: str, seed: int, hp: Hyperparameters, run: RunConfig) ->
     return json.loads(json.dumps(settings))
 
 
+def _check(found: dict, wanted: dict, where: Path) -> None:
+    try:
+        check_settings(found, wanted, where)
+    except RunError as error:
+        raise SettingsMismatch(str(error)) from None
+
+
 def run_status(paths: RunPaths, settings: dict[str, Any]) -> Status:
-    """Whether a run must start, resume or is done; refuses output made with other settings."""
+    """Whether a run is new, partial (resumable) or done; refuses output made with other
+    settings and corrupt settings, state or summary files (one line naming the file)."""
+    stored = read_settings(paths.settings)
+    if stored is not None:
+        _check(stored, settings, paths.settings)
     if paths.summary.exists():
-        with paths.summary.open() as handle:
-            found, where = json.load(handle)["settings"], paths.summary
-    else:
-        state = read_state(paths.checkpoints)
-        if state is None:
-            if paths.records.exists():
-                raise SettingsMismatch(
-                    f"{paths.records} exists without a checkpoint; remove it or use another --out"
-                )
-            return "new"
-        found, where = state["settings"], paths.checkpoints
-    if found != settings:
-        diff = ", ".join(_differences(found, settings))
-        raise SettingsMismatch(f"{where} was made with other settings ({diff})")
-    return "finished" if paths.summary.exists() else "resume"
-
-
-def _differences(found: dict, wanted: dict, prefix: str = "") -> list[str]:
-    out: list[str] = []
-    for key in sorted(set(found) | set(wanted)):
-        a, b = found.get(key), wanted.get(key)
-        if isinstance(a, dict) and isinstance(b, dict):
-            out += _differences(a, b, f"{prefix}{key}.")
-        elif a != b:
-            out.append(f"{prefix}{key}: {a!r} != {b!r}")
-    return out
+        _check(read_summary(paths.summary)["settings"], settings, paths.summary)
+        return "done"
+    state = read_state(paths.checkpoints)
+    if state is None:
+        if paths.records.exists() and paths.records.stat().st_size > 0:
+            raise SettingsMismatch(
+                f"{paths.records} exists without a checkpoint; remove it or use another --out"
+            )
+        return "new"
+    _check(state["settings"], settings, paths.checkpoints / STATE)
+    return "partial"
 
 
 def check_runs(
     method: str, seeds: Sequence[int], run: RunConfig, out: Path, hp: Hyperparameters | None = None
 ) -> dict[int, Status]:
-    """Status of every seed's run; raises SettingsMismatch before anything is written."""
+    """Status of every seed's run; raises RunError before anything is written."""
     hp = hp or default_hyperparameters(method)
     return {
         seed: run_status(RunPaths.of(out, method, seed), run_settings(method, seed, hp, run))

@@ -8,10 +8,13 @@ from its last checkpoint; a finished run (OUT/<method>/seed<k>.summary.json) is 
 
 from __future__ import annotations
 
-import json
+import ctypes
 import multiprocessing
+import os
 import signal
 import sys
+import threading
+import time
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -26,11 +29,19 @@ from baselines import checkpoint
 from baselines.config import Hyperparameters, RunConfig, default_hyperparameters
 from baselines.config import sb3_machine_info as machine_info
 from baselines.evaluation import evaluate, sb3_policy
-from baselines.run_state import RunPaths, read_state, run_settings, run_status
+from baselines.run_state import RunPaths, method_lock, read_summary, run_settings, run_status
 from baselines.training_env import make_vec_env
 from env.evaluation import eval_record
 from infra.atomic import save_json
-from infra.jsonl import append_jsonl, read_jsonl
+from infra.run import (
+    AFRESH,
+    Records,
+    Run,
+    RunError,
+    check_finite,
+    load_or_fail,
+    writer_lock,
+)
 from infra.timing import Clock
 
 ALGORITHMS: dict[str, type[OffPolicyAlgorithm]] = {"sac": SAC, "ddpg": DDPG}
@@ -56,18 +67,6 @@ def build_model(method: str, hp: Hyperparameters, run: RunConfig, seed: int) -> 
         verbose=0,
         **hp.sb3_kwargs(run.steps),
     )
-
-
-def _restore_records(path: Path, state: dict[str, Any]) -> None:
-    """Cut the JSONL back to the checkpoint and (re)append the checkpoint's own record."""
-    offset = int(state["records_offset"])
-    size = path.stat().st_size if path.exists() else 0
-    if size < offset:
-        raise RuntimeError(f"{path} is shorter than its checkpoint records ({size} < {offset})")
-    if path.exists():
-        with path.open("r+b") as handle:
-            handle.truncate(offset)
-    append_jsonl(path, [state["record"]])
 
 
 def _progress_line(record: dict, total: int) -> str:
@@ -96,39 +95,56 @@ def train_run(
     hp = hp or default_hyperparameters(method)
     paths = RunPaths.of(out, method, seed)
     settings = run_settings(method, seed, hp, run)
-    status = run_status(paths, settings)
-    if status == "finished":
+    run_status(paths, settings)  # refuse other settings before creating anything
+    with writer_lock(paths.lock):
+        return _train_locked(method, seed, run, out, hp, paths, settings, progress,
+                             on_checkpoint)
+
+
+def _train_locked(
+    method: str, seed: int, run: RunConfig, out: Path, hp: Hyperparameters, paths: RunPaths,
+    settings: dict[str, Any], progress: Progress, on_checkpoint: Callable[[int], None] | None,
+) -> dict[str, Any]:  # fmt: skip
+    status = run_status(paths, settings)  # again, now that no one else can change it
+    if status == "done":
         progress(f"{method} seed {seed}: finished, skipped ({paths.summary})")
         checkpoint.drop_training_state(paths.checkpoints)
-        with paths.summary.open() as handle:
-            return json.load(handle)
+        return read_summary(paths.summary)
 
     torch.set_num_threads(run.torch_threads)
     task = run.task()
-    if status == "resume":
-        clock = Clock(read_state(paths.checkpoints)["time"])
-        model, state = checkpoint.load(paths.checkpoints, ALGORITHMS[method])
+    session = Run(paths.files(), settings)
+    if status == "partial":
+        where = paths.checkpoints
+        model, state = load_or_fail(where, "checkpoint",
+                                    lambda: checkpoint.load(where, ALGORITHMS[method]))
         if model.num_timesteps != state["step"]:
-            raise RuntimeError(f"checkpoint step {state['step']} != model {model.num_timesteps}")
-        _restore_records(paths.records, state)
+            raise RunError(f"checkpoint {where} is at step {state['step']} but its model at "
+                           f"{model.num_timesteps}; {AFRESH}")
+        session.resume(state.get("time"), int(state["records_offset"]), [state["record"]])
         progress(f"{method} seed {seed}: resumed at step {state['step']}")
     else:
-        clock = Clock()
+        session.start()
         model = build_model(method, hp, run, seed)
+    clock = session.clock
+    machine = machine_info()
+    session.provenance(machine)
 
     def evaluate_and_commit(step: int) -> None:
         with clock.phase("eval_s"):
-            result = evaluate(sb3_policy(model), seed, run.eval_episodes, task)
+            result = evaluate(sb3_policy(model, step), seed, run.eval_episodes, task)
+        check_finite("returns", {"returns": np.asarray(result.returns, np.float64)}, step)
         spent = clock.totals()
         record = eval_record(
             method, seed, step, result.returns, result.lengths, max_steps=task.max_steps,
             wall_s=spent["wall_s"], cpu_s=spent["cpu_s"], device="cpu",
         )  # fmt: skip
-        offset = paths.records.stat().st_size if paths.records.exists() else 0
+        offset = session.records.size()
         state = {"step": step, "settings": settings, "records_offset": offset, "record": record}
         with clock.phase("checkpoint_s"):
             checkpoint.save(paths.checkpoints, model, {**state, "time": clock.totals()})
-        append_jsonl(paths.records, [record])
+        session.records.append([record])
+        session.provenance(machine)
         progress(_progress_line(record, run.steps))
         if on_checkpoint is not None:
             on_checkpoint(step)
@@ -149,7 +165,7 @@ def train_run(
 def _finish(
     paths: RunPaths, settings: dict[str, Any], run: RunConfig, clock: Clock, out: Path
 ) -> dict[str, Any]:
-    records = read_jsonl(paths.records)
+    records = Records(paths.records).read()
     steps = [r["step"] for r in records]
     if steps != list(run.eval_steps()):
         raise RuntimeError(f"{paths.records} has evaluations at {steps}")
@@ -174,17 +190,50 @@ def _finish(
     return summary
 
 
+class WorkerFailed(RuntimeError):
+    """A seed's process failed; it has printed its own one-line error."""
+
+
+PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
+
+
+def tie_to_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+    """End this process when its parent ends: Linux's PR_SET_PDEATHSIG (SIGKILL when the parent
+    dies), plus a daemon thread that checks the parent every `poll_s` seconds where prctl is
+    unavailable. A process killed mid-run resumes from its last checkpoint."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass  # not Linux: the watchdog below is the only tie
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent_pid:
+                os.kill(os.getpid(), signal.SIGKILL)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
 def _train_process(
     method: str, seed: int, run: RunConfig, out: Path, hp: Hyperparameters | None,
-    progress: Progress,
+    progress: Progress, parent_pid: int,
 ) -> None:  # fmt: skip
     """Body of one seed's process: exit status 0 done, 1 failed, 130 interrupted."""
+    tie_to_parent(parent_pid)
     try:
         train_run(method, seed, run, out, hp, progress)
     except KeyboardInterrupt:
         raise SystemExit(130) from None
+    except (RunError, OSError) as error:
+        print(f"error: {method} seed {seed}: {error}", file=sys.stderr, flush=True)
+        raise SystemExit(1) from None
     except Exception as error:
-        print(f"error: {method} seed {seed}: {type(error).__name__}: {error}", file=sys.stderr)
+        print(f"error: {method} seed {seed}: {type(error).__name__}: {error}", file=sys.stderr,
+              flush=True)
         raise SystemExit(1) from None
 
 
@@ -203,10 +252,21 @@ def train_seeds(
 ) -> dict[int, dict[str, Any] | Exception]:
     """Train every seed, each in its own process, `workers` at a time (in-process if 1).
 
-    Returns each seed's summary, or the exception that ended it. Interrupting the parent
-    (SIGINT or SIGTERM) stops every running seed; each resumes from its last checkpoint
-    when the command is run again. `progress` must be picklable when `workers > 1`.
+    Returns each seed's summary, or the exception that ended it (WorkerFailed for a process
+    that printed its own error). Holds OUT/<method>/.lock throughout: a second command on the
+    same output is refused (RunInUse). Interrupting the parent (SIGINT or SIGTERM) stops
+    every running seed, and so does killing it (the workers are tied to its lifetime); each
+    resumes from its last checkpoint when the command is run again. `progress` must be
+    picklable when `workers > 1`.
     """
+    with writer_lock(method_lock(out, method)):
+        return _train_seeds_locked(method, seeds, run, out, workers, hp, progress)
+
+
+def _train_seeds_locked(
+    method: str, seeds: Sequence[int], run: RunConfig, out: Path, workers: int,
+    hp: Hyperparameters | None, progress: Progress,
+) -> dict[int, dict[str, Any] | Exception]:  # fmt: skip
     results: dict[int, dict[str, Any] | Exception] = {}
     if workers <= 1 or len(seeds) <= 1:
         for seed in seeds:
@@ -224,7 +284,8 @@ def train_seeds(
             while pending and len(running) < workers:
                 seed = pending.pop(0)
                 process = context.Process(
-                    target=_train_process, args=(method, seed, run, out, hp, progress),
+                    target=_train_process,
+                    args=(method, seed, run, out, hp, progress, os.getpid()),
                     name=f"{method}-seed{seed}",
                 )  # fmt: skip
                 process.start()
@@ -233,8 +294,9 @@ def train_seeds(
                 seed, process = running.pop(sentinel)
                 process.join()
                 if process.exitcode == 0:
-                    with RunPaths.of(out, method, seed).summary.open() as handle:
-                        results[seed] = json.load(handle)
+                    results[seed] = read_summary(RunPaths.of(out, method, seed).summary)
+                elif process.exitcode == 1:
+                    results[seed] = WorkerFailed(f"process exited with status {process.exitcode}")
                 else:
                     results[seed] = RuntimeError(f"process exited with status {process.exitcode}")
     finally:

@@ -36,7 +36,7 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_hp, tiny_run, witho
     paths = RunPaths.of(out, method, 0)
     with pytest.raises(Interrupted):
         train_run(method, 0, tiny_run, out, hp, progress=quiet, on_checkpoint=interrupt_at(20))
-    assert check_runs(method, [0], tiny_run, out, hp) == {0: "resume"}
+    assert check_runs(method, [0], tiny_run, out, hp) == {0: "partial"}
     with pytest.raises(Interrupted):
         train_run(method, 0, tiny_run, out, hp, progress=quiet, on_checkpoint=interrupt_at(60))
     # As if killed after committing step 60 but before appending its record, with a partial
