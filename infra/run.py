@@ -165,6 +165,8 @@ class Records:
                 os.fsync(handle.fileno())
         if records:
             self.append(records)
+        if self.path.exists():
+            self.read()  # a damaged record before the checkpoint's offset fails now
 
     def clear(self) -> None:
         self.restore(0, [])
