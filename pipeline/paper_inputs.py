@@ -14,7 +14,6 @@ With `--check` it writes nothing and exits 1 if a stored snippet differs from th
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import tomllib
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from infra.atomic import atomic_open
+from infra.cli import InputError, OneLineParser, run_cli
 from infra.jsonl import read_jsonl
 from infra.paths import results_dir
 from infra.seeds import parse_seed_list
@@ -296,8 +296,8 @@ def snippets(profile_name: str) -> dict[str, str]:
     }
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pipeline.paper_inputs")
+def _main(argv: list[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.paper_inputs")
     parser.add_argument("--profile", required=True)
     parser.add_argument("--check", action="store_true",
                         help="write nothing; exit 1 if a stored snippet differs")
@@ -306,22 +306,23 @@ def main(argv: list[str] | None = None) -> int:
         if args.check:
             differ = stale(args.profile)
             if differ:
-                print(f"error: results/{args.profile}/paper/ is out of date: "
-                      f"{', '.join(differ)} (run python -m pipeline.paper_inputs)",
-                      file=sys.stderr)
-                return 1
+                raise InputError(f"results/{args.profile}/paper/ is out of date: "
+                                 f"{', '.join(differ)} (run python -m pipeline.paper_inputs)")
             print(f"results/{args.profile}/paper/: every snippet matches the results")
             return 0
         paths = generate(args.profile)
     except KeyError as exc:
-        print(f"error: a results file of {args.profile} lacks the field {exc}", file=sys.stderr)
-        return 1
+        raise InputError(f"a results file of {args.profile} lacks the field {exc}") from None
     except (OSError, ValueError, ZeroDivisionError) as exc:  # JSONDecodeError is a ValueError
-        print(f"error: cannot build the report inputs of {args.profile}: {exc}",
-              file=sys.stderr)
-        return 1
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"cannot build the report inputs of {args.profile}: {exc}") from None
     print(f"wrote {len(paths)} LaTeX inputs to {paths[0].parent}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

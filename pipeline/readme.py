@@ -7,11 +7,11 @@ the README differs from what it would write (run by `make test`).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 from infra.atomic import atomic_open
+from infra.cli import InputError, OneLineParser, run_cli
 from infra.paths import ROOT, results_dir
 
 README = ROOT / "README.md"
@@ -36,33 +36,31 @@ def updated(readme: str, block: str) -> str:
     return head + block + tail
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pipeline.readme")
+def _main(argv: list[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.readme")
     parser.add_argument("--profile", default="standard")
     parser.add_argument("--check", action="store_true", help="only compare; exit 1 if stale")
     parser.add_argument("--readme", type=Path, default=README)
     args = parser.parse_args(argv)
     claims = results_dir(args.profile) / "claims.md"
     if not claims.is_file():
-        print(f"error: {claims} does not exist (run make reproduce first)", file=sys.stderr)
-        return 1
+        raise InputError(f"{claims} does not exist (run make reproduce first)")
     text = args.readme.read_text()
-    try:
-        new = updated(text, results_block(claims.read_text(), args.profile))
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    new = updated(text, results_block(claims.read_text(), args.profile))
     if args.check:
         if new != text:
-            print(f"error: {args.readme} is out of date with {claims} "
-                  "(run python -m pipeline.readme)", file=sys.stderr)
-            return 1
+            raise InputError(f"{args.readme} is out of date with {claims} "
+                             "(run python -m pipeline.readme)")
         print(f"{args.readme.name}: results block matches {claims.relative_to(ROOT)}")
         return 0
     with atomic_open(args.readme, "w") as handle:
         handle.write(new)
     print(f"{args.readme.name}: results block rewritten from {claims.relative_to(ROOT)}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":
