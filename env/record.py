@@ -84,7 +84,10 @@ def record_episode(
     """Run one episode with `policy`, log it to `out` (written atomically) and summarise it."""
     task = task or TaskConfig()
     renderer = scene_renderer(task, image_size)  # before any file is made
-    import rerun as rr
+    try:
+        import rerun as rr
+    except ImportError as error:
+        raise OSError(f"cannot record: the rerun package is unavailable ({error})") from None
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
