@@ -81,8 +81,9 @@ def write_set(members: Mapping[str | Path, tuple[Writer, Mapping[str, Any]]]) ->
     folders = {p.parent for p in paths}
     if len(folders) != 1:
         raise ValueError(f"the files of a set must share one folder, got {sorted(folders)}")
-    if len({p.name for p in paths}) != len(paths) or any(p.suffix == ".json" for p in paths):
-        raise ValueError("data files of a set need distinct names that do not end in .json")
+    if len({sidecar_of(p) for p in paths}) != len(paths) or any(p.suffix == ".json"
+                                                                 for p in paths):
+        raise ValueError("data files of a set need distinct stems and must not end in .json")
     folder = folders.pop()
     folder.mkdir(parents=True, exist_ok=True)
     temps: dict[Path, Path] = {}
