@@ -19,6 +19,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from baselines.run_state import STATE, read_state
 from infra.atomic import atomic_open, save_json
+from infra.run import load_or_fail
 
 
 def _tag(step: int) -> str:
@@ -67,11 +68,21 @@ def load(directory: Path, algorithm: type[OffPolicyAlgorithm]) -> tuple[OffPolic
     if state is None:
         raise FileNotFoundError(f"no checkpoint in {directory}")
     tag = state["tag"]
+    model_zip = directory / f"{tag}.model.zip"
+    replay, extra_pkl = directory / f"{tag}.replay.pkl", directory / f"{tag}.extra.pkl"
     # Without an env, `load` seeds nothing but the global RNGs, which are restored below.
-    model = algorithm.load(directory / f"{tag}.model.zip", env=None, device="cpu")
-    model.load_replay_buffer(directory / f"{tag}.replay.pkl")
-    with (directory / f"{tag}.extra.pkl").open("rb") as handle:
-        extra = pickle.load(handle)
+    model = load_or_fail(model_zip, "checkpoint model",
+                         lambda: algorithm.load(model_zip, env=None, device="cpu"))
+    load_or_fail(replay, "checkpoint replay buffer", lambda: model.load_replay_buffer(replay))
+
+    def read_extra() -> dict[str, Any]:
+        with extra_pkl.open("rb") as handle:
+            extra = pickle.load(handle)
+        if not isinstance(extra, dict) or set(extra) != {"env", "rng"}:
+            raise ValueError("not a checkpoint's env and RNG states")
+        return extra
+
+    extra = load_or_fail(extra_pkl, "checkpoint env and RNG states", read_extra)
     model.set_env(extra["env"], force_reset=False)
     _set_rng_state(model, extra["rng"])
     return model, state

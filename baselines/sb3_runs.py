@@ -39,7 +39,6 @@ from infra.run import (
     Run,
     RunError,
     check_finite,
-    load_or_fail,
     writer_lock,
 )
 from infra.timing import Clock
@@ -116,8 +115,7 @@ def _train_locked(
     session = Run(paths.files(), settings)
     if status == "partial":
         where = paths.checkpoints
-        model, state = load_or_fail(where, "checkpoint",
-                                    lambda: checkpoint.load(where, ALGORITHMS[method]))
+        model, state = checkpoint.load(where, ALGORITHMS[method])
         if model.num_timesteps != state["step"]:
             raise RunError(f"checkpoint {where} is at step {state['step']} but its model at "
                            f"{model.num_timesteps}; {AFRESH}")
