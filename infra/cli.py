@@ -130,8 +130,16 @@ def add_dataclass_options(parser: argparse.ArgumentParser, cls: type, *,
         meta: dict[str, Any] = dict(f.metadata)
         default = getattr(defaults, f.name)
         help_text = meta.get("help", "")
-        if not meta.get("required"):
-            help_text = f"{help_text} (default {default})".strip()
+        notes = []
+        if not meta.get("required") and default is not None:
+            shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
+            notes.append(f"default {shown}")
+        if meta.get("low") is not None or meta.get("high") is not None:
+            lo = "-inf" if meta.get("low") is None else f"{meta['low']:g}"
+            hi = "inf" if meta.get("high") is None else f"{meta['high']:g}"
+            notes.append(f"in {'(' if meta.get('open_low') else '['}{lo}, {hi}]")
+        if notes:
+            help_text = f"{help_text} ({'; '.join(notes)})".strip()
         names = [option_name(f.name), *meta.get("aliases", ())]
         name = names[0]
         kw: dict[str, Any] = {"help": help_text, "dest": f.name}
