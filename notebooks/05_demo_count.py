@@ -39,9 +39,10 @@ for name, g in groups.items():
     f = g["final"]
     rows.append((name, f["n"], f"{f['mean']:.3f} ± {f['std']:.3f}",
                  f"[{f['mean_ci_low']:.3f}, {f['mean_ci_high']:.3f}]"))
-diff, low, high = difference_ci(groups["10 demos"]["final_per_seed"],
-                                groups["1 demo"]["final_per_seed"])
-rows.append(("10 − 1", "", f"{diff:+.3f}", f"[{low:+.3f}, {high:+.3f}]"))
-save_table(["demos", "seeds", "final normalised return, mean ± std", "95 % CI"], rows,
-           profile, "demo_count")
+a, b = groups["10 demos"], groups["1 demo"]
+diff, low, high, method = difference_ci(a["final_per_seed"], b["final_per_seed"], a["seeds"],
+                                        b["seeds"])
+rows.append(("10 − 1", "", f"{diff:+.3f}", f"[{low:+.3f}, {high:+.3f}] ({method})"))
+save_table(["demos", "seeds", "final normalised return, mean ± std",
+            "95 % CI over training seeds (t)"], rows, profile, "demo_count")
 rows

@@ -1,9 +1,17 @@
-"""Compute the verdict of each claim in paper/claims.toml from a profile's summary.json."""
+"""Compute the verdict of each claim in paper/claims.toml from a profile's summary.json.
+
+Each rule (see the comments of paper/claims.toml) is a pure function of the group summaries;
+its estimate comes with a 95 % interval over training seeds and, where the estimate is a
+return, a D4RL-style normalised score (0 = zero action, 100 = expert).
+"""
 
 from __future__ import annotations
 
+import math
 import sys
 import tomllib
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -11,92 +19,235 @@ from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, run_cli
 from infra.jsonl import read_json
 from infra.paths import ROOT, results_dir
-from pipeline.stats import bootstrap_ci, difference_ci
+from pipeline.stats import difference_ci, normalised_score, t_interval
 
 CLAIMS_FILE = ROOT / "paper" / "claims.toml"
 HOLDS, FAILS, UNSURE = "holds", "does not hold", "inconclusive"
+NEVER = 2.0  # first-reach fraction of a seed that never reaches the level
+DEFAULTS = {"plateau_window": 0.2, "plateau_gain": 0.02}
 
 
-def per_seed_statistic(group: dict, statistic: str) -> np.ndarray:
-    """A per-seed quantity of a group summary."""
-    if statistic == "final_full_length":
-        return np.asarray(group["final_full_length_per_seed"])
-    if statistic == "final":
-        return np.asarray(group["final_per_seed"])
-    if statistic == "early_fraction_of_final":
-        # Score at the first evaluation at or after a quarter of training, over the final score.
-        curve = np.asarray(group["curve_per_seed"])
-        steps = np.asarray(group["curve"]["steps"])
-        early = int(np.argmax(steps >= steps[-1] / 4))
-        return curve[:, early] / np.maximum(curve[:, -1], 1e-9)
-    raise ValueError(f"unknown statistic {statistic!r}")
+def _finals(group: dict) -> np.ndarray:
+    return np.asarray(group["final_per_seed"], dtype=np.float64)
 
 
-def judge(claim: dict, groups: dict) -> dict:
-    """The claim with our estimate, its 95 % CI and a computed verdict."""
-    kind = claim["kind"]
-    names = (claim.get("group"), claim.get("a"), claim.get("b"))
-    missing = [g for g in names if g and g not in groups]
-    if missing:
-        return {**claim, "ours": None, "verdict": UNSURE, "note": f"no results for {missing}"}
-    if kind == "band":
-        values = np.asarray(groups[claim["group"]]["final_per_seed"])
-        low, high = bootstrap_ci(values, np.mean)
-        lo_band = claim["paper_value"] - claim["tolerance"]
-        hi_band = claim["paper_value"] + claim["tolerance"]
-        inside, outside = lo_band <= low and high <= hi_band, high < lo_band or low > hi_band
-        estimate = float(values.mean())
-    elif kind == "at_least":
-        values = per_seed_statistic(groups[claim["group"]], claim["statistic"])
-        low, high = bootstrap_ci(values, np.mean)
-        inside, outside = low >= claim["threshold"], high < claim["threshold"]
-        estimate = float(values.mean())
-    elif kind == "difference":
-        a = np.asarray(groups[claim["a"]]["final_per_seed"])
-        b = np.asarray(groups[claim["b"]]["final_per_seed"])
-        estimate, low, high = difference_ci(a, b)
-        if claim["relation"] == "greater":
-            inside, outside = low > 0, high < 0
-        else:
-            m = claim["margin"]
-            inside, outside = -m <= low and high <= m, high < -m or low > m
+def _diff(groups: dict, a: str, b: str) -> tuple[float, float, float, str]:
+    return difference_ci(_finals(groups[a]), _finals(groups[b]), groups[a]["seeds"],
+                         groups[b]["seeds"])
+
+
+def _verdict(inside: bool, outside: bool, low: float, high: float) -> str:
+    if math.isnan(low) or math.isnan(high):
+        return UNSURE
+    return HOLDS if inside else FAILS if outside else UNSURE
+
+
+def _interval(name: str, group: dict) -> str:
+    return f"t over {len(group['seeds'])} training seeds of {name}"
+
+
+def _score(groups: dict, value: float, difference: bool = False) -> float | None:
+    """The normalised score of a return (or of a difference of returns)."""
+    if "zero" not in groups or "expert" not in groups:
+        return None
+    zero = 0.0 if difference else groups["zero"]["final"]["mean"]
+    span = groups["expert"]["final"]["mean"] - groups["zero"]["final"]["mean"]
+    score = normalised_score(value, zero, zero + span)
+    return None if math.isnan(score) else score
+
+
+def rule_survives(claim: dict, groups: dict, _: dict) -> dict:
+    g = groups[claim["group"]]
+    full = np.asarray(g["final_full_length_per_seed"], dtype=np.float64)
+    low, high = t_interval(full)
+    notes, above, below = ["estimate: final full-length fraction"], True, False
+    for control in claim["controls"]:
+        d, dl, dh, method = _diff(groups, claim["group"], control)
+        notes.append(f"return − {control}: {d:+.3f} [{dl:+.3f}, {dh:+.3f}] ({method})")
+        above &= dl > 0
+        below |= dh < 0
+    inside = low >= claim["threshold"] and above
+    outside = high < claim["threshold"] or below
+    return {"ours": float(full.mean()), "ci_low": low, "ci_high": high,
+            "verdict": _verdict(inside, outside, low, high), "note": "; ".join(notes),
+            "interval": _interval(claim["group"], g),
+            "score": _score(groups, g["final"]["mean"])}
+
+
+def rule_band(claim: dict, groups: dict, _: dict) -> dict:
+    g = groups[claim["group"]]
+    values = _finals(g)
+    low, high = t_interval(values)
+    lo_band = claim["paper_value"] - claim["tolerance"]
+    hi_band = claim["paper_value"] + claim["tolerance"]
+    inside, outside = lo_band <= low and high <= hi_band, high < lo_band or low > hi_band
+    return {"ours": float(values.mean()), "ci_low": low, "ci_high": high,
+            "verdict": _verdict(inside, outside, low, high),
+            "interval": _interval(claim["group"], g), "score": _score(groups, values.mean())}
+
+
+def plateau_gain(group: dict, window: float) -> tuple[float, float, float]:
+    """Paired gain of the per-seed curve over the last `window` of the budget, with its CI."""
+    steps = np.asarray(group["curve"]["steps"])
+    curve = np.asarray(group["curve_per_seed"], dtype=np.float64)
+    start = steps[-1] * (1.0 - window)
+    j0 = int(np.nonzero(steps <= start)[0][-1]) if np.any(steps <= start) else 0
+    gain = curve[:, -1] - curve[:, j0]
+    low, high = t_interval(gain)
+    return float(gain.mean()), low, high
+
+
+def rule_greater(claim: dict, groups: dict, settings: dict) -> dict:
+    d, low, high, method = _diff(groups, claim["a"], claim["b"])
+    verdict = _verdict(low > 0, high < 0, low, high)
+    notes = []
+    for name in claim.get("plateau", []):
+        g = groups[name]
+        if len(g["curve"]["steps"]) < 2:
+            notes.append(f"{name}: one evaluation, no plateau test")
+            verdict = UNSURE
+            continue
+        gain, gl, gh = plateau_gain(g, settings["plateau_window"])
+        flat = not math.isnan(gh) and gh < settings["plateau_gain"]
+        notes.append(f"{name} gain over the last {settings['plateau_window']:.0%} of "
+                     f"{g['final_step']:,} steps: {gain:+.3f} [{gl:+.3f}, {gh:+.3f}]"
+                     f"{'' if flat else ' (no plateau yet)'}")
+        if not flat:
+            verdict = UNSURE
+    return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict,
+            "note": "; ".join(notes), "interval": f"{method} over training seeds",
+            "score": _score(groups, d, difference=True)}
+
+
+def rule_marginal(claim: dict, groups: dict, _: dict) -> dict:
+    d, low, high, method = _diff(groups, claim["a"], claim["b"])
+    gap = groups[claim["scale_high"]]["final"]["mean"] - groups[claim["scale_low"]]["final"]["mean"]
+    m = claim["fraction"] * gap
+    note = (f"margin {m:.3f} = {claim['fraction']} × ({claim['scale_high']} − "
+            f"{claim['scale_low']} = {gap:.3f})")
+    if gap <= 0:
+        verdict = UNSURE
+        note += "; no positive gap to scale by"
     else:
-        raise ValueError(f"unknown claim kind {kind!r}")
-    verdict = HOLDS if inside else FAILS if outside else UNSURE
-    return {**claim, "ours": estimate, "ci_low": float(low), "ci_high": float(high),
-            "verdict": verdict}
+        inside = -m <= low and high <= m and d >= 0
+        outside = high < -m or low > m or high < 0
+        verdict = _verdict(inside, outside, low, high)
+    return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict, "note": note,
+            "interval": f"{method} over training seeds",
+            "score": _score(groups, d, difference=True)}
+
+
+def first_reach(group: dict, level: float) -> np.ndarray:
+    """Per seed: the first evaluation step whose return reaches `level`, as a fraction of the
+    final step (NEVER where no evaluation does)."""
+    steps = np.asarray(group["curve"]["steps"], dtype=np.float64)
+    curve = np.asarray(group["curve_per_seed"], dtype=np.float64)
+    budget = max(steps[-1], 1.0)
+    out = np.full(curve.shape[0], NEVER)
+    for i, row in enumerate(curve):
+        hits = np.nonzero(row >= level)[0]
+        if hits.size:
+            out[i] = steps[hits[0]] / budget
+    return out
+
+
+def rule_early(claim: dict, groups: dict, _: dict) -> dict:
+    g = groups[claim["group"]]
+    level = claim["fraction"] * groups[claim["reference"]]["final"]["mean"]
+    reach = first_reach(g, level)
+    low, high = t_interval(reach)
+    notes = [f"estimate: first step reaching {level:.3f} (= {claim['fraction']} × "
+             f"{claim['reference']}) as a fraction of the {g['final_step']:,}-step budget"]
+    for online in ("sac", "ddpg"):
+        if online in groups:
+            r = first_reach(groups[online], level)
+            steps = groups[online]["final_step"]
+            reached = r[r < NEVER]
+            notes.append(f"{online}: {len(reached)}/{len(r)} seeds reach it within "
+                         f"{steps:,} env steps")
+    return {"ours": float(reach.mean()), "ci_low": low, "ci_high": high,
+            "verdict": _verdict(high <= claim["within"], low > claim["within"], low, high),
+            "note": "; ".join(notes), "interval": _interval(claim["group"], g), "score": None}
+
+
+RULES: dict[str, tuple[Callable[[dict, dict, dict], dict], tuple[str, ...]]] = {
+    "survives": (rule_survives, ("group", "threshold", "controls")),
+    "band": (rule_band, ("group", "paper_value", "tolerance")),
+    "greater": (rule_greater, ("a", "b")),
+    "marginal": (rule_marginal, ("a", "b", "scale_low", "scale_high", "fraction")),
+    "early": (rule_early, ("group", "reference", "fraction", "within")),
+}
+
+
+def groups_named(claim: dict) -> list[str]:
+    """Every group a claim reads."""
+    names = [claim.get(k) for k in ("group", "a", "b", "scale_low", "scale_high", "reference")]
+    names += claim.get("controls", []) + claim.get("plateau", [])
+    return [n for n in dict.fromkeys(names) if n]
+
+
+def judge(claim: dict, groups: dict, settings: dict | None = None) -> dict:
+    """The claim with our estimate, its 95 % CI, a computed verdict and a note."""
+    settings = {**DEFAULTS, **(settings or {})}
+    if claim["kind"] not in RULES:
+        raise ValueError(f"unknown claim kind {claim['kind']!r}")
+    missing = [g for g in groups_named(claim) if g not in groups]
+    if missing:
+        return {**claim, "ours": None, "ci_low": None, "ci_high": None, "verdict": UNSURE,
+                "note": f"no results for {missing}", "interval": None, "score": None}
+    rule, _ = RULES[claim["kind"]]
+    result = rule(claim, groups, settings)
+    for key in ("ci_low", "ci_high"):
+        if result[key] is not None and math.isnan(result[key]):
+            result[key] = None
+    return {**claim, "note": "", **result}
+
+
+def _fmt(value: float | None, digits: int = 3) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
 
 
 def claims_markdown(results: list[dict], profile: str) -> str:
     lines = [
         f"# Claims of the paper vs this reproduction (profile `{profile}`)",
         "",
-        "Ours: mean over seeds with a percentile-bootstrap 95 % CI; verdicts are computed by",
-        "`pipeline/claims.py` from `summary.json` with the rules in `paper/claims.toml`.",
+        "Ours: the rule's estimate with a 95 % interval over training seeds (t-based; paired",
+        "by seed where two groups share seeds, Welch otherwise; every group trains on one",
+        "dataset seed, so no interval carries dataset variance). Score: the D4RL-style",
+        "normalised score of a return or a difference of returns (0 = zero action, 100 =",
+        "expert, on our task and reward). Verdicts are computed by `pipeline/claims.py` from",
+        "`summary.json` with the rules in `paper/claims.toml`.",
         "",
-        "| claim | paper | ours (95 % CI) | verdict |",
-        "|---|---|---|---|",
+        "| claim | paper | ours (95 % CI) | score | verdict | how measured |",
+        "|---|---|---|---|---|---|",
     ]
     for r in results:
         ours = "n/a"
         if r["ours"] is not None:
-            ours = f"{r['ours']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
-        lines.append(f"| {r['text']} | {r['paper']} | {ours} | **{r['verdict']}** |")
+            ours = f"{r['ours']:.3f} [{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}]"
+        how = "; ".join(x for x in (r.get("interval"), r.get("note")) if x)
+        lines.append(f"| {r['text']} | {r['paper']} | {ours} | {_fmt(r['score'], 1)} | "
+                     f"**{r['verdict']}** | {how} |")
     return "\n".join(lines) + "\n"
 
 
-def load_claims(path=CLAIMS_FILE) -> list[dict]:
-    """The claims of paper/claims.toml; InputError naming a malformed entry."""
+def load_claims(path: Path = CLAIMS_FILE) -> tuple[list[dict], dict]:
+    """The claims of paper/claims.toml and its settings; InputError naming a bad entry."""
     try:
         with open(path, "rb") as handle:
-            claims = tomllib.load(handle)["claim"]
+            data = tomllib.load(handle)
+        claims = data["claim"]
     except (OSError, KeyError, tomllib.TOMLDecodeError) as error:
         raise InputError(f"{path}: cannot read the claims ({error})") from None
     for c in claims:
-        missing = [k for k in ("id", "text", "kind", "paper") if k not in c]
+        if c.get("kind") not in RULES:
+            raise InputError(f"{path}: claim {c.get('id', '?')!r} has unknown kind "
+                             f"{c.get('kind')!r}")
+        missing = [k for k in ("id", "text", "paper", *RULES[c["kind"]][1]) if k not in c]
         if missing:
             raise InputError(f"{path}: claim {c.get('id', '?')!r} lacks {missing}")
-    return claims
+    settings = {k: data.get(k, v) for k, v in DEFAULTS.items()}
+    return claims, settings
 
 
 def _main(argv: list[str] | None) -> int:
@@ -106,9 +257,8 @@ def _main(argv: list[str] | None) -> int:
     summary = read_json(results_dir(args.profile) / "summary.json")
     if "groups" not in summary:
         raise InputError(f"{results_dir(args.profile) / 'summary.json'} has no groups")
-    groups = summary["groups"]
-    claims = load_claims()
-    results = [judge(claim, groups) for claim in claims]
+    claims, settings = load_claims()
+    results = [judge(claim, summary["groups"], settings) for claim in claims]
     save_json(results_dir(args.profile) / "claims.json", results)
     with atomic_open(results_dir(args.profile) / "claims.md", "w") as handle:
         handle.write(claims_markdown(results, args.profile))

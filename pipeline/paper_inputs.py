@@ -76,7 +76,10 @@ def claim_values(claims: Sequence[dict]) -> list[str]:
         lines.append(entry(c["id"], "verdict", c["verdict"]))
         if c["ours"] is not None:
             lines.append(entry(c["id"], "ours", fmt(c["ours"])))
+        if c.get("ci_low") is not None:
             lines.append(entry(c["id"], "ci", fmt_ci(c["ci_low"], c["ci_high"])))
+        if c.get("score") is not None:
+            lines.append(entry(c["id"], "score", fmt(c["score"], 1)))
     lines += [entry("claims", "n", str(len(claims))),
               entry("claims", "holds", str(counts["holds"])),
               entry("claims", "fails", str(counts["does not hold"])),
@@ -162,12 +165,14 @@ def tabular(header: Sequence[str], rows: Iterable[Sequence[str]], spec: str) -> 
 def claims_table(claims: Sequence[dict]) -> str:
     rows = []
     for c in claims:
-        ours = "n/a" if c["ours"] is None else (
-            f"{fmt(c['ours'])} {fmt_ci(c['ci_low'], c['ci_high'])}")
-        rows.append([latex_escape(c["text"]), latex_escape(c["paper"]), ours,
+        ours = "n/a" if c["ours"] is None else fmt(c["ours"])
+        if c.get("ci_low") is not None:
+            ours += f" {fmt_ci(c['ci_low'], c['ci_high'])}"
+        score = "--" if c.get("score") is None else fmt(c["score"], 1)
+        rows.append([latex_escape(c["text"]), latex_escape(c["paper"]), ours, score,
                      VERDICT_MACROS[c["verdict"]]])
-    return tabular(["claim", "paper", "ours [95\\,\\% CI]", "verdict"], rows,
-                   r"p{0.28\linewidth}p{0.28\linewidth}p{0.22\linewidth}l")
+    return tabular(["claim", "paper", "ours [95\\,\\% CI]", "score", "verdict"], rows,
+                   r"p{0.25\linewidth}p{0.25\linewidth}p{0.2\linewidth}rl")
 
 
 def profiles_table(path: Path = PROFILES_FILE) -> str:

@@ -1,19 +1,44 @@
-"""Summary statistics over seeds: mean, std, IQM and percentile-bootstrap 95 % CIs."""
+"""Statistics over training seeds with honest coverage at small n.
+
+* the mean: a t-based 95 % CI (Student's t with n - 1 degrees of freedom);
+* the IQM (rliable's interquartile mean): a BCa bootstrap 95 % CI;
+* a difference of two groups' means: a paired t CI when both groups share their seeds (and so
+  their evaluation episodes), otherwise Welch's t CI.
+
+With fewer than two values per group no interval exists: the bounds are NaN and every claim
+that needs one is inconclusive. Every interval is over training seeds; all groups of a profile
+train on one dataset seed, so no interval carries dataset variance.
+
+rliable's stratified bootstrap pays off across several tasks; with one task it reduces to the
+plain bootstrap, whose percentile interval under-covers at five seeds, so the t intervals
+above are used for means and differences.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy import stats
 
 BOOTSTRAP_RESAMPLES = 20_000
 CONFIDENCE = 0.95
+NAN = float("nan")
 
 
 def iqm(values: np.ndarray, axis: int = -1) -> np.ndarray:
     """Interquartile mean: the 25 %-trimmed mean (rliable's IQM)."""
     return stats.trim_mean(values, 0.25, axis=axis)
+
+
+def t_interval(values: Sequence[float] | np.ndarray) -> tuple[float, float]:
+    """t-based 95 % CI of the mean; (NaN, NaN) below two values."""
+    x = np.asarray(values, dtype=np.float64)
+    if x.size < 2:
+        return NAN, NAN
+    half = float(stats.t.ppf(0.5 + CONFIDENCE / 2, x.size - 1)) * x.std(ddof=1) / math.sqrt(x.size)
+    return float(x.mean() - half), float(x.mean() + half)
 
 
 def bootstrap_ci(
@@ -22,28 +47,34 @@ def bootstrap_ci(
     seed: int = 0,
     resamples: int = BOOTSTRAP_RESAMPLES,
 ) -> tuple[float, float]:
-    """Percentile-bootstrap 95 % CI of `statistic` over the entries of a 1-D array."""
+    """BCa bootstrap 95 % CI of `statistic` over a 1-D array; a constant array gives its value
+    twice, fewer than two values give (NaN, NaN)."""
     values = np.asarray(values, dtype=np.float64)
-    if values.size < 2 or np.all(values == values[0]):
+    if values.size < 2:
+        return NAN, NAN
+    if np.all(values == values[0]):
         point = float(statistic(values, axis=-1))
         return point, point
     result = stats.bootstrap(
-        (values,),
-        statistic,
-        n_resamples=resamples,
-        confidence_level=CONFIDENCE,
-        method="percentile",
-        vectorized=True,
-        random_state=np.random.default_rng(seed),
+        (values,), statistic, n_resamples=resamples, confidence_level=CONFIDENCE,
+        method="BCa", vectorized=True, random_state=np.random.default_rng(seed),
     )
-    return float(result.confidence_interval.low), float(result.confidence_interval.high)
+    low, high = result.confidence_interval.low, result.confidence_interval.high
+    if not (np.isfinite(low) and np.isfinite(high)):  # BCa degenerates on near-ties
+        result = stats.bootstrap(
+            (values,), statistic, n_resamples=resamples, confidence_level=CONFIDENCE,
+            method="percentile", vectorized=True, random_state=np.random.default_rng(seed),
+        )
+        low, high = result.confidence_interval.low, result.confidence_interval.high
+    return float(low), float(high)
 
 
-def summarise(values: np.ndarray, seed: int = 0) -> dict[str, float]:
-    """Mean, std (ddof 1), IQM and their bootstrap 95 % CIs over seeds."""
+def summarise(values: np.ndarray, seed: int = 0) -> dict[str, float | None]:
+    """Mean with its t CI, std (ddof 1), IQM with its BCa CI, over seeds; a bound that does
+    not exist (fewer than two seeds) is None, so the summary stays valid JSON."""
     values = np.asarray(values, dtype=np.float64)
-    mean_ci = bootstrap_ci(values, np.mean, seed)
-    iqm_ci = bootstrap_ci(values, iqm, seed)
+    mean_ci = [None if math.isnan(v) else v for v in t_interval(values)]
+    iqm_ci = [None if math.isnan(v) else v for v in bootstrap_ci(values, iqm, seed)]
     return {
         "n": int(values.size),
         "mean": float(values.mean()),
@@ -56,20 +87,34 @@ def summarise(values: np.ndarray, seed: int = 0) -> dict[str, float]:
     }
 
 
-def difference_ci(a: np.ndarray, b: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
-    """Mean(a) - mean(b) with a bootstrap 95 % CI, resampling the two groups independently."""
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    point = float(a.mean() - b.mean())
-    if a.size < 2 or b.size < 2:
-        return point, point, point
-    result = stats.bootstrap(
-        (a, b),
-        lambda x, y, axis: np.mean(x, axis=axis) - np.mean(y, axis=axis),
-        n_resamples=BOOTSTRAP_RESAMPLES,
-        confidence_level=CONFIDENCE,
-        method="percentile",
-        vectorized=True,
-        paired=False,
-        random_state=np.random.default_rng(seed),
-    )
-    return point, float(result.confidence_interval.low), float(result.confidence_interval.high)
+def difference_ci(
+    a: Sequence[float] | np.ndarray,
+    b: Sequence[float] | np.ndarray,
+    seeds_a: Sequence[int] | None = None,
+    seeds_b: Sequence[int] | None = None,
+) -> tuple[float, float, float, str]:
+    """mean(a) - mean(b), its 95 % CI and the method: "paired t" when both groups ran the same
+    seeds (given in the same order), else "Welch t". Bounds are NaN when a group has fewer
+    than two values."""
+    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    point = float(x.mean() - y.mean())
+    paired = seeds_a is not None and seeds_b is not None and list(seeds_a) == list(seeds_b)
+    if paired:
+        low, high = t_interval(x - y)
+        return point, low, high, "paired t"
+    if x.size < 2 or y.size < 2:
+        return point, NAN, NAN, "Welch t"
+    va, vb = x.var(ddof=1) / x.size, y.var(ddof=1) / y.size
+    se = math.sqrt(va + vb)
+    if se == 0.0:
+        return point, point, point, "Welch t"
+    df = (va + vb) ** 2 / (va**2 / (x.size - 1) + vb**2 / (y.size - 1))
+    half = float(stats.t.ppf(0.5 + CONFIDENCE / 2, df)) * se
+    return point, point - half, point + half, "Welch t"
+
+
+def normalised_score(value: float, zero: float, expert: float) -> float:
+    """D4RL-style score: 0 = the zero-action policy, 100 = the expert, same task and reward."""
+    if expert == zero:
+        return NAN
+    return 100.0 * (value - zero) / (expert - zero)

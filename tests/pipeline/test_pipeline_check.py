@@ -12,7 +12,6 @@ from infra.jsonl import append_jsonl
 from infra.seeds import parse_seed_list
 from pipeline.aggregate import group_summary, load_group
 from pipeline.check import TOLERANCES, compare
-from pipeline.claims import FAILS, HOLDS, UNSURE, judge
 from pipeline.grid import budget
 from pipeline.profiles import load_profile
 from pipeline.stats import iqm, summarise
@@ -74,21 +73,6 @@ def test_check_passes_on_identical_and_fails_on_perturbed(summary):
     stored = copy.deepcopy(summary)
     del stored["groups"]["zero"]
     assert any("not in the stored" in f for f in compare(summary, stored, tol))
-
-
-def test_claim_verdicts(summary):
-    groups = summary["groups"]
-    band = {"kind": "band", "group": "otr10", "paper_value": 0.8, "tolerance": 0.1}
-    assert judge(band, groups)["verdict"] == HOLDS
-    assert judge({**band, "paper_value": 0.3}, groups)["verdict"] == FAILS
-    assert judge({**band, "tolerance": 0.001}, groups)["verdict"] in (FAILS, UNSURE)
-    greater = {"kind": "difference", "a": "otr10", "b": "zero", "relation": "greater"}
-    assert judge(greater, groups)["verdict"] == HOLDS
-    assert judge({**greater, "a": "zero", "b": "otr10"}, groups)["verdict"] == FAILS
-    at_least = {"kind": "at_least", "group": "otr10", "statistic": "final_full_length",
-                "threshold": 0.9}
-    assert judge(at_least, groups)["verdict"] == FAILS
-    assert judge({**at_least, "group": "sac"}, groups)["verdict"] == UNSURE
 
 
 def test_profiles_file():

@@ -1,0 +1,138 @@
+"""Every claim rule of paper/claims.toml: a trivial policy (zero action, random, a flat
+curve) must not pass it, and a clear-cut case must."""
+
+import numpy as np
+import pytest
+
+from pipeline.claims import FAILS, HOLDS, UNSURE, judge, load_claims
+from pipeline.stats import difference_ci, t_interval
+
+STEPS = [0, 1000, 2000, 3000, 4000, 5000]
+RNG = np.random.default_rng(0)
+
+
+def group(finals, rise=0.0, full=1.0, seeds=None, steps=STEPS, noise=0.005):
+    """A group summary whose per-seed curve ends at `finals` and rose by `rise` over its
+    last 20 % of steps (0: flat from the first evaluation on)."""
+    finals = np.asarray(finals, dtype=float)
+    n, k = len(finals), len(steps)
+    curve = np.repeat(finals[:, None], k, axis=1)
+    curve[:, -1:] = finals[:, None]
+    curve[:, :-1] -= rise
+    curve += RNG.normal(0, noise, curve.shape) * (np.arange(k) < k - 1)
+    seeds = list(range(n)) if seeds is None else seeds
+    return {"seeds": seeds, "final_per_seed": finals.tolist(),
+            "final": {"mean": float(finals.mean())},
+            "final_full_length_per_seed": np.full(n, full).tolist(),
+            "curve": {"steps": list(steps)}, "curve_per_seed": curve.tolist(),
+            "final_step": steps[-1]}
+
+
+def spread(mean, n=10, sd=0.01):
+    return mean + sd * RNG.standard_normal(n)
+
+
+@pytest.fixture
+def refs():
+    """References as measured on the square task: zero action, BC, true reward, expert."""
+    return {"zero": group(spread(0.42), full=0.97, steps=[0]),
+            "random": group(spread(0.21, sd=0.04), full=0.05, steps=[0]),
+            "expert": group(spread(0.95, sd=0.002), steps=[0]),
+            "bc": group(spread(0.80, n=5, sd=0.02), seeds=list(range(5))),
+            "true_reward": group(spread(0.96, n=5, sd=0.003), seeds=list(range(5)))}
+
+
+CLAIMS = {c["id"]: c for c in load_claims()[0]}
+
+
+def verdict(claim_id, groups, **override):
+    return judge({**CLAIMS[claim_id], **override}, groups)["verdict"]
+
+
+def trivial(refs):
+    """Groups that copy a trivial policy into the place of the claimed method."""
+    zero = refs["zero"]
+    return {"zero action": group(zero["final_per_seed"], full=0.97),
+            "random": group(refs["random"]["final_per_seed"], full=0.05),
+            "flat at BC level": group(spread(0.80), full=1.0)}
+
+
+def test_every_claim_of_the_file_has_a_test_here():
+    tested = {"reaches_500_steps", "otr_score", "demos_marginal", "otr_vs_sac", "sac_vs_ddpg",
+              "early_high_performance"}
+    assert set(CLAIMS) == tested
+
+
+def test_survival_needs_more_than_standing_still(refs):
+    for name, g in trivial(refs).items():
+        assert verdict("reaches_500_steps", {**refs, "otr10": g}) != HOLDS, name
+    good = group(spread(0.93), full=1.0)
+    assert verdict("reaches_500_steps", {**refs, "otr10": good}) == HOLDS
+    # Full-length episodes but a return no better than BC's: not shown; clearly worse: fails.
+    assert verdict("reaches_500_steps", {**refs, "otr10": group(spread(0.79), full=1.0)}) \
+        != HOLDS
+    assert verdict("reaches_500_steps", {**refs, "otr10": group(spread(0.70), full=1.0)}) \
+        == FAILS
+
+
+def test_band(refs):
+    for name in ("zero action", "random"):  # a BC-level curve may sit in the paper's band
+        assert verdict("otr_score", {**refs, "otr10": trivial(refs)[name]}) == FAILS, name
+    assert verdict("otr_score", {**refs, "otr10": group(spread(0.81))}) == HOLDS
+
+
+def test_greater_needs_both_a_difference_and_plateaus(refs):
+    sac, ddpg = group(spread(0.85, n=5)), group(spread(0.70, n=5))
+    assert verdict("sac_vs_ddpg", {**refs, "sac": sac, "ddpg": ddpg}) == HOLDS
+    assert verdict("sac_vs_ddpg", {**refs, "sac": ddpg, "ddpg": sac}) == FAILS
+    # The same final scores while SAC is still climbing: inconclusive.
+    climbing = group(spread(0.85, n=5), rise=0.08)
+    assert verdict("sac_vs_ddpg", {**refs, "sac": climbing, "ddpg": ddpg}) == UNSURE
+    # A trivial method in OTR's place does not beat SAC.
+    for name, g in trivial(refs).items():
+        assert verdict("otr_vs_sac", {**refs, "otr10": g, "sac": sac}) != HOLDS, name
+    assert verdict("otr_vs_sac", {**refs, "otr10": group(spread(0.93)), "sac": sac}) == HOLDS
+
+
+def test_marginal_is_small_next_to_the_bc_true_reward_gap_and_in_the_papers_direction(refs):
+    otr10 = group(spread(0.90))
+    same = group(np.asarray(otr10["final_per_seed"]) - 0.002)
+    assert verdict("demos_marginal", {**refs, "otr10": otr10, "otr1": same}) == HOLDS
+    # 1 demo clearly better: the paper's direction fails even if the gap is small.
+    better1 = group(np.asarray(otr10["final_per_seed"]) + 0.01)
+    assert verdict("demos_marginal", {**refs, "otr10": otr10, "otr1": better1}) == FAILS
+    # A trivial policy against OTR, or OTR against the true-reward reference: not marginal.
+    for name, g in trivial(refs).items():
+        assert verdict("demos_marginal", {**refs, "otr10": otr10, "otr1": g}) == FAILS, name
+    far = verdict("demos_marginal", {**refs, "otr10": otr10, "otr1": refs["true_reward"]})
+    assert far == FAILS
+    # No positive BC-to-true-reward gap: nothing to scale by.
+    flat_refs = {**refs, "true_reward": refs["bc"]}
+    assert verdict("demos_marginal", {**flat_refs, "otr10": otr10, "otr1": same}) == UNSURE
+
+
+def test_early_needs_reaching_the_experts_level_early(refs):
+    for name, g in trivial(refs).items():
+        assert verdict("early_high_performance", {**refs, "otr10": g}) == FAILS, name
+    late = group(spread(0.93), rise=0.3)  # reaches the level only at the last evaluation
+    assert verdict("early_high_performance", {**refs, "otr10": late}) == FAILS
+    early = group(spread(0.93))  # at the level from the first evaluation on
+    early["curve_per_seed"] = [[0.1] + row[1:] for row in early["curve_per_seed"]]
+    assert verdict("early_high_performance", {**refs, "otr10": early}) == HOLDS
+
+
+def test_a_missing_group_or_a_single_seed_is_inconclusive(refs):
+    assert verdict("otr_score", refs) == UNSURE
+    one = group([0.81])
+    assert verdict("otr_score", {**refs, "otr10": one}) == UNSURE
+
+
+def test_t_intervals_are_wider_than_the_percentile_bootstrap_at_five_seeds():
+    values = np.array([0.80, 0.84, 0.78, 0.86, 0.83])
+    low, high = t_interval(values)
+    assert low < values.mean() < high
+    assert high - low == pytest.approx(2 * 2.776 * values.std(ddof=1) / np.sqrt(5), rel=1e-3)
+    _, pl, ph, method = difference_ci(values, values - 0.01, [0, 1, 2, 3, 4], [0, 1, 2, 3, 4])
+    assert method == "paired t" and pl == pytest.approx(0.01) and ph == pytest.approx(0.01)
+    _, wl, wh, method = difference_ci(values, values[::-1] - 0.01)
+    assert method == "Welch t" and wl < 0.01 < wh
