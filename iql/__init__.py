@@ -7,6 +7,6 @@ learner (IQL update and the seed-vectorised training call), bc (behaviour clonin
 checkpoint (atomic npz), train (the run lifecycle), cli (`python -m iql train ...`).
 """
 
-from iql.config import VARIANTS, BCConfig, IQLConfig, RunSettings
+from iql.config import BCConfig, IQLConfig, RunSettings
 
-__all__ = ["VARIANTS", "BCConfig", "IQLConfig", "RunSettings"]
+__all__ = ["BCConfig", "IQLConfig", "RunSettings"]

@@ -6,6 +6,7 @@ range-checked before anything is written."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 
@@ -18,7 +19,8 @@ from infra.cli import (
     run_cli,
 )
 from infra.seeds import parse_seed_list
-from iql.config import HYPERPARAMETERS, VARIANT_LEARNER, VARIANTS, IQLConfig, RunSettings
+from iql.config import IQLConfig, RunSettings
+from iql.registry import LEARNERS, data_variant, learner_spec, variants
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -36,14 +38,21 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--dataset", required=True, help="offline .npz data set")
     t.add_argument("--seeds", required=True, help="e.g. 0-9")
     t.add_argument("--out", required=True, help="run folder (resumed if it holds this run)")
-    t.add_argument("--variant", choices=VARIANTS, default="iql",
-                   help="iql (OTR rewards), true-reward (the environment's) or bc")
+    t.add_argument("--variant", choices=tuple(variants()), default="iql",
+                   help="iql (OTR rewards), true-reward (the environment's), bc, or another "
+                        "variant of iql.registry.LEARNERS")
     t.add_argument("--trajectory", choices=("square", "spline"), default=None,
                    help="evaluation task when the data set's sidecar records none (default: "
                         "the data set's task, else square)")
     add_dataclass_options(t.add_argument_group("run settings"), RunSettings)
-    add_dataclass_options(t.add_argument_group("hyper-parameters (bc uses the actor's)"),
-                          IQLConfig)
+    seen: set[str] = set()
+    for name, spec in LEARNERS.items():  # a field shared by learners is one option
+        fields = {f.name for f in dataclasses.fields(spec.config)}
+        if fields - seen:
+            group = t.add_argument_group(f"{name} hyper-parameters"
+                                         + (" (bc uses the actor's)" if name == "iql" else ""))
+            add_dataclass_options(group, spec.config, exclude=tuple(seen))
+        seen |= fields
     t.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     r = sub.add_parser("record", help="rerun recordings of a run's kept policies "
                                       "(first, middle and last evaluation by default)")
@@ -57,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def configs_from_args(args: argparse.Namespace) -> tuple[object, RunSettings]:
     """(hyper-parameters of the variant's learner, run settings); UsageError if out of range."""
-    hp_cls = HYPERPARAMETERS[VARIANT_LEARNER[args.variant]]
+    hp_cls = learner_spec(args.variant).config
     return dataclass_from_args(hp_cls, args), dataclass_from_args(RunSettings, args)
 
 
@@ -70,7 +79,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     hp, run = configs_from_args(args)
     scale = getattr(hp, "reward_scale", IQLConfig().reward_scale)  # unused by bc
     try:
-        data = data_mod.load_dataset(args.dataset, args.variant, scale)
+        data = data_mod.load_dataset(args.dataset, data_variant(args.variant), scale)
         task, _ = resolve_task(args.dataset, args.trajectory)
     except ValueError as exc:
         raise InputError(str(exc)) from None

@@ -12,8 +12,6 @@ from typing import Any
 
 from infra.cli import check_fields
 
-VARIANTS = ("iql", "bc", "true-reward")
-VARIANT_LEARNER = {"iql": "iql", "true-reward": "iql", "bc": "bc"}
 MAX_STEPS = 10**9  # the learners count steps in int32
 
 
@@ -85,9 +83,6 @@ class IQLConfig(BCConfig):
             raise ValueError(f"expectile must be in (0, 1), got {self.expectile}")
 
 
-HYPERPARAMETERS: dict[str, type[BCConfig]] = {"iql": IQLConfig, "bc": BCConfig}
-
-
 @dataclass(frozen=True)
 class RunSettings:
     """Budget, evaluation schedule and compilation of one run (not part of the algorithm)."""
@@ -144,12 +139,10 @@ class RunSettings:
         return cls(**d)
 
 
-def split_legacy_config(config: dict) -> tuple[str, dict, dict]:
-    """(variant, hyper-parameters, run settings) of a settings file written before the split
-    (one `config` dict holding all three)."""
-    variant = config.get("variant", "iql")
-    hp_cls = HYPERPARAMETERS[VARIANT_LEARNER[variant]]
+def split_legacy_config(config: dict, hp_cls: type) -> tuple[dict, dict]:
+    """(hyper-parameters of `hp_cls`, run settings) of a settings file written before the split
+    (one `config` dict holding both and the variant)."""
     hp_names = {f.name for f in dataclasses.fields(hp_cls)}
     run_names = {f.name for f in dataclasses.fields(RunSettings)}
-    return (variant, {k: v for k, v in config.items() if k in hp_names},
+    return ({k: v for k, v in config.items() if k in hp_names},
             {k: v for k, v in config.items() if k in run_names})

@@ -13,8 +13,7 @@ import numpy as np
 
 from iql import checkpoint
 from iql import networks as nets
-from iql.config import VARIANT_LEARNER
-from iql.registry import LEARNERS, make_learner
+from iql.registry import learner_spec, make_learner
 from iql.task import task_from_dict
 from iql.train import POLICIES_DIR, read_run_settings
 
@@ -39,8 +38,7 @@ def load_actors(run: str | os.PathLike, step: int) -> tuple[nets.Params, list[in
         raise ValueError(f"run {run} kept no policy at step {step} "
                          f"(kept: {policy_steps(run) or 'none'})")
     variant = settings["variant"]
-    spec = LEARNERS[VARIANT_LEARNER[variant]]
-    hp = spec.config.from_dict(settings["hyperparameters"])
+    hp = learner_spec(variant).config.from_dict(settings["hyperparameters"])
     fit = make_learner(variant, hp, settings["run"]["steps"])
     template = fit.policy_params(fit.init(seeds, settings["obs_dim"], settings["act_dim"]))
     actors, meta = checkpoint.load(path, template)

@@ -38,9 +38,9 @@ from infra.run import (
     writer_lock,
 )
 from iql import checkpoint, learner
-from iql.config import VARIANT_LEARNER, RunSettings, split_legacy_config
+from iql.config import RunSettings, split_legacy_config
 from iql.data import OfflineData
-from iql.registry import METHOD_NAMES, make_learner
+from iql.registry import learner_of, learner_spec, make_learner, method_name
 from iql.task import task_to_dict
 
 SETTINGS_FILE = "settings.json"
@@ -85,7 +85,7 @@ def run_settings(variant: str, hp: Any, run: RunSettings, seeds: Sequence[int],
     set's path: its SHA-256 is checked instead)."""
     return {
         "variant": variant,
-        "learner": learner_name or VARIANT_LEARNER[variant],
+        "learner": learner_name or learner_of(variant),
         "hyperparameters": dataclasses.asdict(hp),
         "run": run.to_dict(),
         "task": task_to_dict(task or TaskConfig()),
@@ -105,8 +105,10 @@ def upgrade_settings(stored: dict) -> dict:
     if "config" not in stored:
         return stored
     stored = dict(stored)
-    variant, hp, run = split_legacy_config(stored.pop("config"))
-    return {**stored, "variant": variant, "learner": VARIANT_LEARNER[variant],
+    config = stored.pop("config")
+    variant = config.get("variant", "iql")
+    hp, run = split_legacy_config(config, learner_spec(variant).config)
+    return {**stored, "variant": variant, "learner": learner_of(variant),
             "hyperparameters": hp, "run": run, "task": task_to_dict(TaskConfig())}
 
 
@@ -221,7 +223,7 @@ def train(
     fit = make_learner(variant, hp, run.steps, run.fast_compile)
     settings = run_settings(variant, hp, run, seeds, data, dataset_path, task)
     return train_learner(fit, run, data, seeds, out, backend, settings, task=task,
-                         method=METHOD_NAMES[variant], variant=variant, progress=progress)
+                         method=method_name(variant), variant=variant, progress=progress)
 
 
 def train_learner(

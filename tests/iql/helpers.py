@@ -10,7 +10,8 @@ import numpy as np
 
 from env.evaluation import eval_record, evaluation_seeds
 from iql import learner, train
-from iql.config import HYPERPARAMETERS, VARIANT_LEARNER, BCConfig, IQLConfig, RunSettings
+from iql.config import BCConfig, IQLConfig, RunSettings
+from iql.registry import learner_spec
 from iql.train import EvalBackend
 
 OBS_DIM, ACT_DIM = 15, 3
@@ -41,7 +42,7 @@ def tiny_config(**kw) -> Tiny:
                 keep_paths=1, updates_per_call=10, fast_compile=True)
     base.update(kw)
     variant = base.pop("variant", "iql")
-    hp_cls = HYPERPARAMETERS[VARIANT_LEARNER[variant]]
+    hp_cls = learner_spec(variant).config
     hp_names = {f.name for f in dataclasses.fields(hp_cls)}
     run_names = {f.name for f in dataclasses.fields(RunSettings)}
     unknown = set(base) - hp_names - run_names - {f.name for f in dataclasses.fields(IQLConfig)}

@@ -45,8 +45,8 @@ def test_roundtrip_through_json():
 
 def test_legacy_config_is_split():
     legacy = {**IQLConfig().to_dict(), **RunSettings().to_dict(), "variant": "bc"}
-    variant, hp, run = split_legacy_config(legacy)
-    assert variant == "bc" and BCConfig.from_dict(hp) == BCConfig()
+    hp, run = split_legacy_config(legacy, BCConfig)
+    assert BCConfig.from_dict(hp) == BCConfig()
     assert RunSettings.from_dict(run) == RunSettings()
 
 

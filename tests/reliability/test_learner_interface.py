@@ -4,6 +4,7 @@ checkpoints, resume and the divergence check without any code of its own."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,11 +15,12 @@ from infra.cli import check_fields
 from infra.jsonl import read_jsonl
 from infra.learner import LearnerSpec, OfflineLearner
 from infra.run import Diverged
+from iql import cli as iql_cli
 from iql import data as data_mod
 from iql import train
 from iql.config import BCConfig, IQLConfig, RunSettings
 from iql.registry import LEARNERS
-from tests.iql.helpers import fake_backend, synthetic_arrays
+from tests.iql.helpers import fake_backend, synthetic_arrays, write_npz
 
 SEEDS = [0, 3]
 
@@ -78,7 +80,8 @@ class MeanActionLearner:
         return {k: np.asarray(v) for k, v in tree.items()}
 
 
-REGISTRY = {**LEARNERS, "mean-action": LearnerSpec(MeanConfig, MeanActionLearner)}
+REGISTRY = {**LEARNERS,
+            "mean-action": LearnerSpec(MeanConfig, MeanActionLearner, {"mean-action": "none"})}
 
 
 def _fit(out: Path, hp: MeanConfig, run: RunSettings, backend=None) -> dict:
@@ -139,3 +142,20 @@ def test_other_hyperparameters_are_refused_on_resume(tmp_path):
     _fit(tmp_path / "run", MeanConfig(), RUN)
     with pytest.raises(ValueError, match=r"differing: hyperparameters\.rate"):
         _fit(tmp_path / "run", MeanConfig(rate=0.2), RUN)
+
+
+def test_one_registry_row_makes_a_command_line_variant(tmp_path, monkeypatch):
+    monkeypatch.setitem(LEARNERS, "mean-action", REGISTRY["mean-action"])
+    monkeypatch.setattr(train, "env_backend", fake_backend)
+    dataset = write_npz(tmp_path / "d.npz", synthetic_arrays(n_episodes=2, length=5))
+    out = tmp_path / "run"
+    argv = ["train", "--dataset", str(dataset), "--variant", "mean-action", "--seeds", "0-1",
+            "--steps", "8", "--eval-every", "4", "--eval-episodes", "1", "--rate", "0.5",
+            "--no-progress", "--out", str(out)]
+    assert iql_cli.main(argv) == 0
+    records = train.read_records(out)
+    assert {r["method"] for r in records} == {"mean-action"} and len(records) == 6
+    settings = json.loads((out / "settings.json").read_text())
+    assert settings["learner"] == "mean-action"
+    assert settings["hyperparameters"] == {"rate": 0.5, "poison_at": -1}
+    assert iql_cli.main([*argv[:-2], "--rate", "nan", "--out", str(tmp_path / "x")]) == 2
