@@ -197,24 +197,14 @@ def write_provenance(path: Path, clock: Clock, machine: dict[str, object],
 
 
 class Run:
-    """One run held by this process: its files, records and clock, under the writer lock."""
+    """One session of a run, to be used while holding its writer lock: its files, records
+    and clock (carried over from the checkpoint on resume)."""
 
     def __init__(self, files: RunFiles, settings: dict) -> None:
         self.files = files
         self.settings = as_json(settings)
         self.records = Records(files.records)
         self.clock = Clock()
-
-    def stored_settings(self) -> dict | None:
-        return read_settings(self.files.settings)
-
-    def check(self, ignore: Sequence[str] = ()) -> bool:
-        """True if the folder already holds this run's settings; RunError for others."""
-        stored = self.stored_settings()
-        if stored is None:
-            return False
-        check_settings(stored, self.settings, self.files.settings, ignore)
-        return True
 
     def start(self) -> None:
         """Begin a new run: write its settings, drop stale records."""
