@@ -47,21 +47,23 @@ setup: $(STAMP)
 unit: setup
 	$(PY) -m pytest -q
 
-# Unit tests, then the smoke profile end to end and its check, then a re-aggregation of the
-# stored standard results (cheap) checked against the stored summary.
-# TeX is checked (and installed where possible) first; `reproduce` ends with the smoke check.
-# The report is built for smoke and, from the committed results, for standard, whose
-# generated inputs must equal the committed ones.
+# Unit tests, then the smoke profile end to end and its check; then, for standard, its
+# deterministic stages (datasets, OTR labels) regenerated for real and checked against the
+# stored summary, and a consistency check: the committed runs re-aggregated must give the
+# stored summary. TeX is checked (and installed where possible) first; the report is built
+# for smoke and, from the committed results, for standard, whose generated inputs must
+# equal the committed ones.
 test: tex unit
 	$(MAKE) reproduce PROFILE=smoke
 	$(MAKE) paper PROFILE=smoke
 	@if [ -f results/stored/standard/summary.json ]; then \
+		$(PY) -m pipeline.recheck --profile standard && \
 		$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json && \
 		$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json && \
 		$(PY) -m pipeline.paper_inputs --profile standard --check && \
 		$(MAKE) paper-build PROFILE=standard && \
 		$(PY) -m pipeline.readme --check; \
-	else echo "no stored standard results yet: skipping their re-aggregation check"; fi
+	else echo "no stored standard results yet: skipping their checks"; fi
 
 lint: setup
 	$(VENV)/bin/ruff check .

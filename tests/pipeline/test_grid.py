@@ -148,3 +148,13 @@ def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(t
     rows = comparison_rows(summary, grid)
     assert [r[0] for r in rows] == ["OTR + IQL (10 demos)", "CQL-test on tiny"]
     assert rows[1][2] == "2,000" and rows[1][3] == "–"  # gradient steps, no env steps
+
+
+def test_recheck_commands_write_only_into_the_scratch_folder():
+    from pipeline.recheck import scratch_commands
+
+    commands = scratch_commands("standard", "build/recheck/standard")
+    text = " ".join(" ".join(c) for c in commands)
+    assert "data/standard/" not in text.replace("build/recheck/standard/data/", "")
+    assert "results/standard/" not in text.replace("build/recheck/standard/results/", "")
+    assert "otr label" in text and "env collect" in text and "iql" not in text

@@ -92,3 +92,21 @@ def test_summary_json_roundtrip(summary, tmp_path):
     path = tmp_path / "s.json"
     path.write_text(json.dumps(summary))
     assert compare(json.loads(path.read_text()), summary, tolerances()) == []
+
+
+def test_stored_standard_check_fails_on_a_shift_of_the_smallest_claimed_gap():
+    """A shift of OTR's curve by the demos-marginal margin (the smallest gap a claim uses)
+    must fail the check of the stored standard results."""
+    from infra.jsonl import read_json
+    from infra.paths import stored_dir
+
+    stored = read_json(stored_dir("standard") / "summary.json")
+    g = stored["groups"]
+    margin = 0.25 * (g["true_reward"]["final"]["mean"] - g["bc"]["final"]["mean"])
+    ours = copy.deepcopy(stored)
+    shifted = ours["groups"]["otr10"]
+    shifted["final"]["mean"] -= margin
+    shifted["curve"]["mean"] = [m - margin for m in shifted["curve"]["mean"]]
+    failures = compare(ours, stored, tolerances())
+    assert any("otr10 final mean" in f for f in failures)
+    assert compare(copy.deepcopy(stored), stored, tolerances()) == []
