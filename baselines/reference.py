@@ -14,8 +14,9 @@ from baselines.evaluation import evaluate, per_observation
 from env.evaluation import eval_record
 from env.record import reference_policy
 from env.task import TaskConfig
-from infra.atomic import atomic_open
+from infra.atomic import atomic_open, save_json
 from infra.jsonl import dumps
+from infra.machine import machine_info
 
 REFERENCE_POLICIES = ("zero", "random", "expert")
 
@@ -35,8 +36,12 @@ def reference_record(name: str, seed: int, episodes: int, task: TaskConfig) -> d
 
 
 def write_reference(name: str, seed: int, out: Path, episodes: int, task: TaskConfig) -> dict:
-    """Evaluate `name` for `seed` and write its record to OUT/<name>/seed<k>.jsonl (atomic)."""
+    """Evaluate `name` for `seed` and write its record to OUT/<name>/seed<k>.jsonl (atomic), and
+    the machine it ran on to OUT/<name>/seed<k>.provenance.json beside it."""
     record = reference_record(name, seed, episodes, task)
     with atomic_open(Path(out) / name / f"seed{seed}.jsonl", "w") as handle:
         handle.write(dumps(record) + "\n")
+    save_json(Path(out) / name / f"seed{seed}.provenance.json",
+              {"time": {"wall_s": record["wall_s"], "cpu_s": record["cpu_s"]},
+               "machine": machine_info(("numpy", "gymnasium"), device="cpu")})
     return record

@@ -42,3 +42,21 @@ def test_expert_beats_standing_still():
 def test_unknown_reference_policy():
     with pytest.raises(ValueError):
         reference_record("oracle", 0, 1, TASK)
+
+
+def test_non_finite_actions_stop_the_evaluation():
+    import numpy as np
+    import pytest
+
+    from baselines.evaluation import per_observation, sb3_policy
+    from infra.run import Diverged
+
+    class NaNModel:
+        def predict(self, obs, deterministic=True):
+            return np.full((obs.shape[0], 3), np.nan, np.float32), None
+
+    obs = np.zeros((1, 2, 15), np.float32)
+    with pytest.raises(Diverged, match="by step 7: the policy returned 6 non-finite"):
+        sb3_policy(NaNModel(), 7)(obs)
+    with pytest.raises(Diverged, match="non-finite"):
+        per_observation(lambda o: np.array([0.0, np.inf, 0.0]))(obs)
