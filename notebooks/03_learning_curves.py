@@ -14,6 +14,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from scipy import stats
 
 from infra.paths import results_dir
 from pipeline.report import save_figure, save_table
@@ -55,3 +56,30 @@ for j, step in enumerate(steps):
 save_table(["step", "normalised return, mean ± std", "IQM [95 % CI]", "mean length"], rows,
            profile, "learning_curve")
 rows
+
+# %% [markdown]
+# ## OTR + IQL next to the online baselines
+# Offline learners are plotted against gradient steps, online learners against environment
+# steps (one gradient step per environment step in SB3's setting here): the two axes are
+# not the same budget, so they are kept apart.
+
+# %%
+fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
+panels = (("offline", "gradient steps", axes[0]), ("online", "environment steps", axes[1]))
+for kind, xlabel, ax in panels:
+    for g in summary["groups"].values():
+        if g.get("kind") != kind:
+            continue
+        c = g["curve"]
+        steps_k, mean_k = np.array(c["steps"]), np.array(c["mean"])
+        per = np.array(g["curve_per_seed"])
+        n = per.shape[0]
+        half = (stats.t.ppf(0.975, n - 1) * per.std(0, ddof=1) / np.sqrt(n)) if n > 1 else 0
+        ax.plot(steps_k, mean_k, label=f"{g['label']} ({n} seeds)")
+        ax.fill_between(steps_k, mean_k - half, mean_k + half, alpha=0.2)
+    ax.set_xlabel(xlabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+axes[0].set_ylabel("normalised return")
+fig.suptitle("Mean over training seeds with a t-based 95 % CI (over training seeds)")
+save_figure(fig, profile, "learning_curves_online")
