@@ -10,21 +10,10 @@ import numpy as np
 from env.evaluation import Policy, RolloutResult, rollout_batch
 from env.seeds import evaluation_seeds
 from env.task import ACT_DIM, TaskConfig
-from infra.run import Diverged
+from infra.run import check_actions
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
-
-
-def finite_actions(actions: np.ndarray, step: int | None = None) -> np.ndarray:
-    """`actions`, or Diverged if any is NaN or infinite (the environment's clipping would let
-    NaN through)."""
-    if not np.all(np.isfinite(actions)):
-        bad = int(np.count_nonzero(~np.isfinite(actions)))
-        when = "" if step is None else f" by step {step}"
-        raise Diverged(f"training diverged{when}: the policy returned {bad} non-finite action "
-                       f"values; the run stops here, its last checkpoint is kept")
-    return actions
 
 
 def sb3_policy(model: BaseAlgorithm, step: int | None = None) -> Policy:
@@ -32,7 +21,7 @@ def sb3_policy(model: BaseAlgorithm, step: int | None = None) -> Policy:
 
     def act(obs: np.ndarray) -> np.ndarray:
         actions, _ = model.predict(obs.reshape(-1, obs.shape[-1]), deterministic=True)
-        return finite_actions(np.asarray(actions).reshape(*obs.shape[:-1], ACT_DIM), step)
+        return check_actions(np.asarray(actions).reshape(*obs.shape[:-1], ACT_DIM), step)
 
     return act
 
@@ -43,7 +32,7 @@ def per_observation(policy: Callable[[np.ndarray], np.ndarray]) -> Policy:
     def act(obs: np.ndarray) -> np.ndarray:
         flat = obs.reshape(-1, obs.shape[-1])
         actions = np.stack([np.asarray(policy(o), dtype=np.float32).reshape(ACT_DIM) for o in flat])
-        return finite_actions(actions.reshape(*obs.shape[:-1], ACT_DIM))
+        return check_actions(actions.reshape(*obs.shape[:-1], ACT_DIM))
 
     return act
 

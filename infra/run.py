@@ -189,6 +189,20 @@ def check_finite(what: str, values: dict[str, Any], step: int) -> None:
                        f"kept (change the hyper-parameters and use another output folder)")
 
 
+def check_actions(actions: Any, step: int | None = None) -> Any:
+    """`actions`, or Diverged if any is NaN or infinite (an environment's clipping would let
+    NaN through)."""
+    import numpy as np
+
+    finite = np.isfinite(actions)
+    if not np.all(finite):
+        when = "" if step is None else f" by step {step}"
+        raise Diverged(f"training diverged{when}: the policy returned "
+                       f"{int(np.count_nonzero(~finite))} non-finite action values; the run "
+                       f"stops here, its last checkpoint is kept (change the hyper-parameters)")
+    return actions
+
+
 def write_provenance(path: Path, clock: Clock, machine: dict[str, object],
                      **extra: object) -> None:
     """Time spent over every session and the machine of the latest one, beside the results

@@ -9,7 +9,6 @@ provenance.json (time and machine), paths/step_<k>.npz and policies/step_<k>.npz
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -22,15 +21,16 @@ import numpy as np
 from tqdm import tqdm
 
 from env.task import TaskConfig
+from infra.fileset import file_sha256
 from infra.learner import OfflineLearner
 from infra.machine import machine_info
 from infra.run import (
-    Diverged,
     Records,
     Run,
     RunError,
     RunFiles,
     Status,
+    check_actions,
     check_finite,
     check_settings,
     load_or_fail,
@@ -68,14 +68,6 @@ def env_backend() -> EvalBackend:
 
     return EvalBackend(evaluation.rollout_batch, evaluation.evaluation_seeds,
                        evaluation.eval_record)
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def run_settings(variant: str, hp: Any, run: RunSettings, seeds: Sequence[int],
@@ -175,12 +167,7 @@ def checked_policy(policy: Callable[[np.ndarray], np.ndarray], obs_dim: int, act
         if actions.shape != (*obs.shape[:-1], act_dim):
             raise ValueError(f"policy returned actions {actions.shape}, expected "
                              f"{(*obs.shape[:-1], act_dim)}")
-        if not np.all(np.isfinite(actions)):
-            bad = int(np.count_nonzero(~np.isfinite(actions)))
-            raise Diverged(f"training diverged by step {step}: the policy returned {bad} "
-                           f"non-finite action values; the run stops here, its last "
-                           f"checkpoint is kept (change the hyper-parameters)")
-        return actions
+        return check_actions(actions, step)
 
     return act
 
