@@ -16,9 +16,9 @@ from infra.atomic import check_writable
 from infra.cli import (
     OneLineParser,
     bounded_int,
+    entry_point,
     fail,
     positive_int,
-    run_cli,
     seed_int,
     usage,
 )
@@ -66,11 +66,9 @@ def build_parser() -> OneLineParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    return run_cli(_main, argv)
 
-
-def _main(argv: list[str] | None) -> int:
+@entry_point
+def main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     commands = {"collect": _collect, "subset": _subset, "record": _record}
     return commands[args.command](args)

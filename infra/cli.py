@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -57,6 +58,17 @@ def run_cli(body: Callable[[Sequence[str] | None], int],
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+
+
+def entry_point(body: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
+    """Decorate a CLI body `body(argv) -> status` into `main(argv=None) -> status` that
+    follows the convention (see `run_cli`)."""
+
+    @functools.wraps(body)
+    def main(argv: Sequence[str] | None = None) -> int:
+        return run_cli(body, argv)
+
+    return main
 
 
 def bounded_int(low: int | None = None, high: int | None = None,

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from infra.atomic import check_writable
-from infra.cli import OneLineParser, UsageError, bounded_float, bounded_int, run_cli
+from infra.cli import OneLineParser, UsageError, bounded_float, bounded_int, entry_point
 from otr import io
 from otr.config import MARGINAL_ERROR_FAIL, MARGINAL_ERROR_WARN, OTRConfig
 from otr.labelling import default_chunk_size, default_workers, label_dataset, memory_bound_bytes
@@ -227,11 +227,9 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
     return sidecar
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    return run_cli(_main, argv)
 
-
-def _main(argv: Sequence[str] | None) -> int:
+@entry_point
+def main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "label":
         sidecar = label(args)

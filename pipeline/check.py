@@ -23,7 +23,7 @@ from collections.abc import Sequence
 
 from scipy import stats
 
-from infra.cli import InputError, OneLineParser, run_cli
+from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import non_finite_fields, read_json
 from infra.paths import ROOT, results_dir, stored_dir
 
@@ -182,7 +182,8 @@ def load_tolerances() -> dict:
     return tolerances
 
 
-def _main(argv: Sequence[str] | None) -> int:
+@entry_point
+def main(argv: Sequence[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.check")
     parser.add_argument("--profile", required=True)
     parser.add_argument("--summary", help="summary to check (default: regenerated)")
@@ -199,9 +200,6 @@ def _main(argv: Sequence[str] | None) -> int:
     print(f"check {args.profile}: every value within the stored tolerances ({stored_path})")
     return 0
 
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

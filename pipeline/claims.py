@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from infra.atomic import atomic_open, save_json
-from infra.cli import InputError, OneLineParser, run_cli
+from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import ROOT, results_dir
 from pipeline.stats import difference_ci, normalised_score, t_interval
@@ -250,7 +250,8 @@ def load_claims(path: Path = CLAIMS_FILE) -> tuple[list[dict], dict]:
     return claims, settings
 
 
-def _main(argv: list[str] | None) -> int:
+@entry_point
+def main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.claims")
     parser.add_argument("--profile", required=True)
     args = parser.parse_args(argv)
@@ -265,9 +266,6 @@ def _main(argv: list[str] | None) -> int:
     print(claims_markdown(results, args.profile))
     return 0
 
-
-def main(argv: list[str] | None = None) -> int:
-    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

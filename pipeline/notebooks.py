@@ -10,7 +10,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from infra.cli import InputError, OneLineParser, run_cli
+from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import ROOT, results_dir
 
 
@@ -50,7 +50,8 @@ def _strip_volatile(path: Path) -> None:
     nbformat.write(nb, path)
 
 
-def _main(argv: list[str] | None) -> int:
+@entry_point
+def main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.notebooks")
     parser.add_argument("notebook", type=Path)
     parser.add_argument("--profile", required=True)
@@ -63,9 +64,6 @@ def _main(argv: list[str] | None) -> int:
     print(execute(args.notebook, args.profile))
     return 0
 
-
-def main(argv: list[str] | None = None) -> int:
-    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

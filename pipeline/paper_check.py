@@ -11,7 +11,7 @@ import re
 import sys
 from pathlib import Path
 
-from infra.cli import OneLineParser, run_cli
+from infra.cli import OneLineParser, entry_point
 from infra.paths import ROOT, results_dir
 
 REPORT_TEX = ROOT / "paper" / "report.tex"
@@ -67,7 +67,8 @@ def problems(profile: str, build: Path, tex_path: Path = REPORT_TEX) -> list[str
     return found
 
 
-def _main(argv: list[str] | None) -> int:
+@entry_point
+def main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.paper_check")
     parser.add_argument("--profile", required=True)
     parser.add_argument("--build", required=True, type=Path, help="latexmk output folder")
@@ -80,9 +81,6 @@ def _main(argv: list[str] | None) -> int:
               f"every included file exists")
     return 1 if found else 0
 
-
-def main(argv: list[str] | None = None) -> int:
-    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from infra.atomic import atomic_open
-from infra.cli import InputError, OneLineParser, run_cli
+from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_jsonl
 from infra.paths import results_dir
 from infra.seeds import parse_seed_list
@@ -301,7 +301,8 @@ def snippets(profile_name: str) -> dict[str, str]:
     }
 
 
-def _main(argv: list[str] | None) -> int:
+@entry_point
+def main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.paper_inputs")
     parser.add_argument("--profile", required=True)
     parser.add_argument("--check", action="store_true",
@@ -325,9 +326,6 @@ def _main(argv: list[str] | None) -> int:
     print(f"wrote {len(paths)} LaTeX inputs to {paths[0].parent}")
     return 0
 
-
-def main(argv: list[str] | None = None) -> int:
-    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from infra.atomic import atomic_open
-from infra.cli import InputError, OneLineParser, run_cli
+from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import ROOT, results_dir
 
 README = ROOT / "README.md"
@@ -36,7 +36,8 @@ def updated(readme: str, block: str) -> str:
     return head + block + tail
 
 
-def _main(argv: list[str] | None) -> int:
+@entry_point
+def main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.readme")
     parser.add_argument("--profile", default="standard")
     parser.add_argument("--check", action="store_true", help="only compare; exit 1 if stale")
@@ -58,9 +59,6 @@ def _main(argv: list[str] | None) -> int:
     print(f"{args.readme.name}: results block rewritten from {claims.relative_to(ROOT)}")
     return 0
 
-
-def main(argv: list[str] | None = None) -> int:
-    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ import subprocess
 import sys
 from collections.abc import Sequence
 
-from infra.cli import InputError, OneLineParser, run_cli
+from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import ROOT, stored_dir
 from pipeline.check import Comparison, load_tolerances
@@ -43,7 +43,8 @@ def scratch_commands(profile_name: str, scratch: str) -> list[list[str]]:
     return commands
 
 
-def _main(argv: Sequence[str] | None) -> int:
+@entry_point
+def main(argv: Sequence[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.recheck")
     parser.add_argument("--profile", required=True)
     args = parser.parse_args(argv)
@@ -77,9 +78,6 @@ def _main(argv: Sequence[str] | None) -> int:
           f"summary ({c.compared} numbers)")
     return 0
 
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from infra.atomic import save_json
-from infra.cli import InputError, OneLineParser, run_cli
+from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import results_dir
 from pipeline.aggregate import group_summary, load_group
@@ -60,7 +60,8 @@ def build_summary(profile: str, grid: Grid | None = None,
     return summary, {"profile": profile, "wall_s_per_seed": timing}
 
 
-def _main(argv: Sequence[str] | None) -> int:
+@entry_point
+def main(argv: Sequence[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.summary")
     parser.add_argument("--profile", required=True)
     parser.add_argument("--out", type=Path, help="default: results/<profile>/summary.json")
@@ -86,9 +87,6 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"missing groups: {', '.join(summary['missing'])}")
     return 0
 
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":
