@@ -67,6 +67,13 @@ def build_parser() -> argparse.ArgumentParser:
 def configs_from_args(args: argparse.Namespace) -> tuple[object, RunSettings]:
     """(hyper-parameters of the variant's learner, run settings); UsageError if out of range."""
     hp_cls = learner_spec(args.variant).config
+    own = {f.name for f in dataclasses.fields(hp_cls)}
+    for spec in LEARNERS.values():  # refuse options of other learners that were changed
+        defaults = spec.config()
+        for f in dataclasses.fields(spec.config):
+            if f.name not in own and getattr(args, f.name, None) != getattr(defaults, f.name):
+                raise UsageError(f"--{f.name.replace('_', '-')} does not apply to --variant "
+                                 f"{args.variant}")
     return dataclass_from_args(hp_cls, args), dataclass_from_args(RunSettings, args)
 
 

@@ -52,6 +52,7 @@ def _base(dataset, out, **over):
     ({"--actor-lr": "inf"}, "--actor-lr must be finite"),
     ({"--hidden": "0,4"}, "entries must be >= 1"),
     ({"--seeds": None}, "required"),
+    ({"--variant": "bc", "--expectile": "0.9"}, "--expectile does not apply to --variant bc"),
 ])
 def test_bad_arguments_fail_on_one_line_without_output(tmp_path, capsys, over, message):
     dataset = write_npz(tmp_path / "d.npz", synthetic_arrays(n_episodes=2, length=3))
