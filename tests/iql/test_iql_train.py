@@ -11,6 +11,7 @@ import pytest
 from infra.run import RunInUse, writer_lock
 from iql import checkpoint, learner, train
 from iql import data as data_mod
+from iql.config import IQLConfig
 from tests.iql.helpers import fake_backend, synthetic_arrays, tiny_config, train_tiny
 
 SEEDS = [0, 1, 2]
@@ -123,3 +124,23 @@ def test_kill_before_the_first_checkpoint_restarts_cleanly(tmp_path):
     train_tiny(cfg, _data(), [0], tmp_path / "a", fake_backend(), progress=False)
     train_tiny(cfg, _data(), [0], tmp_path / "b", fake_backend(), progress=False)
     assert _strip(train.read_records(tmp_path / "a")) == _strip(train.read_records(tmp_path / "b"))
+
+
+def test_run_folders_of_the_former_settings_layout_are_recognised(tmp_path):
+    cfg = tiny_config(variant="bc", steps=20)
+    out = tmp_path / "run"
+    train_tiny(cfg, _data("bc"), [0], out, fake_backend(), progress=False)
+    settings = json.loads((out / train.SETTINGS_FILE).read_text())
+    legacy = {k: v for k, v in settings.items()
+              if k not in ("hyperparameters", "run", "task", "learner", "variant")}
+    legacy["config"] = {**IQLConfig(**settings["hyperparameters"] | {"hidden_dims": (16, 16)})
+                        .to_dict(), **settings["run"], "variant": "bc"}
+    (out / train.SETTINGS_FILE).write_text(json.dumps(legacy))
+    before = (out / train.RECORDS_FILE).read_text()
+    assert train.run_status(out, train.run_settings("bc", cfg.hp, cfg.run, [0], _data("bc"))) \
+        == "done"
+    train_tiny(cfg, _data("bc"), [0], out, fake_backend(), progress=False)
+    assert (out / train.RECORDS_FILE).read_text() == before
+    longer = tiny_config(variant="bc", steps=30)
+    with pytest.raises(ValueError, match=r"differing: run\.steps"):
+        train_tiny(longer, _data("bc"), [0], out, fake_backend(), progress=False)
