@@ -228,9 +228,12 @@ class Run:
 
     def resume(self, carried_time: dict[str, float] | None, offset: int,
                records: Sequence[dict]) -> None:
-        """Continue from a checkpoint: carry its time, cut the records back to it."""
+        """Continue from a checkpoint: carry its time, cut the records back to it, and write
+        the settings file if the run predates it."""
         self.clock = Clock(carried_time)
         self.records.restore(offset, records)
+        if not self.files.settings.exists():
+            write_settings(self.files.settings, self.settings)
 
     def provenance(self, machine: dict[str, object], **extra: object) -> None:
         write_provenance(self.files.provenance, self.clock, machine, **extra)

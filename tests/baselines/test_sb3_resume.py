@@ -81,3 +81,19 @@ def test_other_settings_are_refused(tmp_path, tiny_hp, tiny_run):
     stray.write_text("{}\n")
     with pytest.raises(SettingsMismatch, match="without a checkpoint"):
         check_runs("ddpg", [1], tiny_run, tmp_path, hp)
+
+
+def test_runs_without_a_settings_file_are_checked_against_their_state(tmp_path, tiny_hp, tiny_run):
+    """Runs written before settings files existed carry their settings in state and summary."""
+    hp = tiny_hp["sac"]
+    with pytest.raises(Interrupted):
+        train_run("sac", 0, tiny_run, tmp_path, hp, progress=quiet, on_checkpoint=interrupt_at(20))
+    paths = RunPaths.of(tmp_path, "sac", 0)
+    paths.settings.unlink()
+    assert check_runs("sac", [0], tiny_run, tmp_path, hp) == {0: "partial"}
+    longer = dataclasses.replace(tiny_run, steps=100)
+    with pytest.raises(SettingsMismatch, match="run.steps"):
+        check_runs("sac", [0], longer, tmp_path, hp)
+    train_run("sac", 0, tiny_run, tmp_path, hp, progress=quiet)
+    paths.settings.unlink()
+    assert check_runs("sac", [0], tiny_run, tmp_path, hp) == {0: "done"}
