@@ -12,7 +12,14 @@ import numpy as np
 
 from env.batched import BatchedActiveTrack
 from env.behaviour import MIXTURE, BehaviourPolicy, BehaviourSpec
-from env.dataset import EPISODE_KEYS, TRANSITION_KEYS, episode_slices, validate
+from env.dataset import (
+    EPISODE_KEYS,
+    TRANSITION_KEYS,
+    episode_lengths,
+    episode_slices,
+    episode_totals,
+    validate,
+)
 from env.expert import ExpertConfig, expert_action
 from env.seeds import expert_seeds, unlabeled_seeds
 from env.task import OBS_NAMES, TaskConfig
@@ -61,10 +68,8 @@ def stack_episodes(episodes: list[dict[str, np.ndarray]], seeds: np.ndarray) -> 
 
 def episode_summary(flat: dict) -> dict:
     """Per-episode return, length and normalised return."""
-    ids = flat["episode_ids"]
-    n = int(ids.max()) + 1
-    returns = np.bincount(ids, weights=flat["env_rewards"], minlength=n)
-    lengths = np.bincount(ids, minlength=n)
+    returns = episode_totals(flat["env_rewards"], flat["episode_ids"])
+    lengths = episode_lengths(flat["episode_ids"])
     return {
         "returns": returns.round(6).tolist(),
         "lengths": lengths.tolist(),
@@ -163,7 +168,7 @@ def best_episodes(flat: dict[str, np.ndarray], count: int) -> dict[str, np.ndarr
     if not 0 < count <= n:
         raise ValueError(f"cannot keep {count} of {n} episodes")
     run = np.repeat(np.arange(n), [s.stop - s.start for s in slices])
-    returns = np.bincount(run, weights=flat["env_rewards"], minlength=n)
+    returns = episode_totals(flat["env_rewards"], flat["episode_ids"])
     keep = np.sort(np.argsort(-returns, kind="stable")[:count])
     rows = np.isin(run, keep)
     out = {k: v[rows] for k, v in flat.items() if k not in EPISODE_KEYS and k != "episode_ids"}

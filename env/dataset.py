@@ -83,6 +83,19 @@ def episode_slices(episode_ids: np.ndarray, name: str = "episode_ids") -> list[s
     return [slice(int(s), int(e)) for s, e in zip(starts, ends, strict=True)]
 
 
+def episode_totals(values: np.ndarray, episode_ids: np.ndarray) -> np.ndarray:
+    """Per-episode sums of a per-step array (float64), in the order the episodes' runs
+    appear; the one per-episode-return helper of the project."""
+    slices = episode_slices(episode_ids)
+    run = np.repeat(np.arange(len(slices)), [s.stop - s.start for s in slices])
+    return np.bincount(run, weights=np.asarray(values, dtype=np.float64), minlength=len(slices))
+
+
+def episode_lengths(episode_ids: np.ndarray) -> np.ndarray:
+    """Steps per episode, in the order the episodes' runs appear."""
+    return np.array([s.stop - s.start for s in episode_slices(episode_ids)], dtype=np.int64)
+
+
 def _is_real(dtype: np.dtype) -> bool:
     return bool(np.issubdtype(dtype, np.integer) or np.issubdtype(dtype, np.floating))
 

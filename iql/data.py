@@ -36,15 +36,9 @@ class OfflineData:
         return self.rewards.shape[0]
 
 
-def trajectory_returns(rewards: np.ndarray, episode_ids: np.ndarray) -> np.ndarray:
-    """Undiscounted return of every trajectory (one entry per distinct episode id)."""
-    _, inverse = np.unique(episode_ids, return_inverse=True)
-    return np.bincount(inverse.ravel(), weights=rewards.astype(np.float64))
-
-
 def return_range_scale(rewards: np.ndarray, episode_ids: np.ndarray, target: float) -> float:
     """target / (max - min trajectory return), as the official IQL / OTR locomotion setting."""
-    rets = trajectory_returns(rewards, episode_ids)
+    rets = dataset.episode_totals(rewards, episode_ids)
     spread = float(rets.max() - rets.min())
     if not np.isfinite(spread) or spread <= 0.0:
         raise ValueError("all trajectory returns are equal; cannot rescale rewards")

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from env.dataset import episode_totals
 from infra.atomic import check_writable
 from infra.cli import OneLineParser, UsageError, bounded_float, bounded_int, entry_point
 from otr import io
@@ -214,9 +215,8 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
     sidecar["correlation"] = None
     if "env_rewards" in dataset:  # finite and one per transition (env.dataset)
         env = np.asarray(dataset["env_rewards"], np.float64)
-        starts = np.cumsum(lengths) - np.asarray(lengths)
-        otr_ret = np.add.reduceat(labels.rewards.astype(np.float64), starts)
-        env_ret = np.add.reduceat(env, starts)
+        otr_ret = episode_totals(labels.rewards, dataset["episode_ids"])
+        env_ret = episode_totals(env, dataset["episode_ids"])
         sidecar["correlation"] = {
             "per_step": _correlation(labels.rewards.astype(np.float64), env),
             "per_episode_return": _correlation(otr_ret, env_ret),

@@ -29,10 +29,15 @@ def test_reward_rescaling_uses_trajectory_return_range():
     np.testing.assert_array_equal(b.rewards, 0.0)
 
 
-def test_trajectory_returns_with_unsorted_ids():
-    r = np.array([1.0, 2.0, 3.0, 4.0])
-    ids = np.array([7, 3, 7, 3])
-    np.testing.assert_allclose(data_mod.trajectory_returns(r, ids), [6.0, 4.0])
+def test_episode_totals_follow_the_runs_of_episode_ids():
+    from env.dataset import DatasetError, episode_lengths, episode_totals
+
+    r = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    ids = np.array([7, 7, 3, 3, 3])
+    np.testing.assert_allclose(episode_totals(r, ids), [3.0, 12.0])
+    np.testing.assert_array_equal(episode_lengths(ids), [2, 3])
+    with pytest.raises(DatasetError, match="not contiguous"):
+        episode_totals(r, np.array([7, 3, 7, 3, 3]))
 
 
 def test_masks_from_terminals_only():
