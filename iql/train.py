@@ -113,6 +113,13 @@ def read_run_settings(out: str | os.PathLike) -> dict:
     return upgrade_settings(stored)
 
 
+def flat_config(out: str | os.PathLike) -> dict:
+    """Hyper-parameters, run settings and variant of a run folder in one dict (the former
+    `settings["config"]`), for reports; either settings layout."""
+    settings = read_run_settings(out)
+    return {**settings["hyperparameters"], **settings["run"], "variant": settings["variant"]}
+
+
 def _checkpoint_meta(path: Path) -> dict:
     def read() -> dict:
         meta = checkpoint.read_meta(path)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 
@@ -11,10 +12,12 @@ import pytest
 from infra.run import RunInUse, writer_lock
 from iql import checkpoint, learner, train
 from iql import data as data_mod
-from iql.config import IQLConfig
+from iql.config import BCConfig, IQLConfig
 from tests.iql.helpers import fake_backend, synthetic_arrays, tiny_config, train_tiny
 
 SEEDS = [0, 1, 2]
+IQL_ONLY = {f.name for f in dataclasses.fields(IQLConfig)} - {
+    f.name for f in dataclasses.fields(BCConfig)}
 
 
 def _data(variant="iql"):
@@ -141,6 +144,8 @@ def test_run_folders_of_the_former_settings_layout_are_recognised(tmp_path):
         == "done"
     train_tiny(cfg, _data("bc"), [0], out, fake_backend(), progress=False)
     assert (out / train.RECORDS_FILE).read_text() == before
+    flat = json.loads(json.dumps(legacy["config"]))
+    assert train.flat_config(out) == {k: v for k, v in flat.items() if k not in IQL_ONLY}
     longer = tiny_config(variant="bc", steps=30)
     with pytest.raises(ValueError, match=r"differing: run\.steps"):
         train_tiny(longer, _data("bc"), [0], out, fake_backend(), progress=False)
