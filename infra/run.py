@@ -19,9 +19,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
+import numpy as np
+
 from infra.atomic import save_json
 from infra.cli import InputError
-from infra.jsonl import RecordError, append_jsonl, non_finite_fields, read_json, read_jsonl
+from infra.jsonl import (
+    RecordError,
+    append_jsonl,
+    jsonable,
+    non_finite_fields,
+    read_json,
+    read_jsonl,
+)
 from infra.timing import Clock
 
 Status = Literal["new", "partial", "done"]
@@ -180,8 +189,6 @@ class Records:
 
 def check_finite(what: str, values: dict[str, Any], step: int) -> None:
     """Diverged naming the fields of `values` that hold NaN or infinite numbers."""
-    from infra.jsonl import jsonable
-
     bad = non_finite_fields(jsonable(values))
     if bad:
         raise Diverged(f"training diverged by step {step}: non-finite {what} "
@@ -192,8 +199,6 @@ def check_finite(what: str, values: dict[str, Any], step: int) -> None:
 def check_actions(actions: Any, step: int | None = None) -> Any:
     """`actions`, or Diverged if any is NaN or infinite (an environment's clipping would let
     NaN through)."""
-    import numpy as np
-
     finite = np.isfinite(actions)
     if not np.all(finite):
         when = "" if step is None else f" by step {step}"
