@@ -10,7 +10,6 @@ from typing import IO
 
 import numpy as np
 
-from env.batched import BatchedActiveTrack
 from env.behaviour import MIXTURE, BehaviourPolicy, BehaviourSpec
 from env.dataset import (
     EPISODE_KEYS,
@@ -20,6 +19,7 @@ from env.dataset import (
     episode_totals,
     validate,
 )
+from env.evaluation import SingleEpisode
 from env.expert import ExpertConfig, expert_action
 from env.seeds import expert_seeds, unlabeled_seeds
 from env.task import OBS_NAMES, TaskConfig
@@ -32,27 +32,14 @@ def run_episode(
     policy: Callable[[np.ndarray], np.ndarray], seed: int, task: TaskConfig
 ) -> dict[str, np.ndarray]:
     """One episode's transitions as flat arrays."""
-    sim = BatchedActiveTrack(1, task)
-    obs = sim.reset(np.array([seed]))[0]
-    rows: dict[str, list] = {k: [] for k in ("obs", "act", "next", "rew", "term", "trunc")}
-    while sim.active[0]:
-        action = np.asarray(policy(obs), dtype=np.float32).reshape(3)
-        action = np.clip(action, -1.0, 1.0)
-        next_obs, reward, terminated, truncated, _ = sim.step(action[None])
-        rows["obs"].append(obs)
-        rows["act"].append(action)
-        rows["next"].append(next_obs[0])
-        rows["rew"].append(reward[0])
-        rows["term"].append(terminated[0])
-        rows["trunc"].append(truncated[0])
-        obs = next_obs[0]
+    steps = list(SingleEpisode(policy, seed, task))
     return {
-        "observations": np.array(rows["obs"], dtype=np.float32),
-        "actions": np.array(rows["act"], dtype=np.float32),
-        "next_observations": np.array(rows["next"], dtype=np.float32),
-        "env_rewards": np.array(rows["rew"], dtype=np.float32),
-        "terminals": np.array(rows["term"], dtype=bool),
-        "timeouts": np.array(rows["trunc"], dtype=bool),
+        "observations": np.array([s.observation for s in steps], dtype=np.float32),
+        "actions": np.array([s.action for s in steps], dtype=np.float32),
+        "next_observations": np.array([s.next_observation for s in steps], dtype=np.float32),
+        "env_rewards": np.array([s.reward for s in steps], dtype=np.float32),
+        "terminals": np.array([s.terminated for s in steps], dtype=bool),
+        "timeouts": np.array([s.truncated for s in steps], dtype=bool),
     }
 
 

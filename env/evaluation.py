@@ -43,6 +43,41 @@ class RolloutResult:
         return self.returns / self.max_steps
 
 
+@dataclass
+class Transition:
+    """One step of a single episode: what the policy saw, did and got."""
+
+    observation: np.ndarray
+    action: np.ndarray
+    next_observation: np.ndarray
+    reward: float
+    terminated: bool
+    truncated: bool
+
+
+class SingleEpisode:
+    """One seeded episode stepped with `policy`; iterating yields its transitions.
+
+    `sim` is the one-environment simulator, readable between steps (e.g. to render it).
+    Actions are cast to float32 and clipped to [-1, 1] before the step, as stored in datasets.
+    """
+
+    def __init__(self, policy: Callable[[np.ndarray], np.ndarray], seed: int,
+                 task: TaskConfig | None = None) -> None:
+        self.policy = policy
+        self.sim = BatchedActiveTrack(1, task)
+        self.observation = self.sim.reset(np.array([seed]))[0]
+
+    def __iter__(self):
+        while self.sim.active[0]:
+            obs = self.observation
+            action = np.clip(np.asarray(self.policy(obs), dtype=np.float32).reshape(3), -1.0, 1.0)
+            next_obs, reward, terminated, truncated, _ = self.sim.step(action[None])
+            self.observation = next_obs[0]
+            yield Transition(obs, action, next_obs[0], float(reward[0]), bool(terminated[0]),
+                             bool(truncated[0]))
+
+
 def rollout_batch(
     policy: Policy,
     episode_seeds: np.ndarray,

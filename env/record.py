@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from env.batched import BatchedActiveTrack
+from env.evaluation import SingleEpisode
 from env.expert import ExpertConfig, expert_action
 from env.task import TaskConfig
 
@@ -92,8 +92,8 @@ def record_episode(
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp")
-    sim = BatchedActiveTrack(1, task)
-    obs = sim.reset(np.array([episode_seed]))[0]
+    episode = SingleEpisode(policy, episode_seed, task)
+    sim = episode.sim
     rec = rr.RecordingStream("activetrack", recording_id=f"{name}-{episode_seed}")
     rec.save(str(tmp))
     rec.log("world/table", rr.Boxes3D(centers=[[0.05, 0, -0.005]], half_sizes=[[1.2, 1.0, 0.005]]),
@@ -101,31 +101,31 @@ def record_episode(
     cube_path: list[np.ndarray] = []
     aim_path: list[np.ndarray] = []
     total, step = 0.0, 0
+
+    def log_state() -> None:
+        cube, aim = sim.cube_position()[0], sim.aim_points()[0]
+        cube_path.append(cube)
+        if np.all(np.isfinite(aim)):
+            aim_path.append(aim)
+        rec.log("endoscope", rr.Image(renderer.endoscope_rgb(sim, 0)))
+        rec.log("world/cube", rr.Points3D([cube], colors=[[230, 25, 75]], radii=0.02))
+        blue, red = [[0, 90, 255]], [[255, 0, 0]]
+        rec.log("world/cube_path", rr.LineStrips3D([np.array(cube_path)], colors=blue))
+        if aim_path:
+            rec.log("world/aim", rr.Points3D([aim_path[-1]], colors=red, radii=0.01))
+            rec.log("world/aim_path", rr.LineStrips3D([np.array(aim_path)], colors=red))
+
     try:
-        while True:
-            rec.set_time("step", sequence=step)
-            cube, aim = sim.cube_position()[0], sim.aim_points()[0]
-            cube_path.append(cube)
-            if np.all(np.isfinite(aim)):
-                aim_path.append(aim)
-            rec.log("endoscope", rr.Image(renderer.endoscope_rgb(sim, 0)))
-            rec.log("world/cube", rr.Points3D([cube], colors=[[230, 25, 75]], radii=0.02))
-            blue, red = [[0, 90, 255]], [[255, 0, 0]]
-            rec.log("world/cube_path", rr.LineStrips3D([np.array(cube_path)], colors=blue))
-            if aim_path:
-                rec.log("world/aim", rr.Points3D([aim_path[-1]], colors=red, radii=0.01))
-                rec.log("world/aim_path", rr.LineStrips3D([np.array(aim_path)], colors=red))
-            if not sim.active[0]:
-                break
-            action = np.asarray(policy(obs), dtype=np.float32).reshape(3)
-            obs_next, reward, _, _, _ = sim.step(action[None])
-            obs = obs_next[0]
-            total += float(reward[0])
+        rec.set_time("step", sequence=step)
+        log_state()
+        for transition in episode:
+            total += transition.reward
             step += 1
             rec.set_time("step", sequence=step)
-            rec.log("reward", rr.Scalars(float(reward[0])))
-            for axis, value in zip(("pan", "tilt", "insertion"), action, strict=True):
+            rec.log("reward", rr.Scalars(transition.reward))
+            for axis, value in zip(("pan", "tilt", "insertion"), transition.action, strict=True):
                 rec.log(f"action/{axis}", rr.Scalars(float(value)))
+            log_state()
         rec.flush()
         rec.disconnect()
         os.replace(tmp, out)
