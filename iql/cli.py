@@ -15,8 +15,10 @@ from infra.cli import (
     OneLineParser,
     UsageError,
     add_dataclass_options,
+    bounded_int,
     dataclass_from_args,
     run_cli,
+    seed_int,
 )
 from infra.seeds import parse_seed_list
 from iql.config import IQLConfig, RunSettings
@@ -58,9 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
                                       "(first, middle and last evaluation by default)")
     r.add_argument("--run", required=True, help="a run folder written by `train`")
     r.add_argument("--out-dir", required=True, help="folder for step_<k>_seed<s>_ep<j>.rrd")
-    r.add_argument("--seed", type=int, default=0, help="which of the run's seeds")
-    r.add_argument("--episodes", type=int, default=3, help="evaluation episodes per step")
-    r.add_argument("--image-size", type=int, default=128)
+    r.add_argument("--seed", type=seed_int, default=0, help="which of the run's seeds")
+    r.add_argument("--episodes", type=bounded_int(1, 100, "--episodes"), default=3,
+                   help="evaluation episodes per step (in [1, 100])")
+    r.add_argument("--image-size", type=bounded_int(16, 1024, "--image-size"), default=128,
+                   help="in [16, 1024]")
     return parser
 
 
@@ -112,10 +116,6 @@ def cmd_record(args: argparse.Namespace) -> int:
 
     if not (Path(args.run) / "settings.json").is_file():
         raise UsageError(f"--run {args.run} is not an IQL run folder (no settings.json)")
-    if not 1 <= args.episodes <= 100:
-        raise UsageError(f"--episodes must be in [1, 100], got {args.episodes}")
-    if not 16 <= args.image_size <= 1024:
-        raise UsageError(f"--image-size must be in [16, 1024], got {args.image_size}")
     try:
         record.record_run(args.run, args.out_dir, args.seed, args.episodes, args.image_size)
     except (ValueError, OSError) as exc:

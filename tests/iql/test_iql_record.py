@@ -59,6 +59,8 @@ def test_single_policy_matches_the_vectorised_policy(run):
 @pytest.mark.parametrize("argv, message, code", [
     (["--seed", "1"], "seed 1 is not one of the run's seeds", 1),  # checked against the run
     (["--episodes", "0"], "--episodes must be in", 2),
+    (["--seed", "-1"], "seed must be in [0, 999]", 2),
+    (["--image-size", "1" + "0" * 30], "--image-size must be in [16, 1024]", 2),
 ])
 def test_record_cli_rejects_bad_arguments(run, tmp_path, capsys, argv, message, code):
     out = tmp_path / "rrd"
