@@ -24,7 +24,6 @@ from infra.cli import (
     bounded_int,
     dataclass_from_args,
     fail,
-    positive_int,
     run_cli,
 )
 from infra.seeds import parse_seed_list
@@ -68,7 +67,8 @@ def build_parser() -> OneLineParser:
 
     speed = sub.add_parser("speed", help="measure training env steps per second")
     speed.add_argument("methods", nargs="*", choices=METHODS, help="default: sac ddpg")
-    speed.add_argument("--steps", type=positive_int, default=3000, help="steps after warm-up")
+    speed.add_argument("--steps", type=bounded_int(1, 10**7, "--steps"), default=3000,
+                       help="steps after warm-up (default 3000; in [1, 1e+07])")
     speed.add_argument("--out", type=Path, help="also write the measurements to this JSON file")
     return parser
 

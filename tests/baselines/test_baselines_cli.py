@@ -48,6 +48,7 @@ TRAIN = ["train", "sac", "--seeds", "0-1", "--steps", "100", "--eval-every", "50
         ["reference", "zero", "--out", "OUT", "--seeds", "3-1"],
         ["reference", "zero", "--out", "FILE"],
         ["speed", "sac", "--steps", "0"],
+        ["speed", "sac", "--steps", "1" + "0" * 30],
         ["speed", "ppo"],
         [],
     ],
