@@ -23,8 +23,8 @@ from infra.cli import (
     add_dataclass_options,
     bounded_int,
     dataclass_from_args,
+    entry_point,
     fail,
-    run_cli,
 )
 from infra.seeds import parse_seed_list
 
@@ -158,11 +158,8 @@ def _speed(args: argparse.Namespace) -> int:
     return 0
 
 
+@entry_point
 def main(argv: list[str] | None = None) -> int:
-    return run_cli(_main, argv)
-
-
-def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     handlers = {"train": _train, "reference": _reference, "speed": _speed}
     return handlers[args.command](args)

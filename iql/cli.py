@@ -17,7 +17,7 @@ from infra.cli import (
     add_dataclass_options,
     bounded_int,
     dataclass_from_args,
-    run_cli,
+    entry_point,
     seed_int,
 )
 from infra.seeds import parse_seed_list
@@ -123,11 +123,8 @@ def cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+@entry_point
 def main(argv: Sequence[str] | None = None) -> int:
-    return run_cli(_main, argv)
-
-
-def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "train":
         return cmd_train(args)
