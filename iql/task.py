@@ -60,9 +60,10 @@ def _candidates(named: str, beside: Path) -> list[Path]:
 
 
 def dataset_task(dataset: str | os.PathLike, hops: int = 3) -> dict | None:
-    """The task recorded by `env collect` in the data set's sidecar. A labelled data set's
-    sidecar (`otr label`) names its source data set instead; that one's sidecar is read
-    (up to `hops` links). None if no sidecar records a task; ValueError for a corrupt one."""
+    """The task recorded by `env collect` in the data set's sidecar. The sidecar of a labelled
+    data set (`otr label`: "dataset") or of a subset (`env subset`: "source") names its source
+    instead; that one's sidecar is read (up to `hops` links). None if no sidecar records a
+    task; ValueError for a corrupt one."""
     path = Path(dataset)
     for _ in range(hops + 1):
         side = sidecar_path(path)
@@ -77,7 +78,7 @@ def dataset_task(dataset: str | os.PathLike, hops: int = 3) -> dict | None:
         if "task" in meta:
             task_from_dict(meta["task"], f"{side}: task")  # check it now
             return meta["task"]
-        source = meta.get("dataset")
+        source = meta.get("dataset", meta.get("source"))  # otr label, env subset
         if not isinstance(source, str):
             return None
         found = [c for c in _candidates(source, path) if c.is_file() and c != path]

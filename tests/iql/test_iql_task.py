@@ -40,6 +40,9 @@ def test_sidecar_task_is_found_also_through_the_label_link(spline_data):
     assert "task" not in json.loads((spline_data / "labels.json").read_text())
     assert task_from_dict(dataset_task(spline_data / "labels.npz")) == SPLINE
     assert resolve_task(spline_data / "labels.npz", None) == (SPLINE, "dataset")
+    subset = write_npz(spline_data / "subset.npz", synthetic_arrays(n_episodes=2, length=3))
+    (spline_data / "subset.json").write_text(json.dumps({"source": "labels.npz"}))
+    assert task_from_dict(dataset_task(subset)) == SPLINE  # env subset's link, relative
     with pytest.raises(ValueError, match="contradicts the data set"):
         resolve_task(spline_data / "labels.npz", "square")
 
