@@ -66,29 +66,40 @@ _LR = {"low": 0.0, "high": 1.0, "open_low": True}
 
 
 @dataclass(frozen=True)
-class SACConfig:
-    """SAC (Haarnoja et al. 2018) as `stable_baselines3.SAC`; all values are SB3 defaults."""
+class OffPolicyConfig:
+    """The hyper-parameters SB3's SAC and DDPG share, with SB3's defaults; each algorithm's
+    class below restates the fields whose default differs."""
 
-    learning_rate: float = _f(3e-4, "Adam rate of actor, critics and entropy coefficient", **_LR)
+    learning_rate: float = _f(3e-4, "Adam rate", **_LR)
     buffer_size: int = _f(1_000_000, "replay capacity (capped at the run's steps)",
                           low=1, high=_MAX)
     learning_starts: int = _f(100, "uniform random actions (and no updates) before this step",
                               low=0, high=_MAX)
     batch_size: int = _f(256, "transitions per update", low=1, high=1 << 16)
-    tau: float = _f(0.005, "Polyak rate of the target critics", low=0.0, high=1.0,
+    tau: float = _f(0.005, "Polyak rate of the target networks", low=0.0, high=1.0,
                     open_low=True)
     gamma: float = _f(0.99, "discount factor", low=0.0, high=1.0)
     train_freq: int = _f(1, "env steps between updates", low=1, high=_MAX)
     gradient_steps: int = _f(1, "updates per train_freq", low=1, high=10_000)
+    net_arch: tuple[int, ...] = _f((256, 256), "hidden layer sizes of actor and each critic")
+    activation: str = _f("relu", "hidden activation", choices=ACTIVATIONS)
+    n_critics: int = _f(2, "critics (clipped double Q)", low=1, high=10)
+    handle_timeout_termination: bool = _f(True, "bootstrap through time-limit truncations")
+
+    def __post_init__(self) -> None:
+        _check_common(self)
+
+
+@dataclass(frozen=True)
+class SACConfig(OffPolicyConfig):
+    """SAC (Haarnoja et al. 2018) as `stable_baselines3.SAC`; all values are SB3 defaults."""
+
+    learning_rate: float = _f(3e-4, "Adam rate of actor, critics and entropy coefficient", **_LR)
     ent_coef: str = _f("auto", "entropy coefficient: auto (learned from 1.0), auto_<init> or "
                                "a fixed positive number")
     target_entropy: str = _f("auto", "target entropy of the learned coefficient: auto "
                                      "(-dim(A) = -3) or a number")
     target_update_interval: int = _f(1, "updates between target updates", low=1, high=_MAX)
-    net_arch: tuple[int, ...] = _f((256, 256), "hidden layer sizes of actor and each critic")
-    activation: str = _f("relu", "hidden activation", choices=ACTIVATIONS)
-    n_critics: int = _f(2, "critics (clipped double Q)", low=1, high=10)
-    handle_timeout_termination: bool = _f(True, "bootstrap through time-limit truncations")
 
     def __post_init__(self) -> None:
         _check_common(self)
@@ -106,30 +117,15 @@ class SACConfig:
 
 
 @dataclass(frozen=True)
-class DDPGConfig:
+class DDPGConfig(OffPolicyConfig):
     """DDPG as `stable_baselines3.DDPG` (TD3 with one critic, no policy delay and no target
     smoothing); SB3 defaults plus Gaussian exploration noise."""
 
     learning_rate: float = _f(1e-3, "Adam rate of actor and critic", **_LR)
-    buffer_size: int = _f(1_000_000, "replay capacity (capped at the run's steps)",
-                          low=1, high=_MAX)
-    learning_starts: int = _f(100, "uniform random actions (and no updates) before this step",
-                              low=0, high=_MAX)
-    batch_size: int = _f(256, "transitions per update", low=1, high=1 << 16)
-    tau: float = _f(0.005, "Polyak rate of the target actor and critic", low=0.0, high=1.0,
-                    open_low=True)
-    gamma: float = _f(0.99, "discount factor", low=0.0, high=1.0)
-    train_freq: int = _f(1, "env steps between updates", low=1, high=_MAX)
-    gradient_steps: int = _f(1, "updates per train_freq", low=1, high=10_000)
+    net_arch: tuple[int, ...] = _f((400, 300), "hidden layer sizes (SB3's TD3/DDPG default)")
+    n_critics: int = _f(1, "critics", low=1, high=10)
     action_noise_sigma: float = _f(0.1, "std of the Gaussian exploration noise per action "
                                          "dimension (then clipped)", low=0.0, high=10.0)
-    net_arch: tuple[int, ...] = _f((400, 300), "hidden layer sizes (SB3's TD3/DDPG default)")
-    activation: str = _f("relu", "hidden activation", choices=ACTIVATIONS)
-    n_critics: int = _f(1, "critics", low=1, high=10)
-    handle_timeout_termination: bool = _f(True, "bootstrap through time-limit truncations")
-
-    def __post_init__(self) -> None:
-        _check_common(self)
 
     def sb3_kwargs(self, steps: int) -> dict[str, Any]:
         """Keyword arguments of `stable_baselines3.DDPG` for a run of `steps` env steps."""

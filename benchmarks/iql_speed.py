@@ -91,14 +91,14 @@ def bench_ours(arrays, n_seeds: int, repeats: int, seconds: float) -> tuple[floa
     from iql import learner
     from iql.config import IQLConfig
 
-    cfg = IQLConfig(steps=1_000_000, batch_size=BATCH, hidden_dims=HIDDEN)
+    setup = learner.Setup(IQLConfig(batch_size=BATCH, hidden_dims=HIDDEN), 1_000_000)
     data = learner.Batch(
         jnp.asarray(arrays["observations"]), jnp.asarray(arrays["actions"]),
         jnp.asarray(arrays["rewards"]), jnp.asarray(1.0 - arrays["terminals"], jnp.float32),
         jnp.asarray(arrays["next_observations"]))
     k = max(10, 200 // n_seeds)  # updates per compiled call
-    fn = learner.make_train_fn(cfg)
-    box = [learner.init_states(cfg, list(range(n_seeds)), OBS, ACT)]
+    fn = learner.make_train_fn(setup)
+    box = [learner.init_states(setup, list(range(n_seeds)), OBS, ACT)]
 
     def run() -> int:
         box[0], _ = fn(box[0], data, k)

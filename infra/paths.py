@@ -20,3 +20,13 @@ def data_dir(profile: str) -> Path:
 def stored_dir(profile: str) -> Path:
     """Where the accepted results of a profile are kept (committed)."""
     return ROOT / "results" / "stored" / profile
+
+
+def repo_relative(path: str | Path) -> str:
+    """`path` relative to the repository when it lies inside it (so files that record it do
+    not depend on where the repository is checked out), else absolute."""
+    resolved = Path(path).resolve()
+    try:
+        return str(resolved.relative_to(ROOT))
+    except ValueError:
+        return str(resolved)

@@ -24,6 +24,7 @@ from env.task import TaskConfig
 from infra.fileset import file_sha256
 from infra.learner import OfflineLearner
 from infra.machine import machine_info
+from infra.paths import repo_relative
 from infra.run import (
     Records,
     Run,
@@ -82,7 +83,7 @@ def run_settings(variant: str, hp: Any, run: RunSettings, seeds: Sequence[int],
         "run": run.to_dict(),
         "task": task_to_dict(task or TaskConfig()),
         "seeds": [int(s) for s in seeds],
-        "dataset_path": None if dataset_path is None else str(Path(dataset_path).resolve()),
+        "dataset_path": None if dataset_path is None else repo_relative(dataset_path),
         "dataset_sha256": None if dataset_path is None else file_sha256(dataset_path),
         "n_transitions": len(data),
         "obs_dim": data.obs_dim,

@@ -155,6 +155,14 @@ def iql_speed_values(run: Path, paper: dict) -> list[str]:
     return [entry("iql", "rate", fmt(rate, 0)), entry("iql", "paperhours", fmt(hours, 0))]
 
 
+def iql_settings(settings: dict) -> dict:
+    """Hyper-parameters and run settings of an IQL run's settings.json in one dict (runs of
+    the older layout keep them under "config")."""
+    if "config" in settings:
+        return settings["config"]
+    return {**settings["hyperparameters"], **settings["run"]}
+
+
 def tabular(header: Sequence[str], rows: Iterable[Sequence[str]], spec: str) -> str:
     lines = [rf"\begin{{tabular}}{{{spec}}}", r"\toprule", " & ".join(header) + r" \\",
              r"\midrule"]
@@ -295,7 +303,7 @@ def snippets(profile_name: str) -> dict[str, str]:
         "values.tex": "\n".join(values) + "\n",
         "claims.tex": claims_table(claims),
         "profiles.tex": profiles_table(),
-        "iql_settings.tex": settings_table(iql_run["config"], IQL_KEYS),
+        "iql_settings.tex": settings_table(iql_settings(iql_run), IQL_KEYS),
         "otr_settings.tex": settings_table(otr10["config"], OTR_KEYS),
         "baseline_settings.tex": baseline_table(res / "runs"),
     }
