@@ -167,6 +167,9 @@ def parse_grid(data: dict) -> Grid:
             task = str(_require(row, "task", where))
             if task not in tasks:
                 raise GridError(f"{where}: unknown task {task!r}")
+            if name != learner:  # `baselines` writes <out>/<learner>/, the group's folder
+                raise GridError(f"{where}: an {kind} group must be named after its learner "
+                                f"({learner!r})")
         groups.append(Group(name=name, label=str(row.get("label", name)), learner=learner,
                             kind=kind, task=task, budget=str(_require(row, "budget", where)),
                             dataset=dataset, labeller=labeller))

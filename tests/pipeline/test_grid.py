@@ -71,6 +71,7 @@ def test_repository_grid_is_valid_and_names_every_group_once():
     (lambda d: d["labellers"]["otr1"].update(demos=0), "demos >= 1"),
     (lambda d: d["tasks"]["square"].update(trajectory="circle"), "trajectory"),
     (lambda d: d["groups"][0].update(name="a b"), "may hold only"),
+    (lambda d: d["groups"][4].update(name="sac_spline"), "named after its learner"),
 ])
 def test_bad_grid_entries_are_named(edit, message):
     data = copy.deepcopy(grid_data())
