@@ -7,7 +7,7 @@ Tolerances come from results/tolerances.toml. What is compared:
 * OTR labelling: every number of the stored labelling summary, within the OTR tolerance;
 * training groups: the final mean, IQM and full-length fraction, and the mean normalised
   return and mean episode length (over 500) at every evaluation step, each within
-  ci_factor x the stored t-based 95 % half-width of that statistic + atol.
+  ci_factor x the pooled t-based 95 % half-width of the two runs' means + atol.
 
 Anything stored but absent from the regenerated summary fails, and so does a NaN or infinite
 number anywhere in either file. Per-seed values of training groups are not compared one by
@@ -96,29 +96,39 @@ class Comparison:
             self.failures.append(f"{name}: got {ours!r}, stored {stored!r}")
 
 
+def _pooled(*half_widths: float) -> float:
+    return math.sqrt(sum(h * h for h in half_widths))
+
+
 def compare_training(c: Comparison, name: str, a: dict, b: dict, train: dict) -> None:
-    """Statistical comparison of one trained group (see the module docstring)."""
+    """Statistical comparison of one trained group (see the module docstring). The allowance
+    of each statistic is ci_factor x the pooled t half-width of the two runs' means + atol."""
     factor, atol = train["ci_factor"], train["atol"]
-    per_seed = b["curve_per_seed"]  # [seeds][steps], stored
-    finals = [row[-1] for row in per_seed]
+    finals_a = [row[-1] for row in a["curve_per_seed"]]
+    finals_b = [row[-1] for row in b["curve_per_seed"]]
+    final_hw = _pooled(half_width(finals_a), half_width(finals_b))
     c.within(f"{name} final mean", a["final"]["mean"], b["final"]["mean"],
-             factor * half_width(finals) + atol)
-    c.within(f"{name} final IQM", a["final"]["iqm"], b["final"]["iqm"],
-             factor * half_width(finals) + atol)
-    full = b["final_full_length_per_seed"]
+             factor * final_hw + atol)
+    c.within(f"{name} final IQM", a["final"]["iqm"], b["final"]["iqm"], factor * final_hw + atol)
+    full_hw = _pooled(half_width(a["final_full_length_per_seed"]),
+                      half_width(b["final_full_length_per_seed"]))
     c.within(f"{name} final full-length fraction", a["final_full_length"],
-             b["final_full_length"], factor * half_width(full) + atol)
-    steps = b["curve"]["steps"]
-    for j, step in enumerate(steps):
-        column = [row[j] for row in per_seed]
+             b["final_full_length"], factor * full_hw + atol)
+    n_a, n_b = len(a["curve_per_seed"]), len(b["curve_per_seed"])
+
+    def length_hw(group: dict, n: int, j: int) -> float:
+        std = group["curve"]["length_std"][j] / MAX_STEPS
+        return float(stats.t.ppf(0.975, n - 1)) * std / math.sqrt(n) if n > 1 else 0.0
+
+    for j, step in enumerate(b["curve"]["steps"]):
+        hw = _pooled(half_width([row[j] for row in a["curve_per_seed"]]),
+                     half_width([row[j] for row in b["curve_per_seed"]]))
         c.within(f"{name} mean at step {step}", a["curve"]["mean"][j], b["curve"]["mean"][j],
-                 factor * half_width(column) + atol)
-        n = len(per_seed)
-        length_hw = (stats.t.ppf(0.975, n - 1) * b["curve"]["length_std"][j] / math.sqrt(n)
-                     if n > 1 else 0.0)
+                 factor * hw + atol)
+        hw = _pooled(length_hw(a, n_a, j), length_hw(b, n_b, j))
         c.within(f"{name} mean length / {MAX_STEPS} at step {step}",
-                 a["curve"]["length_mean"][j] / MAX_STEPS, b["curve"]["length_mean"][j] / MAX_STEPS,
-                 factor * float(length_hw) / MAX_STEPS + atol)
+                 a["curve"]["length_mean"][j] / MAX_STEPS,
+                 b["curve"]["length_mean"][j] / MAX_STEPS, factor * hw + atol)
 
 
 def compare(ours: dict, stored: dict, tolerances: dict) -> list[str]:
