@@ -3,7 +3,8 @@
 Tolerances come from results/tolerances.toml. What is compared:
 
 * every group: its seeds, final step, evaluation steps and episodes per evaluation, exactly;
-* deterministic groups (reference policies) and the dataset returns: every number, tightly;
+* deterministic groups (reference policies) and the dataset returns: every number, tightly
+  (except the bounds of bootstrap and t intervals, derived from per-seed values that are);
 * OTR labelling: every number of the stored labelling summary, within the OTR tolerance;
 * training groups: the final mean, IQM and full-length fraction, and the mean normalised
   return and mean episode length (over 500) at every evaluation step, each within
@@ -131,6 +132,18 @@ def compare_training(c: Comparison, name: str, a: dict, b: dict, train: dict) ->
                  b["curve"]["length_mean"][j] / MAX_STEPS, factor * hw + atol)
 
 
+INTERVAL_FIELDS = ("mean_ci_low", "mean_ci_high", "iqm_ci_low", "iqm_ci_high")
+
+
+def _without_intervals(group: dict) -> dict:
+    """A reference group's summary without its label, folder and derived interval bounds
+    (a bootstrap bound moves in its 5th digit when a per-seed value moves in its 15th; the
+    per-seed values it derives from are compared)."""
+    out = {k: v for k, v in group.items() if k not in ("label", "dir")}
+    out["final"] = {k: v for k, v in group["final"].items() if k not in INTERVAL_FIELDS}
+    return out
+
+
 def compare(ours: dict, stored: dict, tolerances: dict) -> list[str]:
     """Human-readable failures; empty when everything is within tolerance."""
     c = Comparison()
@@ -161,9 +174,8 @@ def compare(ours: dict, stored: dict, tolerances: dict) -> list[str]:
             c.failures.append(f"{name}: {', '.join(differ)} differ from the stored run")
             continue
         if b.get("kind") == "reference":
-            c.same_numbers(name, {k: v for k, v in a.items() if k not in ("label", "dir")},
-                           {k: v for k, v in b.items() if k not in ("label", "dir")},
-                           det["rtol"], det["atol"])
+            c.same_numbers(name, _without_intervals(a), _without_intervals(b), det["rtol"],
+                           det["atol"])
         else:
             compare_training(c, name, a, b, train)
     c.same_numbers("labelling", ours["labelling"], stored["labelling"], otr["rtol"], otr["atol"])
