@@ -130,7 +130,8 @@ def add_dataclass_options(parser: argparse.ArgumentParser, cls: type, *,
     """One option per field of a dataclass of scalars (bool, int, float, str, tuple of int).
 
     A field's metadata may carry `help`, `choices`, and `low`/`high`/`open_low` bounds; the
-    default is the dataclass's. Optional keys: `aliases` (extra option strings, e.g.
+    default is the dataclass's (a field whose default is None names its type in `kind`, int
+    or float, and is then optional). Optional keys: `aliases` (extra option strings, e.g.
     ("--hidden",)), `required` (no default: the option must be given) and `parse` (an argparse
     type replacing the one derived from the default). Values are bound-checked again when the
     dataclass is built.
@@ -156,14 +157,15 @@ def add_dataclass_options(parser: argparse.ArgumentParser, cls: type, *,
         name = names[0]
         kw: dict[str, Any] = {"help": help_text, "dest": f.name}
         kw.update({"required": True} if meta.get("required") else {"default": default})
+        number = meta.get("kind") if default is None else type(default)
         if "parse" in meta:
             parser.add_argument(*names, type=meta["parse"], **kw)
-        elif isinstance(default, bool):
+        elif number is bool:
             parser.add_argument(*names, action=argparse.BooleanOptionalAction, **kw)
-        elif isinstance(default, int):
+        elif number is int:
             parser.add_argument(*names, type=bounded_int(meta.get("low"), meta.get("high"), name),
                                 **kw)
-        elif isinstance(default, float):
+        elif number is float:
             parse = bounded_float(meta.get("low"), meta.get("high"), name,
                                   open_low=meta.get("open_low", False))
             parser.add_argument(*names, type=parse, **kw)

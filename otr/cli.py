@@ -16,7 +16,7 @@ import math
 import sys
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +24,14 @@ import numpy as np
 
 from env.dataset import episode_totals
 from infra.atomic import check_writable
-from infra.cli import OneLineParser, UsageError, bounded_float, bounded_int, entry_point
+from infra.cli import (
+    OneLineParser,
+    UsageError,
+    add_dataclass_options,
+    bounded_float,
+    dataclass_from_args,
+    entry_point,
+)
 from otr import io
 from otr.config import MARGINAL_ERROR_FAIL, MARGINAL_ERROR_WARN, OTRConfig
 from otr.labelling import default_chunk_size, default_workers, label_dataset, memory_bound_bytes
@@ -33,17 +40,24 @@ from otr.validation import InputError
 ADDED_KEYS = ("rewards", "expert_index", "episode_index", "expert_scores")
 
 
-def _number(name: str) -> Callable[[str], Any]:
-    """The argparse type of OTRConfig field `name`: its bounds, checked at parse time."""
+PRESET_FIELDS = ("alpha", "beta", "normalize_beta_by_dim")  # set by --preset unless given
+
+
+def _preset_option(name: str) -> dict[str, Any]:
+    """argparse keywords of a preset field: its type and help from OTRConfig, default None
+    (meaning: the preset's value)."""
     f = next(f for f in dataclasses.fields(OTRConfig) if f.name == name)
     meta, option = f.metadata, "--" + name.replace("_", "-")
-    if meta["kind"] is int:
-        return bounded_int(meta["low"], meta["high"], option)
-    return bounded_float(meta["low"], meta["high"], option, open_low=meta["open_low"])
+    if meta["kind"] is bool:
+        return {"action": argparse.BooleanOptionalAction, "default": None,
+                "help": f"{meta['help']} (default: the preset's)"}
+    parse = bounded_float(meta["low"], meta["high"], option, open_low=meta["open_low"])
+    return {"type": parse, "default": None,
+            "help": f"{meta['help']} (in {'(' if meta['open_low'] else '['}{meta['low']:g}, "
+                    f"{meta['high']:g}]; default: the preset's)"}
 
 
 def build_parser() -> argparse.ArgumentParser:
-    defaults = OTRConfig()
     parser = OneLineParser(prog="python -m otr", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     p = sub.add_parser("label", help="label a dataset with OTR rewards")
@@ -52,53 +66,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="labelled output (.npz); sidecar: .json")
     p.add_argument("--preset", choices=("paper", "locomotion"), default="paper",
                    help="paper: alpha=5, beta=1; locomotion: alpha=5, beta=5/obs_dim")
-    p.add_argument("--alpha", type=_number("alpha"),
-                   help=f"reward scale (default {defaults.alpha})")
-    p.add_argument("--beta", type=_number("beta"),
-                   help=f"reward temperature (default {defaults.beta})")
-    p.add_argument("--normalize-beta-by-dim", action="store_true", default=None,
-                   help="divide beta by the atom dimension")
-    p.add_argument("--epsilon", type=_number("epsilon"), default=defaults.epsilon,
-                   help=f"absolute entropic regularisation (default {defaults.epsilon})")
-    p.add_argument("--iterations", type=_number("iterations"), default=defaults.iterations,
-                   help=f"Sinkhorn iterations, g then f (default {defaults.iterations})")
-    p.add_argument("--tolerance", type=_number("tolerance"), default=None,
-                   help="stop on L1 column-marginal error < tolerance (default: fixed count)")
-    p.add_argument("--cost", choices=("cosine", "sqeuclidean"), default=defaults.cost)
-    p.add_argument("--standardize", action="store_true", help="standardise with expert stats")
-    p.add_argument("--use-actions", action="store_true", help="atoms are (s_t, a_t)")
-    p.add_argument("--chunk-size", type=_number("chunk_size"), default=None,
-                   help="(trajectory, expert) pairs per solve; default 4 on CPU, 64 on GPU")
-    p.add_argument("--workers", type=_number("workers"), default=None,
-                   help="chunks in flight; default 2 on CPU, 1 on GPU")
-    p.add_argument("--pad-multiple", type=_number("pad_multiple"),
-                   default=defaults.pad_multiple,
-                   help="round padded lengths up to a multiple (reuses compiled shapes)")
-    p.add_argument("--dtype", choices=("float32", "float64"), default=defaults.dtype)
+    for name in PRESET_FIELDS:
+        p.add_argument("--" + name.replace("_", "-"), dest=name, **_preset_option(name))
+    add_dataclass_options(p, OTRConfig, exclude=PRESET_FIELDS)
     return parser
 
 
 def config_from_args(args: argparse.Namespace) -> OTRConfig:
     base = OTRConfig.locomotion() if args.preset == "locomotion" else OTRConfig()
-    overrides: dict[str, Any] = {
-        "epsilon": args.epsilon,
-        "iterations": args.iterations,
-        "tolerance": args.tolerance,
-        "cost": args.cost,
-        "standardize": args.standardize,
-        "use_actions": args.use_actions,
-        "chunk_size": args.chunk_size,
-        "workers": args.workers,
-        "pad_multiple": args.pad_multiple,
-        "dtype": args.dtype,
-    }
-    for key in ("alpha", "beta", "normalize_beta_by_dim"):
-        if getattr(args, key) is not None:
-            overrides[key] = getattr(args, key)
-    try:
-        return dataclasses.replace(base, **overrides)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    given = {k: getattr(args, k) for k in PRESET_FIELDS if getattr(args, k) is not None}
+    preset = {k: getattr(base, k) for k in PRESET_FIELDS}
+    return dataclass_from_args(OTRConfig, args, **{**preset, **given})
 
 
 def convergence(errors: np.ndarray) -> dict[str, Any]:

@@ -27,62 +27,57 @@ MAX_WORKERS = 256
 MAX_PAD_MULTIPLE = 65_536
 
 
-def field(default: Any, *, low: float | None = None, high: float | None = None,
-          open_low: bool = False) -> Any:
-    """A dataclass field with the bounds that `infra.cli.check_fields` and the CLI read."""
+def field(default: Any, help: str, *, low: float | None = None,  # noqa: A002
+          high: float | None = None, open_low: bool = False, **meta: Any) -> Any:
+    """A dataclass field with its help text and the bounds that `infra.cli.check_fields` and
+    the command line (`infra.cli.add_dataclass_options`) read."""
     kind = type(default) if default is not None else float if isinstance(low, float) else int
     return dataclasses.field(default=default, metadata={
-        "low": low, "high": high, "open_low": open_low, "kind": kind})
+        "help": help, "low": low, "high": high, "open_low": open_low, "kind": kind, **meta})
 
 
 @dataclasses.dataclass(frozen=True)
 class OTRConfig:
-    """Settings of OTR labelling.
+    """Settings of OTR labelling; each field's help is in its metadata (and `--help`).
 
     Defaults follow the paper being reproduced (alpha=5, beta=1) and the OTR reference
     code (cosine cost, absolute epsilon 0.01, exactly 100 Sinkhorn iterations, top-1
     expert, raw observations, no actions).
-
-    Attributes:
-      alpha: reward scale, r_t = alpha * exp(-beta_eff * c_t).
-      beta: reward temperature.
-      normalize_beta_by_dim: if True, beta_eff = beta / atom_dim (the reference's
-        locomotion/Adroit variant, used there with beta=5); otherwise beta_eff = beta.
-      epsilon: absolute entropic regularisation.
-      iterations: number of Sinkhorn iterations (the maximum if `tolerance` is set).
-      tolerance: if set, stop a problem once the L1 column-marginal error is below it
-        (at most MARGINAL_ERROR_FAIL).
-      check_every: iterations between two marginal-error checks (tolerance mode).
-      cost: "cosine" (1 - <x,y>/(|x||y| + ridge), clipped to [0, 2]) or "sqeuclidean".
-      cosine_ridge: ridge in the cosine denominator.
-      standardize: standardise atoms with the experts' per-dimension mean/std first.
-      use_actions: concatenate actions to observations to form the atoms.
-      absorb_threshold: |log scaling| (nats) above which the stabilised solver moves its
-        scalings into the log-potentials and rebuilds the kernel.
-      chunk_size: (trajectory, expert) pairs solved together; bounds memory. None: 4 on
-        CPU (the kernels stay cache-resident), 64 on accelerators.
-      workers: chunks solved concurrently (threads). None: 2 on CPU, 1 on accelerators.
-      pad_multiple: round padded lengths up to a multiple of this, so that datasets of
-        different lengths reuse compiled shapes (1: pad to the longest trajectory only).
-      dtype: floating type of the computation.
     """
 
-    alpha: float = field(5.0, low=0.0, high=1e6, open_low=True)
-    beta: float = field(1.0, low=0.0, high=1e6)
-    normalize_beta_by_dim: bool = False
-    epsilon: float = field(0.01, low=0.0, high=1e6, open_low=True)
-    iterations: int = field(100, low=1, high=MAX_ITERATIONS)
-    tolerance: float | None = field(None, low=0.0, high=MARGINAL_ERROR_FAIL, open_low=True)
-    check_every: int = field(10, low=1, high=MAX_ITERATIONS)
-    cost: CostName = "cosine"
-    cosine_ridge: float = field(1e-8, low=0.0, high=1.0)
-    standardize: bool = False
-    use_actions: bool = False
-    absorb_threshold: float = field(25.0, low=0.0, high=40.0, open_low=True)
-    chunk_size: int | None = field(None, low=1, high=MAX_CHUNK)
-    workers: int | None = field(None, low=1, high=MAX_WORKERS)
-    pad_multiple: int = field(1, low=1, high=MAX_PAD_MULTIPLE)
-    dtype: DType = "float32"
+    alpha: float = field(5.0, "reward scale: r_t = alpha * exp(-beta_eff * c_t)", low=0.0,
+                         high=1e6, open_low=True)
+    beta: float = field(1.0, "reward temperature", low=0.0, high=1e6)
+    normalize_beta_by_dim: bool = field(False, "beta_eff = beta / atom dimension (the "
+                                               "reference's locomotion variant)")
+    epsilon: float = field(0.01, "absolute entropic regularisation", low=0.0, high=1e6,
+                           open_low=True)
+    iterations: int = field(100, "Sinkhorn iterations, g then f (the maximum with "
+                                 "--tolerance)", low=1, high=MAX_ITERATIONS)
+    tolerance: float | None = field(None, "stop a problem once its L1 column-marginal error is "
+                                          "below this (default: a fixed iteration count)",
+                                    low=0.0, high=MARGINAL_ERROR_FAIL, open_low=True)
+    check_every: int = field(10, "iterations between marginal-error checks (--tolerance)",
+                             low=1, high=MAX_ITERATIONS)
+    cost: CostName = field("cosine", "1 - cosine similarity (ridge in the denominator, clipped "
+                                     "to [0, 2]) or squared Euclidean distance",
+                           choices=("cosine", "sqeuclidean"))
+    cosine_ridge: float = field(1e-8, "ridge in the cosine denominator", low=0.0, high=1.0)
+    standardize: bool = field(False, "standardise atoms with the experts' per-dimension "
+                                     "mean and std first")
+    use_actions: bool = field(False, "atoms are (s_t, a_t) instead of s_t")
+    absorb_threshold: float = field(25.0, "|log scaling| (nats) above which the stabilised "
+                                          "solver rebuilds its kernel", low=0.0, high=40.0,
+                                    open_low=True)
+    chunk_size: int | None = field(None, "(trajectory, expert) pairs solved together "
+                                         "(default 4 on CPU, 64 on accelerators)",
+                                   low=1, high=MAX_CHUNK)
+    workers: int | None = field(None, "chunks solved concurrently (default 2 on CPU, 1 on "
+                                      "accelerators)", low=1, high=MAX_WORKERS)
+    pad_multiple: int = field(1, "round padded lengths up to a multiple of this (reuses "
+                                 "compiled shapes)", low=1, high=MAX_PAD_MULTIPLE)
+    dtype: DType = field("float32", "floating type of the computation",
+                         choices=("float32", "float64"))
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
