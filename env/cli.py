@@ -1,4 +1,4 @@
-"""Command line: `python -m env collect | subset | record`.
+"""Command line: `python -m env collect | subset | relabel | record`.
 
 Every argument and output path is checked before any work: counts and seeds are bounded,
 and an output that could not be written (a read-only folder, a file where a folder is
@@ -15,6 +15,7 @@ from env.task import TaskConfig
 from infra.atomic import check_writable
 from infra.cli import (
     OneLineParser,
+    bounded_float,
     bounded_int,
     entry_point,
     fail,
@@ -46,6 +47,14 @@ def build_parser() -> OneLineParser:
     subset.add_argument("--out", required=True, type=Path,
                         help="output .npz (and its .json sidecar); not the input")
 
+    relabel = sub.add_parser("relabel", help="reward every step of a dataset with a constant "
+                                             "(the survival-only control)")
+    relabel.add_argument("--data", required=True, type=Path, help="input .npz")
+    relabel.add_argument("--constant", required=True, type=bounded_float(-1e6, 1e6, "--constant"),
+                         help="the reward of every step")
+    relabel.add_argument("--out", required=True, type=Path,
+                         help="output .npz (and its .json sidecar); not the input")
+
     record = sub.add_parser("record", help="log one episode of a policy to a rerun .rrd file")
     record.add_argument("--out", required=True, type=Path, help="output .rrd file")
     record.add_argument("--policy", choices=["expert", "zero", "random"], default="expert")
@@ -70,7 +79,7 @@ def build_parser() -> OneLineParser:
 @entry_point
 def main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    commands = {"collect": _collect, "subset": _subset, "record": _record}
+    commands = {"collect": _collect, "subset": _subset, "relabel": _relabel, "record": _record}
     return commands[args.command](args)
 
 
@@ -88,12 +97,9 @@ def _collect(args: argparse.Namespace) -> int:
     return 0
 
 
-def _subset(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from env import dataset
-    from env.collect import best_episodes, episode_summary, npz_writer
-    from infra.fileset import file_sha256, sidecar_of, write_set
+def _output_of(args: argparse.Namespace) -> None:
+    """Check that --out is a writable .npz that is not --data or its sidecar."""
+    from infra.fileset import sidecar_of
 
     if args.out.suffix != ".npz":
         usage(f"--out must end in .npz, got {args.out}")
@@ -102,6 +108,43 @@ def _subset(args: argparse.Namespace) -> int:
         usage(f"--out {args.out} would overwrite the input --data {args.data}")
     check_writable(args.out, "--out")
     check_writable(sidecar_of(args.out), "--out sidecar")
+
+
+def _relabel(args: argparse.Namespace) -> int:
+    from env import dataset
+    from env.collect import npz_writer
+    from env.labels import constant_labels, label_diagnostics
+    from infra.fileset import file_sha256, write_set
+
+    _output_of(args)
+    flat = dataset.load(args.data, require=("env_rewards",), unchecked=("rewards",),
+                        name="--data")
+    labelled = constant_labels(flat, args.constant)
+    diagnostics = label_diagnostics(labelled["rewards"], flat["env_rewards"],
+                                    flat["episode_ids"])
+    sidecar = {
+        "command": "relabel",
+        "source": str(args.data),
+        "source_sha256": file_sha256(args.data),
+        "constant": args.constant,
+        "n_episodes": len(dataset.episode_slices(flat["episode_ids"])),
+        "n_transitions": int(len(flat["episode_ids"])),
+        "rewards": {"min": args.constant, "max": args.constant, "mean": args.constant},
+        "diagnostics": diagnostics,
+    }
+    write_set({args.out: (npz_writer(labelled), sidecar)})
+    print(f"{args.out}: every step rewarded {args.constant:g}")
+    return 0
+
+
+def _subset(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from env import dataset
+    from env.collect import best_episodes, episode_summary, npz_writer
+    from infra.fileset import file_sha256, write_set
+
+    _output_of(args)
     flat = dataset.load(args.data, require=("env_rewards",), name="--data")
     try:
         kept = best_episodes(flat, args.best)

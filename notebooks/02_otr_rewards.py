@@ -92,3 +92,18 @@ rows = [
 ]
 save_table(["quantity", "value"], rows, profile, "otr_summary")
 rows
+
+# %% [markdown]
+# ## Diagnostics of every set of labels
+# Pearson per step and Spearman per episode return against the true reward; the R² of the
+# episode return on the episode length (1: the labels reward survival only); the spread of
+# the per-step labels within full-length episodes relative to the true reward's, both scaled
+# to the same return range (0: no information beyond survival).
+
+# %%
+from pipeline.tables import DIAGNOSTICS_HEADER, diagnostics_rows
+
+summary = json.loads((results_dir(profile) / "summary.json").read_text())
+diagnostics = diagnostics_rows(summary)
+save_table(DIAGNOSTICS_HEADER, diagnostics, profile, "label_diagnostics")
+diagnostics

@@ -19,3 +19,16 @@ summary = json.loads((results_dir(profile) / "summary.json").read_text())
 rows = comparison_rows(summary, load_grid())
 save_table(COMPARISON_HEADER, rows, profile, "comparison")
 rows
+
+# %% [markdown]
+# ## What the OTR labels add over the controls
+# OTR + IQL minus each control trained exactly like it on the same data: the constant reward
+# (survival only), BC (no reward) and the true reward (the upper reference). 95 % CIs over
+# training seeds, one dataset seed.
+
+# %%
+from pipeline.tables import CONTROLS_HEADER, control_rows
+
+controls = control_rows(summary, "otr10", ["constant", "bc", "true_reward"])
+save_table(CONTROLS_HEADER, controls, profile, "otr_vs_controls")
+controls

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from env.dataset import episode_totals
+from env.labels import label_diagnostics
 from infra.atomic import check_writable
 from infra.cli import (
     OneLineParser,
@@ -199,6 +200,7 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
             "per_step": _correlation(labels.rewards.astype(np.float64), env),
             "per_episode_return": _correlation(otr_ret, env_ret),
         }
+        sidecar["diagnostics"] = label_diagnostics(labels.rewards, env, dataset["episode_ids"])
     t3 = time.perf_counter()
     sidecar["timing_s"]["total_before_write"] = t3 - t0
     io.write_outputs(args.out, out_arrays, sidecar)

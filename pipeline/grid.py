@@ -23,7 +23,8 @@ from pipeline.profiles import PROFILES_FILE, load_profile
 
 EXPERIMENTS_FILE = ROOT / "experiments.toml"
 LEARNER_KINDS = ("offline", "online", "reference")
-LABELLER_KINDS = ("otr", "env", "none")
+LABELLER_KINDS = ("otr", "constant", "env", "none")
+LABEL_STAGE_KINDS = ("otr", "constant")  # labellers that write labels-<name>.npz
 TRAJECTORIES = ("square", "spline")
 
 
@@ -73,6 +74,7 @@ class Grid:
     labellers: dict[str, dict]
     learners: dict[str, dict]
     groups: tuple[Group, ...]
+    diagnostics: tuple[tuple[str, str], ...] = ()  # (dataset, labeller) labelled only
 
     def group(self, name: str) -> Group:
         for g in self.groups:
@@ -85,11 +87,13 @@ class Grid:
         return {g.name: g.label for g in self.groups}
 
     def labelled_datasets(self) -> list[tuple[str, str]]:
-        """(dataset, labeller) pairs of the offline groups, in group order, without repeats."""
+        """(dataset, labeller) pairs of the offline groups (in group order), then those labelled
+        for diagnostics only, without repeats."""
         pairs: list[tuple[str, str]] = []
-        for g in self.groups:
-            if g.kind == "offline" and (g.dataset, g.labeller) not in pairs:
-                pairs.append((g.dataset, g.labeller))  # type: ignore[arg-type]
+        wanted = [(g.dataset, g.labeller) for g in self.groups if g.kind == "offline"]
+        for pair in [*wanted, *self.diagnostics]:
+            if pair not in pairs:
+                pairs.append(pair)  # type: ignore[arg-type]
         return pairs
 
     def used_datasets(self) -> list[str]:
@@ -134,6 +138,11 @@ def parse_grid(data: dict) -> Grid:
         kind = _kind(lab, f"labellers.{name}", LABELLER_KINDS)
         if kind == "otr" and not (isinstance(lab.get("demos"), int) and lab["demos"] >= 1):
             raise GridError(f"labellers.{name}: an otr labeller needs demos >= 1")
+        if kind == "otr" and not all(isinstance(o, str) and o.startswith("--")
+                                     for o in lab.get("options", [])):
+            raise GridError(f"labellers.{name}: options must be a list of otr label options")
+        if kind == "constant" and not isinstance(lab.get("value"), int | float):
+            raise GridError(f"labellers.{name}: a constant labeller needs a numeric value")
     for name, learner in learners.items():
         if _kind(learner, f"learners.{name}", LEARNER_KINDS) == "offline":
             _require(learner, "module", f"learners.{name}")
@@ -178,7 +187,16 @@ def parse_grid(data: dict) -> Grid:
         raise GridError(f"group names repeat: {sorted({n for n in names if names.count(n) > 1})}")
     if not groups:
         raise GridError("the grid declares no groups")
-    return Grid(tasks, datasets, labellers, learners, tuple(groups))
+    diagnostics = []
+    for i, row in enumerate(data.get("diagnostics", [])):
+        where = f"diagnostics[{i}]"
+        dataset, labeller = _require(row, "dataset", where), _require(row, "labeller", where)
+        if dataset not in datasets or labeller not in labellers:
+            raise GridError(f"{where}: unknown dataset or labeller ({dataset}, {labeller})")
+        if labellers[labeller]["kind"] not in LABEL_STAGE_KINDS:
+            raise GridError(f"{where}: labeller {labeller!r} writes no labels to diagnose")
+        diagnostics.append((str(dataset), str(labeller)))
+    return Grid(tasks, datasets, labellers, learners, tuple(groups), tuple(diagnostics))
 
 
 def load_grid(path: Path = EXPERIMENTS_FILE) -> Grid:
@@ -244,7 +262,7 @@ def experts_file(grid: Grid, profile: dict, dataset: str, labeller: str) -> str:
 def labelled_file(grid: Grid, profile: str, dataset: str, labeller: str) -> str:
     """The dataset file an offline learner reads for (dataset, labeller)."""
     d = dataset_dir(profile, dataset)
-    if grid.labellers[labeller]["kind"] == "otr":
+    if grid.labellers[labeller]["kind"] in LABEL_STAGE_KINDS:
         return f"{d}/labels-{labeller}.npz"
     return f"{d}/unlabeled.npz"  # the true reward is stored with the data; none needs none
 
@@ -280,16 +298,25 @@ def stages(grid: Grid, profile: dict) -> list[Stage]:
             out.append(Stage(key=f"subset-{ds}-{k}", targets=(f"{d}/experts-{k}.npz",),
                              prerequisites=(f"{d}/experts.npz",), recipe=(cmd,), command=cmd))
     for ds, lab in grid.labelled_datasets():
-        if grid.labellers[lab]["kind"] != "otr":
+        kind = grid.labellers[lab]["kind"]
+        if kind not in LABEL_STAGE_KINDS:
             continue
         d = dataset_dir(p, ds)
         target = labelled_file(grid, p, ds, lab)
-        experts = experts_file(grid, profile, ds, lab)
-        cmd = f"$(PY) -m otr label --experts {experts} --dataset {d}/unlabeled.npz --out {target}"
+        if kind == "otr":
+            experts = experts_file(grid, profile, ds, lab)
+            options = "".join(f" {o}" for o in grid.labellers[lab].get("options", []))
+            cmd = (f"$(PY) -m otr label --experts {experts} --dataset {d}/unlabeled.npz "
+                   f"--out {target}{options}")
+            prereqs: tuple[str, ...] = (experts, f"{d}/unlabeled.npz", _sources("otr", "env"))
+        else:
+            cmd = (f"$(PY) -m env relabel --data {d}/unlabeled.npz "
+                   f"--constant {grid.labellers[lab]['value']} --out {target}")
+            prereqs = (f"{d}/unlabeled.npz", _sources("env"))
         keep = f"results/{p}/labels/{ds}"
         out.append(Stage(
             key=f"label-{ds}-{lab}", targets=(target,),
-            prerequisites=(experts, f"{d}/unlabeled.npz", _sources("otr")),
+            prerequisites=prereqs,
             recipe=(cmd, f"mkdir -p {keep}", f"cp {target.removesuffix('.npz')}.json "
                                              f"{keep}/{lab}.json"),
             command=cmd))

@@ -19,8 +19,8 @@ from pipeline.aggregate import group_summary, load_group
 from pipeline.grid import Grid, load_grid
 from pipeline.profiles import load_profile
 
-LABELLING_FIELDS = ("rewards", "expert_wins", "correlation", "n_episodes", "n_experts",
-                    "n_transitions", "max_marginal_error")
+LABELLING_FIELDS = ("rewards", "expert_wins", "correlation", "diagnostics", "n_episodes",
+                    "n_experts", "n_transitions", "max_marginal_error", "constant")
 
 
 def build_summary(profile: str, grid: Grid | None = None,

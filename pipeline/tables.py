@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from pipeline.grid import Grid
-from pipeline.stats import normalised_score
+from pipeline.stats import difference_ci, normalised_score
 
 # The paper's numbers for the groups it reports (Table 2), as printed there.
 PAPER_NUMBERS = {"otr10": "0.81 ± 0.08 (250k steps)", "sac": "0.79 ± 0.08 (100k, cited)",
@@ -44,4 +44,56 @@ def comparison_rows(summary: dict, grid: Grid) -> list[tuple]:
                      f"{f['iqm']:.3f} [{_fmt(f['iqm_ci_low'])}, {_fmt(f['iqm_ci_high'])}]",
                      _score(summary, f["mean"]), f"{s['final_full_length']:.2f}",
                      PAPER_NUMBERS.get(g.name, "–")))
+    return rows
+
+
+DIAGNOSTICS_HEADER = ["labels", "reward range", "Pearson per step", "Spearman per episode",
+                      "R² of return on length", "within-episode spread / true"]
+CONTROLS_HEADER = ["difference", "seeds", "estimate [95 % CI]", "interval", "score"]
+
+
+def _cell(value: float | None, digits: int = 3) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
+def diagnostics_rows(summary: dict) -> list[tuple]:
+    """One row per labelled dataset: what its labels carry beyond survival (env/labels.py).
+    The true reward's own R² of return on length closes the table."""
+    rows, true_r2 = [], None
+    for key, lab in summary["labelling"].items():
+        d = lab.get("diagnostics")
+        if d is None:
+            continue
+        true_r2 = d["true_return_on_length_r2"]
+        rows.append((key, f"[{d['reward_min']:.2f}, {d['reward_max']:.2f}]",
+                     _cell(d["per_step"]["pearson"]),
+                     _cell(d["per_episode_return"]["spearman"]),
+                     _cell(d["return_on_length_r2"]),
+                     _cell(d["within_episode_spread_vs_true"])))
+    if rows:
+        rows.append(("true reward (reference)", "–", "1.000", "1.000", _cell(true_r2), "1.000"))
+    return rows
+
+
+def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]:
+    """`method` minus each control's final normalised return, with a 95 % CI over training
+    seeds (paired t where the two share seeds, Welch otherwise) and its score difference."""
+    groups = summary["groups"]
+    rows = []
+    if method not in groups:
+        return rows
+    a = groups[method]
+    for control in controls:
+        if control not in groups:
+            continue
+        b = groups[control]
+        d, low, high, how = difference_ci(a["final_per_seed"], b["final_per_seed"], a["seeds"],
+                                          b["seeds"])
+        span = None
+        if "zero" in groups and "expert" in groups:
+            span = groups["expert"]["final"]["mean"] - groups["zero"]["final"]["mean"]
+        rows.append((f"{a['label']} − {b['label']}", f"{len(a['seeds'])} vs {len(b['seeds'])}",
+                     f"{d:+.3f} [{_cell(low if math.isfinite(low) else None)}, "
+                     f"{_cell(high if math.isfinite(high) else None)}]", how,
+                     "–" if not span else f"{100 * d / span:+.1f}"))
     return rows

@@ -71,7 +71,10 @@ def test_repository_grid_is_valid_and_names_every_group_once():
     (lambda d: d["labellers"]["otr1"].update(demos=0), "demos >= 1"),
     (lambda d: d["tasks"]["square"].update(trajectory="circle"), "trajectory"),
     (lambda d: d["groups"][0].update(name="a b"), "may hold only"),
-    (lambda d: d["groups"][4].update(name="sac_spline"), "named after its learner"),
+    (lambda d: next(g for g in d["groups"] if g["learner"] == "sac").update(name="sac_x"),
+     "named after its learner"),
+    (lambda d: d["labellers"]["constant"].pop("value"), "numeric value"),
+    (lambda d: d["diagnostics"][0].update(labeller="true"), "writes no labels"),
 ])
 def test_bad_grid_entries_are_named(edit, message):
     data = copy.deepcopy(grid_data())
@@ -159,3 +162,28 @@ def test_recheck_commands_write_only_into_the_scratch_folder():
     assert "data/standard/" not in text.replace("build/recheck/standard/data/", "")
     assert "results/standard/" not in text.replace("build/recheck/standard/results/", "")
     assert "otr label" in text and "env collect" in text and "iql" not in text
+
+
+def test_constant_and_ablation_labellers_have_stages():
+    text = makefile(load_grid(), load_profile("smoke"))
+    assert ("$(PY) -m env relabel --data data/smoke/square-mixed-v1/unlabeled.npz --constant 1.0"
+            " --out data/smoke/square-mixed-v1/labels-constant.npz") in text
+    assert "--out data/smoke/square-mixed-v1/labels-otr10-std.npz --standardize" in text
+    assert "--dataset data/smoke/square-mixed-v1/labels-constant.npz --variant iql" in text
+
+
+def test_control_rows_use_paired_or_welch_intervals():
+    from pipeline.tables import control_rows
+
+    def g(label, finals, seeds):
+        return {"label": label, "final_per_seed": finals, "seeds": seeds,
+                "final": {"mean": float(np.mean(finals))}}
+
+    summary = {"groups": {"otr10": g("OTR", [0.9, 0.92, 0.91], [0, 1, 2]),
+                          "constant": g("const", [0.8, 0.83, 0.8], [0, 1, 2]),
+                          "bc": g("BC", [0.85, 0.86], [0, 1]),
+                          "zero": g("zero", [0.4, 0.4], [0, 1]),
+                          "expert": g("expert", [0.95, 0.95], [0, 1])}}
+    rows = control_rows(summary, "otr10", ["constant", "bc", "missing"])
+    assert [r[3] for r in rows] == ["paired t", "Welch t"]
+    assert rows[0][2].startswith("+0.100 [")
