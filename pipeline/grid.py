@@ -138,9 +138,12 @@ def parse_grid(data: dict) -> Grid:
         kind = _kind(lab, f"labellers.{name}", LABELLER_KINDS)
         if kind == "otr" and not (isinstance(lab.get("demos"), int) and lab["demos"] >= 1):
             raise GridError(f"labellers.{name}: an otr labeller needs demos >= 1")
-        if kind == "otr" and not all(isinstance(o, str) and o.startswith("--")
-                                     for o in lab.get("options", [])):
-            raise GridError(f"labellers.{name}: options must be a list of otr label options")
+        options = lab.get("options", [])
+        if kind == "otr" and not (isinstance(options, list) and all(
+                isinstance(o, str) and o and all(c.isalnum() or c in "-_.=" for c in o)
+                for o in options) and (not options or options[0].startswith("--"))):
+            raise GridError(f"labellers.{name}: options must be a list of otr label options "
+                            "and values (letters, digits, - _ . =)")
         if kind == "constant" and not isinstance(lab.get("value"), int | float):
             raise GridError(f"labellers.{name}: a constant labeller needs a numeric value")
     for name, learner in learners.items():

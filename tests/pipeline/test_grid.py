@@ -74,7 +74,9 @@ def test_repository_grid_is_valid_and_names_every_group_once():
     (lambda d: next(g for g in d["groups"] if g["learner"] == "sac").update(name="sac_x"),
      "named after its learner"),
     (lambda d: d["labellers"]["constant"].pop("value"), "numeric value"),
-    (lambda d: d["diagnostics"][0].update(labeller="true"), "writes no labels"),
+    (lambda d: d.update(diagnostics=[{"dataset": "square-mixed-v1", "labeller": "true"}]),
+     "writes no labels"),
+    (lambda d: d["labellers"]["otr10-std"].update(options=["--x", "a b"]), "options must"),
 ])
 def test_bad_grid_entries_are_named(edit, message):
     data = copy.deepcopy(grid_data())
@@ -168,7 +170,8 @@ def test_constant_and_ablation_labellers_have_stages():
     text = makefile(load_grid(), load_profile("smoke"))
     assert ("$(PY) -m env relabel --data data/smoke/square-mixed-v1/unlabeled.npz --constant 1.0"
             " --out data/smoke/square-mixed-v1/labels-constant.npz") in text
-    assert "--out data/smoke/square-mixed-v1/labels-otr10-std.npz --standardize" in text
+    assert ("--out data/smoke/square-mixed-v1/labels-otr10-std.npz --standardize --epsilon 0.05"
+            " --iterations 500") in text
     assert "--dataset data/smoke/square-mixed-v1/labels-constant.npz --variant iql" in text
 
 
