@@ -27,7 +27,7 @@ def latex_escape(text: str) -> str:
     for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"),
                  ("#", r"\#"), ("±", r"$\pm$"), ("σ", r"$\sigma$"), ("ρ", r"$\rho$"),
                  ("−", "$-$"), ("–", "--"), ("×", r"$\times$"), ("≥", r"$\geq$"),
-                 ("≤", r"$\leq$"), ("≈", r"$\approx$"), ("·", r"$\cdot$")):
+                 ("≤", r"$\leq$"), ("≈", r"$\approx$"), ("·", r"$\cdot$"), ("²", r"$^2$")):
         text = text.replace(a, b)
     if any(ord(c) > 127 for c in text):
         raise ValueError(f"no LaTeX form for the non-ASCII characters of {text!r}")
