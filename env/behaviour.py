@@ -46,6 +46,22 @@ MIXTURE: tuple[tuple[BehaviourSpec, int], ...] = (
     (BehaviourSpec("random", random=True), 15),
 )
 
+# A medium regime: no behaviour within 0.1 of the expert's normalised return (0.95): the
+# near-expert noisy behaviours and the lapses (up to 0.88) are left out.
+MEDIUM: tuple[tuple[BehaviourSpec, int], ...] = (
+    (BehaviourSpec("lagged-6", lag=6), 25),
+    (BehaviourSpec("sluggish-0.08", gain=0.08), 25),
+    (BehaviourSpec("sluggish-0.03", gain=0.03, noise=0.2), 20),
+    (BehaviourSpec("lagged-12", lag=12, noise=0.1), 15),
+    (BehaviourSpec("random", random=True), 15),
+)
+
+# Named, versioned unlabeled mixtures (`env collect --mixture`).
+MIXTURES: dict[str, tuple[tuple[BehaviourSpec, int], ...]] = {
+    "mixed-v1": MIXTURE,
+    "medium-v1": MEDIUM,
+}
+
 
 class BehaviourPolicy:
     """A stateful policy for one episode, drawing its randomness from its own generator."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from env.behaviour import MIXTURES
 from env.seeds import BLOCK
 from env.task import TaskConfig
 from infra.atomic import check_writable
@@ -40,6 +41,8 @@ def build_parser() -> OneLineParser:
     collect.add_argument("--unlabeled", type=episode_count, default=100,
                          help=f"unlabeled trajectories (1-{BLOCK})")
     collect.add_argument("--trajectory", choices=["square", "spline"], default="square")
+    collect.add_argument("--mixture", choices=sorted(MIXTURES), default="mixed-v1",
+                         help="behaviour mixture of the unlabeled trajectories")
 
     subset = sub.add_parser("subset", help="keep the highest-return episodes of a dataset")
     subset.add_argument("--data", required=True, type=Path, help="input .npz")
@@ -91,7 +94,8 @@ def _collect(args: argparse.Namespace) -> int:
     for name in ("experts.npz", "experts.json", "unlabeled.npz", "unlabeled.json"):
         check_writable(args.out / name, "--out")
     task = TaskConfig(trajectory=args.trajectory)
-    paths = collect(args.out, args.seed, args.experts, args.unlabeled, task, progress=print)
+    paths = collect(args.out, args.seed, args.experts, args.unlabeled, task, progress=print,
+                    mixture=args.mixture)
     for name, path in paths.items():
         print(f"{name}: {path}")
     return 0

@@ -10,7 +10,7 @@ from typing import IO
 
 import numpy as np
 
-from env.behaviour import MIXTURE, BehaviourPolicy, BehaviourSpec
+from env.behaviour import MIXTURES, BehaviourPolicy, BehaviourSpec
 from env.dataset import (
     EPISODE_KEYS,
     TRANSITION_KEYS,
@@ -64,11 +64,12 @@ def episode_summary(flat: dict) -> dict:
     }
 
 
-def mixture_plan(n_unlabeled: int) -> list[BehaviourSpec]:
+def mixture_plan(n_unlabeled: int, mixture: str = "mixed-v1") -> list[BehaviourSpec]:
     """Behaviour spec of each unlabeled trajectory; the mixture scaled to `n_unlabeled`."""
-    total = sum(count for _, count in MIXTURE)
+    chosen = MIXTURES[mixture]
+    total = sum(count for _, count in chosen)
     plan: list[BehaviourSpec] = []
-    for spec, count in MIXTURE:
+    for spec, count in chosen:
         plan += [spec] * count
     if n_unlabeled == total:
         return plan
@@ -83,8 +84,12 @@ def collect(
     n_unlabeled: int = 100,
     task: TaskConfig | None = None,
     progress: Callable[[str], None] | None = None,
+    mixture: str = "mixed-v1",
 ) -> dict[str, Path]:
-    """Write experts.npz, unlabeled.npz and their JSON sidecars into `out_dir`."""
+    """Write experts.npz, unlabeled.npz (behaviour mixture `mixture` of env.behaviour.MIXTURES)
+    and their JSON sidecars into `out_dir`."""
+    if mixture not in MIXTURES:
+        raise ValueError(f"unknown mixture {mixture!r}; known: {', '.join(MIXTURES)}")
     task = task or TaskConfig()
     out_dir = Path(out_dir)
     start = time.perf_counter()
@@ -99,7 +104,7 @@ def collect(
         progress(f"{n_experts} expert demonstrations")
 
     u_seeds = unlabeled_seeds(seed, n_unlabeled)
-    plan = mixture_plan(n_unlabeled)
+    plan = mixture_plan(n_unlabeled, mixture)
     episodes = []
     for i, (episode_seed, spec) in enumerate(zip(u_seeds, plan, strict=True)):
         rng = np.random.default_rng([seed, i, 7])
@@ -124,7 +129,8 @@ def collect(
             "kind": "unlabeled",
             "episode_seeds": u_seeds.tolist(),
             "behaviour": [spec.as_dict() for spec in plan],
-            "mixture": [{**spec.as_dict(), "count": c} for spec, c in MIXTURE],
+            "mixture": [{**spec.as_dict(), "count": c} for spec, c in MIXTURES[mixture]],
+            "mixture_name": mixture,
             **episode_summary(unlabeled),
         },
     }

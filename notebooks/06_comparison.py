@@ -22,15 +22,14 @@ rows
 
 # %% [markdown]
 # ## What the OTR labels add over the controls
-# OTR + IQL (10 demos, 1 demo, and the ablation on standardised atoms) minus each control
-# trained exactly like it on the same data: the constant reward (survival only), BC (no
-# reward) and the true reward (the upper reference). 95 % CIs over
+# For every dataset regime, each OTR + IQL group minus each control trained exactly like it
+# on the same data: the constant reward (survival only), BC (no reward) and the true reward
+# (the upper reference). 95 % CIs over
 # training seeds, one dataset seed.
 
 # %%
-from pipeline.tables import CONTROLS_HEADER, control_rows
+from pipeline.tables import CONTROLS_HEADER, regime_control_rows
 
-controls = [row for method in ("otr10", "otr1", "otr10_std")
-            for row in control_rows(summary, method, ["constant", "bc", "true_reward"])]
-save_table(CONTROLS_HEADER, controls, profile, "otr_vs_controls")
+controls = regime_control_rows(summary, load_grid())
+save_table(["dataset", *CONTROLS_HEADER], controls, profile, "otr_vs_controls")
 controls

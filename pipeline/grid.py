@@ -134,6 +134,13 @@ def parse_grid(data: dict) -> Grid:
         _name_ok(name, f"datasets.{name}")
         if _require(ds, "task", f"datasets.{name}") not in tasks:
             raise GridError(f"datasets.{name}: unknown task {ds['task']!r}")
+        _name_ok(str(_require(ds, "mixture", f"datasets.{name}")), f"datasets.{name}")
+        offset = _require(ds, "seed_offset", f"datasets.{name}")
+        if not isinstance(offset, int) or not 0 <= offset <= 900:
+            raise GridError(f"datasets.{name}: seed_offset must be an integer in [0, 900]")
+    offsets = [ds["seed_offset"] for ds in datasets.values()]
+    if len(set(offsets)) != len(offsets):
+        raise GridError("datasets must have distinct seed_offset values (disjoint episode seeds)")
     for name, lab in labellers.items():
         kind = _kind(lab, f"labellers.{name}", LABELLER_KINDS)
         if kind == "otr" and not (isinstance(lab.get("demos"), int) and lab["demos"] >= 1):
@@ -283,9 +290,10 @@ def stages(grid: Grid, profile: dict) -> list[Stage]:
     for ds in grid.used_datasets():
         d = dataset_dir(p, ds)
         trajectory = grid.tasks[grid.datasets[ds]["task"]]["trajectory"]
-        cmd = (f"$(PY) -m env collect --out {d} --seed {profile['data_seed']} "
-               f"--experts {profile['experts']} --unlabeled {profile['unlabeled']} "
-               f"--trajectory {trajectory}")
+        row = grid.datasets[ds]
+        cmd = (f"$(PY) -m env collect --out {d} --seed {profile['data_seed'] + row['seed_offset']}"
+               f" --experts {profile['experts']} --unlabeled {profile['unlabeled']} "
+               f"--trajectory {trajectory} --mixture {row['mixture']}")
         keep = f"results/{p}/datasets/{ds}"
         out.append(Stage(
             key=f"data-{ds}", targets=(f"{d}/experts.npz", f"{d}/unlabeled.npz"),

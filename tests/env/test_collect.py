@@ -117,3 +117,13 @@ def test_best_episodes_subset(small_dataset, tmp_path):
         capture_output=True, text=True,
     )
     assert bad.returncode == 1 and not (tmp_path / "x.npz").exists()
+
+
+def test_the_medium_mixture_leaves_out_the_near_expert_behaviours():
+    from env.behaviour import MIXTURES
+    from env.collect import mixture_plan
+
+    plan = mixture_plan(100, "medium-v1")
+    assert len(plan) == 100 and {s.name for s in plan} == {s.name for s, _ in MIXTURES["medium-v1"]}
+    assert not {"noisy-0.3", "noisy-0.8", "lapses"} & {s.name for s in plan}
+    assert mixture_plan(100) == mixture_plan(100, "mixed-v1")

@@ -26,6 +26,8 @@ from pipeline.tables import comparison_rows
 EXTRA = """
 [datasets.square-tiny-v0]
 task = "square"
+mixture = "mixed-v1"
+seed_offset = 7
 description = "a test-only dataset"
 
 [learners.cqltest]
@@ -190,3 +192,27 @@ def test_control_rows_use_paired_or_welch_intervals():
     rows = control_rows(summary, "otr10", ["constant", "bc", "missing"])
     assert [r[3] for r in rows] == ["paired t", "Welch t"]
     assert rows[0][2].startswith("+0.100 [")
+
+
+def test_regimes_have_disjoint_seeds_and_their_own_controls():
+    from pipeline.tables import regime_control_rows
+
+    grid = load_grid()
+    text = makefile(grid, load_profile("standard"))
+    assert "--seed 0 --experts 10 --unlabeled 100 --trajectory square --mixture mixed-v1" in text
+    assert "--seed 100 --experts 10 --unlabeled 100 --trajectory square --mixture medium-v1" \
+        in text
+    data = copy.deepcopy(grid_data())
+    data["datasets"]["square-medium-v1"]["seed_offset"] = 0
+    with pytest.raises(GridError, match="distinct seed_offset"):
+        parse_grid(data)
+
+    def g(label, mean):
+        return {"label": label, "final_per_seed": [mean, mean + 0.01, mean - 0.01],
+                "seeds": [0, 1, 2], "final": {"mean": mean}}
+
+    summary = {"groups": {"otr10_medium": g("OTR m", 0.8), "constant_medium": g("c m", 0.7),
+                          "bc_medium": g("bc m", 0.6), "otr10": g("OTR", 0.9)}}
+    rows = regime_control_rows(summary, grid)
+    medium = [r for r in rows if r[0] == "square-medium-v1"]
+    assert [r[1] for r in medium] == ["OTR m − c m", "OTR m − bc m"]
