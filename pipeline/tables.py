@@ -57,21 +57,22 @@ def _cell(value: float | None, digits: int = 3) -> str:
 
 
 def diagnostics_rows(summary: dict) -> list[tuple]:
-    """One row per labelled dataset: what its labels carry beyond survival (env/labels.py).
-    The true reward's own R² of return on length closes the table."""
-    rows, true_r2 = [], None
+    """One row per labelled dataset: what its labels carry beyond survival (env/labels.py);
+    each dataset's rows end with its true reward's own row."""
+    rows: list[tuple] = []
+    by_dataset: dict[str, list[tuple[str, dict]]] = {}
     for key, lab in summary["labelling"].items():
-        d = lab.get("diagnostics")
-        if d is None:
-            continue
-        true_r2 = d["true_return_on_length_r2"]
-        rows.append((key, f"[{d['reward_min']:.2f}, {d['reward_max']:.2f}]",
-                     _cell(d["per_step"]["pearson"]),
-                     _cell(d["per_episode_return"]["spearman"]),
-                     _cell(d["return_on_length_r2"]),
-                     _cell(d["within_episode_spread_vs_true"])))
-    if rows:
-        rows.append(("true reward (reference)", "–", "1.000", "1.000", _cell(true_r2), "1.000"))
+        if lab.get("diagnostics") is not None:
+            by_dataset.setdefault(key.split("/", 1)[0], []).append((key, lab["diagnostics"]))
+    for dataset, entries in by_dataset.items():
+        for key, d in entries:
+            rows.append((key, f"[{d['reward_min']:.2f}, {d['reward_max']:.2f}]",
+                         _cell(d["per_step"]["pearson"]),
+                         _cell(d["per_episode_return"]["spearman"]),
+                         _cell(d["return_on_length_r2"]),
+                         _cell(d["within_episode_spread_vs_true"])))
+        true_r2 = entries[0][1]["true_return_on_length_r2"]
+        rows.append((f"{dataset}/true reward", "–", "1.000", "1.000", _cell(true_r2), "1.000"))
     return rows
 
 
