@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from infra.jsonl import read_jsonl
-from pipeline.stats import iqm, summarise
+from pipeline.stats import iqm, normalised_score, summarise
 
 
 @dataclass
@@ -90,6 +90,17 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupR
         missing = [(seeds[i], steps[j]) for i, j in zip(rows, cols, strict=True)]
         raise ValueError(f"{name}: missing evaluations (seed, step) {missing[:5]}")
     return GroupResults(name, seeds, steps, normalized, lengths, full, episodes.pop(), wall)
+
+
+def group_score(groups: dict, value: float, difference: bool = False) -> float | None:
+    """The D4RL-style normalised score (0 = the zero-action group, 100 = the expert group) of
+    a return, or of a difference of returns; None without both reference groups."""
+    if "zero" not in groups or "expert" not in groups:
+        return None
+    zero, expert = groups["zero"]["final"]["mean"], groups["expert"]["final"]["mean"]
+    score = (normalised_score(value, 0.0, expert - zero) if difference
+             else normalised_score(value, zero, expert))
+    return None if np.isnan(score) else float(score)
 
 
 def curve_summary(group: GroupResults) -> dict[str, list[float]]:

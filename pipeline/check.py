@@ -27,6 +27,7 @@ from scipy import stats
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import non_finite_fields, read_json
 from infra.paths import ROOT, results_dir, stored_dir
+from pipeline.stats import t_interval
 
 TOLERANCES = ROOT / "results" / "tolerances.toml"
 MAX_STEPS = 500
@@ -35,12 +36,8 @@ EXACT_FIELDS = ("seeds", "final_step", "episodes_per_evaluation")
 
 def half_width(values: Sequence[float]) -> float:
     """t-based 95 % half-width of the mean of `values` (0 for fewer than two)."""
-    n = len(values)
-    if n < 2:
-        return 0.0
-    mean = sum(values) / n
-    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
-    return float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
+    low, high = t_interval(values)
+    return 0.0 if math.isnan(low) else (high - low) / 2
 
 
 class Comparison:

@@ -19,7 +19,8 @@ from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import ROOT, results_dir
-from pipeline.stats import difference_ci, normalised_score, t_interval
+from pipeline.aggregate import group_score as _score
+from pipeline.stats import difference_ci, t_interval
 
 CLAIMS_FILE = ROOT / "paper" / "claims.toml"
 HOLDS, FAILS, UNSURE = "holds", "does not hold", "inconclusive"
@@ -44,16 +45,6 @@ def _verdict(inside: bool, outside: bool, low: float, high: float) -> str:
 
 def _interval(name: str, group: dict) -> str:
     return f"t over {len(group['seeds'])} training seeds of {name}"
-
-
-def _score(groups: dict, value: float, difference: bool = False) -> float | None:
-    """The normalised score of a return (or of a difference of returns)."""
-    if "zero" not in groups or "expert" not in groups:
-        return None
-    zero = 0.0 if difference else groups["zero"]["final"]["mean"]
-    span = groups["expert"]["final"]["mean"] - groups["zero"]["final"]["mean"]
-    score = normalised_score(value, zero, zero + span)
-    return None if math.isnan(score) else score
 
 
 def rule_survives(claim: dict, groups: dict, _: dict) -> dict:

@@ -39,14 +39,16 @@ def execute(source: Path, profile: str) -> Path:
 
 
 def _strip_volatile(path: Path) -> None:
-    """Drop execution timestamps so re-running gives the same file."""
+    """Drop execution timestamps and number the cells (jupytext gives them random ids) so
+    re-running gives the same file."""
     import nbformat
 
     nb = nbformat.read(path, as_version=4)
     nb.metadata.pop("papermill", None)
-    for cell in nb.cells:
+    for index, cell in enumerate(nb.cells):
         cell.metadata.pop("papermill", None)
         cell.metadata.pop("execution", None)
+        cell.id = f"cell-{index:03d}"
     nbformat.write(nb, path)
 
 

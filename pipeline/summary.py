@@ -77,8 +77,8 @@ def main(argv: Sequence[str] | None) -> int:
         raise InputError(f"no group of profile {args.profile!r} has results")
     out = args.out or results_dir(args.profile) / "summary.json"
     save_json(out, summary)
-    save_json(out.with_name(out.stem.replace("summary", "timing") + out.suffix)
-              if "summary" in out.stem else out.with_name(out.stem + ".timing.json"), timing)
+    save_json(out.with_name(out.name.replace("summary", "timing", 1) if "summary" in out.name
+                            else f"{out.stem}.timing.json"), timing)
     for name, g in summary["groups"].items():
         f = g["final"]
         print(f"{name:12s} final {f['mean']:.3f} ± {f['std']:.3f} "

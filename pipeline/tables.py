@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 
+from pipeline.aggregate import group_score
 from pipeline.grid import Grid
-from pipeline.stats import difference_ci, normalised_score
+from pipeline.stats import difference_ci
 
 # The paper's numbers for the groups it reports (Table 2), as printed there.
 PAPER_NUMBERS = {"otr10": "0.81 ± 0.08 (250k steps)", "sac": "0.79 ± 0.08 (100k, cited)",
@@ -14,18 +15,13 @@ COMPARISON_HEADER = ["method", "seeds", "gradient steps", "env. steps", "mean ±
                      "IQM [95 % CI]", "score", "500-step episodes", "paper"]
 
 
-def _fmt(value: float | None) -> str:
-    return "n/a" if value is None else f"{value:.3f}"
+def _cell(value: float | None, digits: int = 3, missing: str = "–") -> str:
+    return missing if value is None else f"{value:.{digits}f}"
 
 
 def _score(summary: dict, value: float) -> str:
     """D4RL-style normalised score (0 = zero action, 100 = expert)."""
-    groups = summary["groups"]
-    if "zero" not in groups or "expert" not in groups:
-        return "–"
-    score = normalised_score(value, groups["zero"]["final"]["mean"],
-                             groups["expert"]["final"]["mean"])
-    return "–" if math.isnan(score) else f"{score:.1f}"
+    return _cell(group_score(summary["groups"], value), 1)
 
 
 def comparison_rows(summary: dict, grid: Grid) -> list[tuple]:
@@ -41,7 +37,8 @@ def comparison_rows(summary: dict, grid: Grid) -> list[tuple]:
         grad, env = (step, "–") if g.kind == "offline" else (
             ("–", step) if g.kind == "online" else ("–", "–"))
         rows.append((g.label, f["n"], grad, env, f"{f['mean']:.3f} ± {f['std']:.3f}",
-                     f"{f['iqm']:.3f} [{_fmt(f['iqm_ci_low'])}, {_fmt(f['iqm_ci_high'])}]",
+                     f"{f['iqm']:.3f} [{_cell(f['iqm_ci_low'], missing='n/a')}, "
+                     f"{_cell(f['iqm_ci_high'], missing='n/a')}]",
                      _score(summary, f["mean"]), f"{s['final_full_length']:.2f}",
                      PAPER_NUMBERS.get(g.name, "–")))
     return rows
@@ -50,10 +47,6 @@ def comparison_rows(summary: dict, grid: Grid) -> list[tuple]:
 DIAGNOSTICS_HEADER = ["labels", "reward range", "Pearson per step", "Spearman per episode",
                       "R² of return on length", "within-episode spread / true"]
 CONTROLS_HEADER = ["difference", "seeds", "estimate [95 % CI]", "interval", "score"]
-
-
-def _cell(value: float | None, digits: int = 3) -> str:
-    return "–" if value is None else f"{value:.{digits}f}"
 
 
 def diagnostics_rows(summary: dict) -> list[tuple]:
@@ -90,13 +83,11 @@ def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]
         b = groups[control]
         d, low, high, how = difference_ci(a["final_per_seed"], b["final_per_seed"], a["seeds"],
                                           b["seeds"])
-        span = None
-        if "zero" in groups and "expert" in groups:
-            span = groups["expert"]["final"]["mean"] - groups["zero"]["final"]["mean"]
+        score = group_score(groups, d, difference=True)
         rows.append((f"{a['label']} − {b['label']}", f"{len(a['seeds'])} vs {len(b['seeds'])}",
                      f"{d:+.3f} [{_cell(low if math.isfinite(low) else None)}, "
                      f"{_cell(high if math.isfinite(high) else None)}]", how,
-                     "–" if not span else f"{100 * d / span:+.1f}"))
+                     "–" if score is None else f"{score:+.1f}"))
     return rows
 
 
