@@ -168,11 +168,9 @@ HYPERPARAMETERS: dict[str, type[SACConfig] | type[DDPGConfig]] = {
 
 def default_hyperparameters(method: str) -> Hyperparameters:
     """The frozen defaults of `method` ("sac" or "ddpg")."""
-    if method == "sac":
-        return SACConfig()
-    if method == "ddpg":
-        return DDPGConfig()
-    raise ValueError(f"unknown method {method!r}; expected one of {METHODS}")
+    if method not in HYPERPARAMETERS:
+        raise ValueError(f"unknown method {method!r}; expected one of {METHODS}")
+    return HYPERPARAMETERS[method]()
 
 
 @dataclass(frozen=True)

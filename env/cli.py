@@ -116,9 +116,8 @@ def _output_of(args: argparse.Namespace) -> None:
 
 def _relabel(args: argparse.Namespace) -> int:
     from env import dataset
-    from env.collect import npz_writer
     from env.labels import constant_labels, label_diagnostics
-    from infra.fileset import file_sha256, write_set
+    from infra.fileset import file_sha256, npz_writer, write_set
 
     _output_of(args)
     flat = dataset.load(args.data, require=("env_rewards",), unchecked=("rewards",),
@@ -145,8 +144,8 @@ def _subset(args: argparse.Namespace) -> int:
     import numpy as np
 
     from env import dataset
-    from env.collect import best_episodes, episode_summary, npz_writer
-    from infra.fileset import file_sha256, write_set
+    from env.collect import best_episodes, episode_summary
+    from infra.fileset import file_sha256, npz_writer, write_set
 
     _output_of(args)
     flat = dataset.load(args.data, require=("env_rewards",), name="--data")

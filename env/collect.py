@@ -6,7 +6,6 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import IO
 
 import numpy as np
 
@@ -23,7 +22,7 @@ from env.evaluation import SingleEpisode
 from env.expert import ExpertConfig, expert_action
 from env.seeds import expert_seeds, unlabeled_seeds
 from env.task import OBS_NAMES, TaskConfig
-from infra.fileset import write_set
+from infra.fileset import npz_writer, write_set
 
 DATASET_KEYS = (*TRANSITION_KEYS, "env_rewards")  # written for every episode
 
@@ -139,15 +138,6 @@ def collect(
         validate(flat, name, require=DATASET_KEYS)  # what is written follows the schema
     write_set({paths[k]: (npz_writer(arrays[k]), sidecars[k]) for k in paths})
     return paths
-
-
-def npz_writer(arrays: dict[str, np.ndarray]) -> Callable[[IO[bytes]], None]:
-    """A function that writes `arrays` as an .npz archive to a binary handle."""
-
-    def write(handle: IO[bytes]) -> None:
-        np.savez(handle, **arrays)
-
-    return write
 
 
 def best_episodes(flat: dict[str, np.ndarray], count: int) -> dict[str, np.ndarray]:

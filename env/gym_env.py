@@ -77,8 +77,6 @@ class ActiveTrackEnv(gym.Env):
         action = np.asarray(action)
         if action.size != ACT_DIM:
             raise ValueError(f"action must have {ACT_DIM} entries, got shape {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"non-finite action (NaN or inf): {action.tolist()}")
         obs, r, terminated, truncated, state = self.sim.step(action[None])
         self._running = not (terminated[0] or truncated[0])
         return obs[0], float(r[0]), bool(terminated[0]), bool(truncated[0]), self._info(state)

@@ -38,12 +38,12 @@ def label_diagnostics(rewards: np.ndarray, env_rewards: np.ndarray, episode_ids:
     env = np.asarray(env_rewards, dtype=np.float64)
     returns, true_returns = episode_totals(rewards, episode_ids), episode_totals(env, episode_ids)
     lengths = episode_lengths(episode_ids).astype(np.float64)
-    r2 = None
-    if np.ptp(lengths) > 0 and np.ptp(returns) > 0:
-        r2 = float(stats.pearsonr(lengths, returns)[0] ** 2)
-    r2_true = None
-    if np.ptp(lengths) > 0 and np.ptp(true_returns) > 0:
-        r2_true = float(stats.pearsonr(lengths, true_returns)[0] ** 2)
+
+    def r2_on_length(values: np.ndarray) -> float | None:
+        if np.ptp(lengths) == 0 or np.ptp(values) == 0:
+            return None
+        return float(stats.pearsonr(lengths, values)[0] ** 2)
+
     full = [s for s in episode_slices(episode_ids) if s.stop - s.start >= max_steps]
     spread = None
     if full and np.ptp(returns) > 0 and np.ptp(true_returns) > 0:
@@ -54,8 +54,8 @@ def label_diagnostics(rewards: np.ndarray, env_rewards: np.ndarray, episode_ids:
     return {
         "per_step": _correlation(rewards, env),
         "per_episode_return": _correlation(returns, true_returns),
-        "return_on_length_r2": r2,
-        "true_return_on_length_r2": r2_true,
+        "return_on_length_r2": r2_on_length(returns),
+        "true_return_on_length_r2": r2_on_length(true_returns),
         "within_episode_spread_vs_true": spread,
         "full_length_episodes": len(full),
         "reward_min": float(rewards.min()),

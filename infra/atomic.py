@@ -10,8 +10,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
-import numpy as np
-
 
 def temporary_beside(target: str | Path) -> Path:
     """Create an empty hidden temporary file in `target`'s folder (usual permissions)."""
@@ -39,12 +37,6 @@ def atomic_open(path: str | Path, mode: str = "wb") -> Iterator[IO[Any]]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-
-
-def save_npz(path: str | Path, **arrays: np.ndarray) -> None:
-    """Write arrays to an .npz file atomically."""
-    with atomic_open(path, "wb") as handle:
-        np.savez(handle, **arrays)
 
 
 def save_json(path: str | Path, data: Any) -> None:

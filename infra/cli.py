@@ -117,7 +117,6 @@ def check_range(what: str, value: float, low: float | None = None, high: float |
 
 
 positive_int = bounded_int(1)
-non_negative_int = bounded_int(0)
 seed_int = bounded_int(0, 999, "seed")
 
 

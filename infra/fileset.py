@@ -20,12 +20,23 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 from infra.atomic import temporary_beside
 from infra.cli import InputError
 from infra.jsonl import RecordError, read_json
 
 SET_KEY = "file_set"
 Writer = Callable[[IO[bytes]], None]
+
+
+def npz_writer(arrays: dict[str, np.ndarray]) -> Writer:
+    """A function that writes `arrays` as an .npz archive to a binary handle."""
+
+    def write(handle: IO[bytes]) -> None:
+        np.savez(handle, **arrays)
+
+    return write
 
 
 def sidecar_of(path: str | Path) -> Path:

@@ -34,7 +34,6 @@ from infra.jsonl import (
 from infra.timing import Clock
 
 Status = Literal["new", "partial", "done"]
-STATUSES: tuple[Status, ...] = ("new", "partial", "done")
 LOCK_FILE = ".lock"
 AFRESH = "delete the run folder to start afresh"
 T = TypeVar("T")

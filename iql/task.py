@@ -11,6 +11,7 @@ from typing import Any
 
 from env.task import TaskConfig
 from env.trajectories import SplineParams, SquareParams
+from infra.fileset import sidecar_of
 
 _NESTED = {"square": SquareParams, "spline": SplineParams}
 
@@ -49,11 +50,6 @@ def task_to_dict(task: TaskConfig) -> dict:
     return json.loads(json.dumps(dataclasses.asdict(task)))
 
 
-def sidecar_path(dataset: str | os.PathLike) -> Path:
-    """D.npz -> D.json."""
-    return Path(dataset).with_suffix(".json")
-
-
 def _candidates(named: str, beside: Path) -> list[Path]:
     p = Path(named)
     return [p, beside.parent / p, beside.parent / p.name]
@@ -66,7 +62,7 @@ def dataset_task(dataset: str | os.PathLike, hops: int = 3) -> dict | None:
     task; ValueError for a corrupt one."""
     path = Path(dataset)
     for _ in range(hops + 1):
-        side = sidecar_path(path)
+        side = sidecar_of(path)
         if not side.is_file():
             return None
         try:

@@ -26,6 +26,7 @@ from infra.learner import OfflineLearner
 from infra.machine import machine_info
 from infra.paths import repo_relative
 from infra.run import (
+    LOCK_FILE,
     Records,
     Run,
     RunError,
@@ -47,10 +48,8 @@ from iql.task import task_to_dict
 SETTINGS_FILE = "settings.json"
 RECORDS_FILE = "results.jsonl"
 CHECKPOINT_FILE = "checkpoint.npz"
-PROVENANCE_FILE = "provenance.json"
 PATHS_DIR = "paths"
 POLICIES_DIR = "policies"  # actor parameters at the path steps, for recordings
-LOCK_FILE = ".lock"
 PROVENANCE_ONLY = ("dataset_path",)  # settings not compared on resume (a moved data set)
 
 

@@ -33,6 +33,7 @@ from infra.cli import (
     dataclass_from_args,
     entry_point,
 )
+from infra.fileset import sidecar_of
 from otr import io
 from otr.config import MARGINAL_ERROR_FAIL, MARGINAL_ERROR_WARN, OTRConfig
 from otr.labelling import default_chunk_size, default_workers, label_dataset, memory_bound_bytes
@@ -98,12 +99,12 @@ def check_paths(args: argparse.Namespace) -> Path:
     if out.suffix != ".npz":
         raise UsageError(f"--out must end in .npz, got {args.out}")
     inputs = (Path(args.experts).resolve(), Path(args.dataset).resolve())
-    if out in inputs or io.sidecar_path(out) in inputs:
+    if out in inputs or sidecar_of(out) in inputs:
         raise UsageError(f"--out {args.out} would overwrite an input file")
     if not out.parent.is_dir():
         raise InputError(f"output directory {out.parent} does not exist")
     check_writable(out, "--out")
-    check_writable(io.sidecar_path(out), "sidecar")
+    check_writable(sidecar_of(out), "sidecar")
     return out
 
 
@@ -213,7 +214,7 @@ def main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "label":
         sidecar = label(args)
-        print(f"wrote {args.out} and {io.sidecar_path(args.out)} "
+        print(f"wrote {args.out} and {sidecar_of(args.out)} "
               f"({sidecar['n_episodes']} episodes, "
               f"{sidecar['timing_s']['label']:.2f} s labelling)")
     return 0

@@ -6,12 +6,12 @@ from __future__ import annotations
 import os
 from collections.abc import Collection, Mapping
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
 from env import dataset
-from infra.fileset import sidecar_of, write_set
+from infra.fileset import npz_writer, sidecar_of, write_set
 
 
 def load_npz(path: str | os.PathLike, name: str, use_actions: bool = False,
@@ -30,11 +30,6 @@ def dataset_arrays(
     return np.asarray(arrays["observations"]), np.asarray(arrays["episode_ids"]), actions
 
 
-def sidecar_path(out: str | os.PathLike) -> Path:
-    """L.npz -> L.json."""
-    return sidecar_of(out)
-
-
 def write_outputs(
     out: str | os.PathLike, arrays: Mapping[str, np.ndarray], sidecar: Mapping[str, Any]
 ) -> tuple[Path, Path]:
@@ -44,9 +39,5 @@ def write_outputs(
     files are complete, and readers refuse a pair whose hashes disagree.
     """
     out = Path(out)
-
-    def write(handle: IO[bytes]) -> None:
-        np.savez(handle, **arrays)
-
-    write_set({out: (write, sidecar)})
+    write_set({out: (npz_writer(dict(arrays)), sidecar)})
     return out, sidecar_of(out)
