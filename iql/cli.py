@@ -103,7 +103,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     if status == "done":
         print(f"run in {args.out} is already complete", file=sys.stderr)
     summary = train_mod.train(args.variant, hp, run, data, seeds, args.out, backend, task=task,
-                              dataset_path=args.dataset, progress=not args.no_progress)
+                              dataset_path=args.dataset, progress=not args.no_progress,
+                              settings=settings)
     print(f"final mean normalised return over {len(seeds)} seeds at step "
           f"{summary['final_step']}: {summary['mean_final_normalized_return']:.4f}")
     return 0

@@ -211,11 +211,14 @@ def train(
     task: TaskConfig | None = None,
     dataset_path: str | os.PathLike | None = None,
     progress: bool = True,
+    settings: dict | None = None,
 ) -> dict:
     """Train the learner of `variant` (iql.registry) for every seed in one vmapped program,
-    evaluating at `run.eval_steps()` on `task`; see `train_learner`."""
+    evaluating at `run.eval_steps()` on `task`; see `train_learner`. `settings`, when the
+    caller already built them with `run_settings`, saves hashing the dataset again."""
     fit = make_learner(variant, hp, run.steps, run.fast_compile)
-    settings = run_settings(variant, hp, run, seeds, data, dataset_path, task)
+    if settings is None:
+        settings = run_settings(variant, hp, run, seeds, data, dataset_path, task)
     return train_learner(fit, run, data, seeds, out, backend, settings, task=task,
                          method=method_name(variant), variant=variant, progress=progress)
 
