@@ -1,11 +1,15 @@
 """Aggregate evaluation records (the shared JSON-lines schema) into curves and final scores.
 
 A *group* is one method under one setting (e.g. OTR+IQL with 10 demos): every `*.jsonl`
-file under its directory is read, and records are keyed by (seed, step).
+file under its directory is read, and records are keyed by (dataset replicate, seed, step).
+A group trained on several independently generated datasets keeps replicate r's runs in the
+subfolder `d<r>/` of its directory (pipeline.grid); any other folder (e.g. a seed chunk)
+belongs to replicate 0, or to the `d<r>/` folder above it.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,16 +21,26 @@ from pipeline.stats import iqm, normalised_score, summarise
 
 @dataclass
 class GroupResults:
-    """Evaluation results of one group: arrays over [seed, evaluation step]."""
+    """Evaluation results of one group: arrays over [run, evaluation step], one run per
+    (dataset replicate, training seed), ordered by replicate then seed."""
 
     name: str
-    seeds: list[int]
+    seeds: list[int]  # training seed of each run
     steps: list[int]
-    normalized: np.ndarray  # [seeds, steps] mean normalised return over the episodes
-    lengths: np.ndarray  # [seeds, steps] mean episode length
-    full_length: np.ndarray  # [seeds, steps] fraction of episodes that ran to the limit
+    normalized: np.ndarray  # [runs, steps] mean normalised return over the episodes
+    lengths: np.ndarray  # [runs, steps] mean episode length
+    full_length: np.ndarray  # [runs, steps] fraction of episodes that ran to the limit
     episodes: int
-    wall_s: dict[int, float]
+    wall_s: dict[tuple[int, int], float]  # (replicate, seed) -> wall seconds
+    replicates: list[int] | None = None  # dataset replicate of each run (None: all 0)
+
+    @property
+    def runs(self) -> list[tuple[int, int]]:
+        return list(zip(self.replicate_list, self.seeds, strict=True))
+
+    @property
+    def replicate_list(self) -> list[int]:
+        return self.replicates if self.replicates is not None else [0] * len(self.seeds)
 
     @property
     def final(self) -> np.ndarray:
@@ -35,6 +49,16 @@ class GroupResults:
 
 
 RECORD_FIELDS = ("seed", "step", "normalized_returns", "lengths")
+REPLICATE_FOLDER = re.compile(r"d(\d+)")
+
+
+def replicate_of(path: Path, directory: Path) -> int:
+    """The dataset replicate of a record file: the `d<r>` folder it lies in, else 0."""
+    for part in path.relative_to(directory).parts[:-1]:
+        match = REPLICATE_FOLDER.fullmatch(part)
+        if match:
+            return int(match.group(1))
+    return 0
 
 
 def _check_record(r: dict, where: str) -> None:
@@ -54,42 +78,61 @@ def _check_record(r: dict, where: str) -> None:
 def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupResults:
     """Read every record under `directory`. A missing (seed, step) cell, a record read twice
     (in one file or two) or a malformed record is a ValueError naming the files."""
-    files = sorted(Path(directory).rglob("*.jsonl"))
-    records: list[dict] = []
-    origin: dict[tuple[int, int], str] = {}
+    directory = Path(directory)
+    files = sorted(directory.rglob("*.jsonl"))
+    records: list[tuple[int, dict]] = []
+    origin: dict[tuple[int, int, int], str] = {}
     for path in files:
+        replicate = replicate_of(path, directory)
         for number, r in enumerate(read_jsonl(path), 1):
             where = f"{path}:{number}"
             _check_record(r, where)
-            key = (int(r["seed"]), int(r["step"]))
+            key = (replicate, int(r["seed"]), int(r["step"]))
             if key in origin:
-                raise ValueError(f"{name}: seed {key[0]} step {key[1]} recorded twice "
-                                 f"({origin[key]} and {where}); remove the stale file")
+                raise ValueError(f"{name}: dataset replicate {key[0]} seed {key[1]} step "
+                                 f"{key[2]} recorded twice ({origin[key]} and {where}); remove "
+                                 "the stale file")
             origin[key] = where
-            records.append(r)
+            records.append((replicate, r))
     if not records:
         raise FileNotFoundError(f"no evaluation records under {directory}")
-    seeds = sorted({r["seed"] for r in records})
-    steps = sorted({r["step"] for r in records})
-    shape = (len(seeds), len(steps))
+    runs = sorted({(rep, int(r["seed"])) for rep, r in records})
+    steps = sorted({r["step"] for _, r in records})
+    shape = (len(runs), len(steps))
     normalized, lengths, full = (np.full(shape, np.nan) for _ in range(3))
-    wall: dict[int, float] = {}
-    episodes = {len(r["lengths"]) for r in records}
+    wall: dict[tuple[int, int], float] = {}
+    episodes = {len(r["lengths"]) for _, r in records}
     if len(episodes) != 1:
         raise ValueError(f"{name}: evaluations use different episode counts {sorted(episodes)}")
-    for r in records:
-        i, j = seeds.index(r["seed"]), steps.index(r["step"])
+    for rep, r in records:
+        run = (rep, int(r["seed"]))
+        i, j = runs.index(run), steps.index(r["step"])
         normalized[i, j] = np.mean(r["normalized_returns"])
         lengths[i, j] = np.mean(r["lengths"])
         full[i, j] = np.mean(np.asarray(r["lengths"]) >= max_steps)
         for key in ("wall_s", "wall_time_s", "wall_seconds"):
             if key in r:
-                wall[r["seed"]] = max(wall.get(r["seed"], 0.0), float(r[key]))
+                wall[run] = max(wall.get(run, 0.0), float(r[key]))
     if np.isnan(normalized).any():
         rows, cols = np.nonzero(np.isnan(normalized))
-        missing = [(seeds[i], steps[j]) for i, j in zip(rows, cols, strict=True)]
-        raise ValueError(f"{name}: missing evaluations (seed, step) {missing[:5]}")
-    return GroupResults(name, seeds, steps, normalized, lengths, full, episodes.pop(), wall)
+        missing = [(*runs[i], steps[j]) for i, j in zip(rows, cols, strict=True)]
+        raise ValueError(f"{name}: missing evaluations (replicate, seed, step) {missing[:5]}")
+    replicates = [rep for rep, _ in runs]
+    return GroupResults(name, [seed for _, seed in runs], steps, normalized, lengths, full,
+                        episodes.pop(), wall, replicates if any(replicates) else None)
+
+
+def final_units(group: dict) -> tuple[np.ndarray, list[int], str]:
+    """The independent units of a group summary's final score: each dataset replicate's mean
+    over its training seeds when the group has several replicates (so an interval carries
+    dataset variance), else each training seed's final score. Returns (values, unit ids, what
+    the units are)."""
+    if "replicates" in group:
+        reps = sorted(set(group["replicates"]))
+        return (np.asarray(group["final_per_dataset"], dtype=np.float64), reps,
+                "dataset seeds")
+    return (np.asarray(group["final_per_seed"], dtype=np.float64), list(group["seeds"]),
+            "training seeds")
 
 
 def group_score(groups: dict, value: float, difference: bool = False) -> float | None:
@@ -119,8 +162,16 @@ def curve_summary(group: GroupResults) -> dict[str, list[float]]:
 
 
 def group_summary(group: GroupResults) -> dict:
-    """Final-score statistics, the learning curve and provenance of one group."""
+    """Final-score statistics, the learning curve and provenance of one group. A group with
+    several dataset replicates also lists each run's replicate and each replicate's mean."""
+    extra = {}
+    if group.replicates is not None:
+        reps = np.asarray(group.replicates)
+        extra = {"replicates": group.replicates,
+                 "final_per_dataset": [float(group.final[reps == r].mean())
+                                       for r in sorted(set(group.replicates))]}
     return {
+        **extra,
         "seeds": group.seeds,
         "episodes_per_evaluation": group.episodes,
         "final_step": group.steps[-1],

@@ -38,7 +38,8 @@ def build_summary(profile: str, grid: Grid | None = None,
         groups[g.name] = {"label": g.label, "dir": g.run_dir, "kind": g.kind,
                           "learner": g.learner, "dataset": g.dataset, "labeller": g.labeller,
                           "task": g.task, **group_summary(loaded)}
-        timing[g.name] = {str(seed): wall for seed, wall in sorted(loaded.wall_s.items())}
+        timing[g.name] = {(f"d{rep}/{seed}" if loaded.replicates else str(seed)): wall
+                          for (rep, seed), wall in sorted(loaded.wall_s.items())}
     labelling = {}
     for dataset, labeller in grid.labelled_datasets():
         path = res / "labels" / dataset / f"{labeller}.json"
