@@ -104,7 +104,7 @@ $(info profile $(P): $(call prof,description))
 $(info expected duration on 2 CPU cores: about $(call prof,expected_minutes) minutes)
 endif
 
-reproduce: $(R)/claims.md $(NOTEBOOK_OUTPUTS)
+reproduce: $(R)/claims.md $(NOTEBOOK_OUTPUTS) $(GRID_EXPORTS)
 	@echo
 	@echo "figures: $(R)/figures/   tables: $(R)/tables/   notebooks: $(R)/notebooks/"
 	@cat $(R)/claims.md

@@ -3,6 +3,7 @@
 train sac|ddpg --seeds 0-9 --steps 100000 --eval-every 10000 --out DIR [--workers 2]
     [--<hyper-parameter> VALUE ...]   (every field of SACConfig / DDPGConfig)
 reference zero random expert --seeds 0-9 --out DIR
+replay sac|ddpg --seed 0 --steps 5000 --experts 10 --out DIR   (a replay dataset)
 speed sac ddpg --steps 3000 [--out FILE.json]
 """
 
@@ -17,6 +18,8 @@ import numpy as np
 from baselines.config import HYPERPARAMETERS, METHODS, RunConfig
 from baselines.reference import REFERENCE_POLICIES
 from baselines.run_state import check_runs
+from env.seeds import BLOCK
+from infra.atomic import check_writable
 from infra.cli import (
     InputError,
     OneLineParser,
@@ -26,7 +29,7 @@ from infra.cli import (
     entry_point,
     fail,
 )
-from infra.seeds import parse_seed_list
+from infra.seeds import MAX_SEED, parse_seed_list
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -64,6 +67,18 @@ def build_parser() -> OneLineParser:
     reference.add_argument("policies", nargs="+", choices=REFERENCE_POLICIES)
     _add_task_args(reference, exclude=("steps", "eval_every", "torch_threads"))
     reference.add_argument("--out", type=Path, required=True, help="output directory")
+
+    replay = sub.add_parser("replay", help="write a replay dataset: expert demonstrations and "
+                            "every episode an online learner completed while it trained")
+    replay.add_argument("method", choices=METHODS)
+    replay.add_argument("--seed", type=bounded_int(0, MAX_SEED, "--seed"), required=True,
+                        help=f"dataset seed (also the learner's seed; 0-{MAX_SEED})")
+    replay.add_argument("--steps", type=bounded_int(1, 10**7, "--steps"), required=True,
+                        help="env steps the learner trains for")
+    replay.add_argument("--experts", type=bounded_int(1, BLOCK, "--experts"), default=10,
+                        help=f"expert demonstrations (1-{BLOCK})")
+    replay.add_argument("--trajectory", choices=("square", "spline"), default="square")
+    replay.add_argument("--out", type=Path, required=True, help="output directory")
 
     speed = sub.add_parser("speed", help="measure training env steps per second")
     speed.add_argument("methods", nargs="*", choices=METHODS, help="default: sac ddpg")
@@ -136,6 +151,23 @@ def _reference(args: argparse.Namespace) -> int:
     return 0
 
 
+def _replay(args: argparse.Namespace) -> int:
+    _check_out_dir(args.out)
+    for name in ("experts.npz", "experts.json", "unlabeled.npz", "unlabeled.json"):
+        check_writable(args.out / name, "--out")
+    from baselines.replay import write_replay_dataset
+    from env.task import TaskConfig
+
+    try:
+        paths = write_replay_dataset(args.out, args.method, args.seed, args.steps,
+                                     args.experts, TaskConfig(trajectory=args.trajectory))
+    except ValueError as error:
+        raise InputError(str(error)) from None
+    for name, path in paths.items():
+        print(f"{name}: {path}")
+    return 0
+
+
 def _speed(args: argparse.Namespace) -> int:
     if args.out is not None and args.out.is_dir():
         fail(f"--out {args.out} is a directory; give a .json file")
@@ -161,5 +193,5 @@ def _speed(args: argparse.Namespace) -> int:
 @entry_point
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    handlers = {"train": _train, "reference": _reference, "speed": _speed}
+    handlers = {"train": _train, "reference": _reference, "replay": _replay, "speed": _speed}
     return handlers[args.command](args)

@@ -24,6 +24,7 @@ import numpy as np
 import torch
 from stable_baselines3 import DDPG, SAC
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.vec_env import VecEnv
 
 from baselines import checkpoint
 from baselines.config import Hyperparameters, RunConfig, default_hyperparameters
@@ -52,15 +53,17 @@ def report(line: str) -> None:
     print(line, flush=True)
 
 
-def build_model(method: str, hp: Hyperparameters, run: RunConfig, seed: int) -> OffPolicyAlgorithm:
-    """A fresh SB3 model on its own training env, seeded with the run seed, on the CPU.
+def build_model(method: str, hp: Hyperparameters, run: RunConfig, seed: int,
+                env: VecEnv | None = None) -> OffPolicyAlgorithm:
+    """A fresh SB3 model on its own training env (or `env`), seeded with the run seed, on the
+    CPU.
 
     Also limits torch to `run.torch_threads` threads (process-wide).
     """
     torch.set_num_threads(run.torch_threads)
     return ALGORITHMS[method](
         "MlpPolicy",
-        make_vec_env(run.task()),
+        env if env is not None else make_vec_env(run.task()),
         seed=seed,
         device="cpu",
         verbose=0,

@@ -56,10 +56,21 @@ MEDIUM: tuple[tuple[BehaviourSpec, int], ...] = (
     (BehaviourSpec("random", random=True), 15),
 )
 
-# Named, versioned unlabeled mixtures (`env collect --mixture`).
+# A low regime: mostly random actions, frequent long lapses and heavy noise; what little
+# tracking there is comes from the expert between lapses.
+LOW: tuple[tuple[BehaviourSpec, int], ...] = (
+    (BehaviourSpec("random", random=True), 40),
+    (BehaviourSpec("lapses-heavy", lapse=0.05, lapse_steps=40, noise=0.3), 25),
+    (BehaviourSpec("noisy-3.0", noise=3.0), 20),
+    (BehaviourSpec("sluggish-0.01", gain=0.01, noise=0.3), 15),
+)
+
+# Named, versioned unlabeled mixtures (`env collect --mixture`). A mixture's name changes
+# (v2, ...) whenever its specs or counts change, so a dataset name always means one recipe.
 MIXTURES: dict[str, tuple[tuple[BehaviourSpec, int], ...]] = {
     "mixed-v1": MIXTURE,
     "medium-v1": MEDIUM,
+    "low-v1": LOW,
 }
 
 

@@ -76,6 +76,46 @@ def mixture_plan(n_unlabeled: int, mixture: str = "mixed-v1") -> list[BehaviourS
     return [plan[i] for i in picks]
 
 
+def expert_demonstrations(seed: int, n_experts: int, task: TaskConfig) -> dict:
+    """The scripted expert's demonstrations of dataset `seed` as flat arrays."""
+    config = ExpertConfig()
+
+    def expert(obs: np.ndarray) -> np.ndarray:
+        return expert_action(obs, task, config)[0]
+
+    e_seeds = expert_seeds(seed, n_experts)
+    return stack_episodes([run_episode(expert, int(s), task) for s in e_seeds], e_seeds)
+
+
+def write_dataset(out_dir: str | Path, seed: int, task: TaskConfig, experts: dict,
+                  unlabeled: dict, unlabeled_info: dict, started: float) -> dict[str, Path]:
+    """Check both parts against the schema and write experts.npz, unlabeled.npz and their
+    JSON sidecars as one file set. `unlabeled_info` adds to the unlabeled sidecar (how its
+    trajectories were made)."""
+    out_dir = Path(out_dir)
+    common = {
+        "seed": seed,
+        "task": asdict(task),
+        "observation_names": list(OBS_NAMES),
+        "expert": asdict(ExpertConfig()),
+        "generation_seconds": round(time.perf_counter() - started, 2),
+    }
+    paths = {"experts": out_dir / "experts.npz", "unlabeled": out_dir / "unlabeled.npz"}
+    sidecars = {
+        "experts": {**common, "kind": "expert",
+                    "episode_seeds": experts["episode_seeds"].tolist(),
+                    **episode_summary(experts)},
+        "unlabeled": {**common, "kind": "unlabeled",
+                      "episode_seeds": unlabeled["episode_seeds"].tolist(),
+                      **unlabeled_info, **episode_summary(unlabeled)},
+    }
+    arrays = {"experts": experts, "unlabeled": unlabeled}
+    for name, flat in arrays.items():
+        validate(flat, name, require=DATASET_KEYS)  # what is written follows the schema
+    write_set({paths[k]: (npz_writer(arrays[k]), sidecars[k]) for k in paths})
+    return paths
+
+
 def collect(
     out_dir: str | Path,
     seed: int = 0,
@@ -90,15 +130,8 @@ def collect(
     if mixture not in MIXTURES:
         raise ValueError(f"unknown mixture {mixture!r}; known: {', '.join(MIXTURES)}")
     task = task or TaskConfig()
-    out_dir = Path(out_dir)
     start = time.perf_counter()
-    expert_config = ExpertConfig()
-
-    def expert(obs: np.ndarray) -> np.ndarray:
-        return expert_action(obs, task, expert_config)[0]
-
-    e_seeds = expert_seeds(seed, n_experts)
-    experts = stack_episodes([run_episode(expert, int(s), task) for s in e_seeds], e_seeds)
+    experts = expert_demonstrations(seed, n_experts, task)
     if progress:
         progress(f"{n_experts} expert demonstrations")
 
@@ -111,33 +144,12 @@ def collect(
     unlabeled = stack_episodes(episodes, u_seeds)
     if progress:
         progress(f"{n_unlabeled} unlabeled trajectories")
-
-    common = {
-        "seed": seed,
-        "task": asdict(task),
-        "observation_names": list(OBS_NAMES),
-        "expert": asdict(expert_config),
-        "generation_seconds": round(time.perf_counter() - start, 2),
+    info = {
+        "behaviour": [spec.as_dict() for spec in plan],
+        "mixture": [{**spec.as_dict(), "count": c} for spec, c in MIXTURES[mixture]],
+        "mixture_name": mixture,
     }
-    paths = {"experts": out_dir / "experts.npz", "unlabeled": out_dir / "unlabeled.npz"}
-    sidecars = {
-        "experts": {**common, "kind": "expert", "episode_seeds": e_seeds.tolist(),
-                    **episode_summary(experts)},
-        "unlabeled": {
-            **common,
-            "kind": "unlabeled",
-            "episode_seeds": u_seeds.tolist(),
-            "behaviour": [spec.as_dict() for spec in plan],
-            "mixture": [{**spec.as_dict(), "count": c} for spec, c in MIXTURES[mixture]],
-            "mixture_name": mixture,
-            **episode_summary(unlabeled),
-        },
-    }
-    arrays = {"experts": experts, "unlabeled": unlabeled}
-    for name, flat in arrays.items():
-        validate(flat, name, require=DATASET_KEYS)  # what is written follows the schema
-    write_set({paths[k]: (npz_writer(arrays[k]), sidecars[k]) for k in paths})
-    return paths
+    return write_dataset(out_dir, seed, task, experts, unlabeled, info, start)
 
 
 def best_episodes(flat: dict[str, np.ndarray], count: int) -> dict[str, np.ndarray]:

@@ -27,12 +27,16 @@ class ActiveTrackEnv(gym.Env):
         trajectory: str = "square",
         render_mode: str | None = None,
         image_size: int = 256,
-        task: TaskConfig | None = None,
+        task: TaskConfig | dict | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unsupported render_mode {render_mode!r}")
         if task is None:
             task = TaskConfig(trajectory=trajectory)  # type: ignore[arg-type]
+        elif isinstance(task, dict):  # as JSON holds it (a Minari dataset's env spec)
+            from env.task_io import task_from_dict
+
+            task = task_from_dict(task)
         self.task = task
         self.render_mode = render_mode
         self.image_size = image_size

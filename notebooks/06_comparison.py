@@ -24,8 +24,9 @@ rows
 # ## What the OTR labels add over the controls
 # For every dataset regime, each OTR + IQL group minus each control trained exactly like it
 # on the same data: the constant reward (survival only), BC (no reward) and the true reward
-# (the upper reference). 95 % CIs over
-# training seeds, one dataset seed.
+# (the upper reference). 95 % CIs over the units in the second column: training seeds for
+# the groups trained on one dataset, dataset seeds for the regime groups (paired by dataset).
+# Pairs on different units are not compared.
 
 # %%
 from pipeline.tables import CONTROLS_HEADER, regime_control_rows

@@ -34,6 +34,7 @@ from infra.cli import (
     entry_point,
 )
 from infra.fileset import sidecar_of
+from infra.jsonl import read_json
 from otr import io
 from otr.config import MARGINAL_ERROR_FAIL, MARGINAL_ERROR_WARN, OTRConfig
 from otr.labelling import default_chunk_size, default_workers, label_dataset, memory_bound_bytes
@@ -71,7 +72,38 @@ def build_parser() -> argparse.ArgumentParser:
     for name in PRESET_FIELDS:
         p.add_argument("--" + name.replace("_", "-"), dest=name, **_preset_option(name))
     add_dataclass_options(p, OTRConfig, exclude=PRESET_FIELDS)
+    p.add_argument("--features", type=_feature_list, default=None,
+                   help="comma-separated observation names the atoms keep (names from the "
+                        "datasets' JSON sidecars; default: every entry)")
     return parser
+
+
+def _feature_list(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(","))
+    if not all(names) or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"expected distinct comma-separated names, got {text!r}")
+    return names
+
+
+def feature_columns(features: Sequence[str], *datasets: str) -> list[int]:
+    """Columns of `features` in the observations of every dataset, from the
+    `observation_names` of their sidecars; InputError if a sidecar lacks them or they differ."""
+    names = None
+    for path in datasets:
+        sidecar = sidecar_of(Path(path))
+        if not sidecar.is_file():
+            raise InputError(f"--features needs observation names: {sidecar} does not exist")
+        found = read_json(sidecar).get("observation_names")
+        if not isinstance(found, list):
+            raise InputError(f"--features needs observation names: {sidecar} has none")
+        if names is not None and found != names:
+            raise InputError(f"observation names differ between {datasets[0]} and {path}")
+        names = found
+    unknown = [f for f in features if f not in names]  # type: ignore[operator]
+    if unknown:
+        raise InputError(f"--features: unknown observation names {unknown}; known: "
+                         f"{', '.join(names)}")  # type: ignore[arg-type]
+    return [names.index(f) for f in features]  # type: ignore[union-attr]
 
 
 def config_from_args(args: argparse.Namespace) -> OTRConfig:
@@ -135,6 +167,10 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
     if e_obs.shape[1] != d_obs.shape[1]:
         raise InputError(f"observation dimension differs: experts have {e_obs.shape[1]}, "
                          f"dataset has {d_obs.shape[1]}")
+    columns = None
+    if args.features is not None:
+        columns = feature_columns(args.features, args.experts, args.dataset)
+        e_obs, d_obs = e_obs[:, columns], d_obs[:, columns]
     if config.use_actions and e_act.shape[1] != d_act.shape[1]:
         raise InputError(f"action dimension differs: experts have {e_act.shape[1]}, "
                          f"dataset has {d_act.shape[1]}")
@@ -192,6 +228,8 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
         "replaced_keys": sorted(k for k in ADDED_KEYS if k in dataset),
         "timing_s": {"load": t1 - t0, "label": t2 - t1},
     }
+    if args.features is not None:
+        sidecar["features"] = list(args.features)
     sidecar["correlation"] = None
     if "env_rewards" in dataset:  # finite and one per transition (env.dataset)
         env = np.asarray(dataset["env_rewards"], np.float64)

@@ -164,19 +164,18 @@ def curve_summary(group: GroupResults) -> dict[str, list[float]]:
 def group_summary(group: GroupResults) -> dict:
     """Final-score statistics, the learning curve and provenance of one group. A group with
     several dataset replicates also lists each run's replicate and each replicate's mean."""
-    extra = {}
-    if group.replicates is not None:
+    extra, final = {}, group.final
+    if group.replicates is not None:  # the final score's units are the datasets
         reps = np.asarray(group.replicates)
-        extra = {"replicates": group.replicates,
-                 "final_per_dataset": [float(group.final[reps == r].mean())
-                                       for r in sorted(set(group.replicates))]}
+        final = np.array([group.final[reps == r].mean() for r in sorted(set(group.replicates))])
+        extra = {"replicates": group.replicates, "final_per_dataset": final.tolist()}
     return {
         **extra,
         "seeds": group.seeds,
         "episodes_per_evaluation": group.episodes,
         "final_step": group.steps[-1],
         "final_per_seed": group.final.tolist(),
-        "final": summarise(group.final),
+        "final": summarise(final),  # over dataset replicates where there are several
         "final_full_length": float(group.full_length[:, -1].mean()),
         "final_full_length_per_seed": group.full_length[:, -1].tolist(),
         "curve_per_seed": group.normalized.tolist(),

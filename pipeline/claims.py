@@ -19,6 +19,7 @@ from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import ROOT, results_dir
+from pipeline.aggregate import final_units
 from pipeline.aggregate import group_score as _score
 from pipeline.stats import difference_ci, t_interval
 
@@ -29,12 +30,17 @@ DEFAULTS = {"plateau_window": 0.2, "plateau_gain": 0.02}
 
 
 def _finals(group: dict) -> np.ndarray:
-    return np.asarray(group["final_per_seed"], dtype=np.float64)
+    return final_units(group)[0]
 
 
 def _diff(groups: dict, a: str, b: str) -> tuple[float, float, float, str]:
-    return difference_ci(_finals(groups[a]), _finals(groups[b]), groups[a]["seeds"],
-                         groups[b]["seeds"])
+    """a − b over the groups' independent units (dataset seeds for replicated groups);
+    ValueError if one group's units are datasets and the other's training seeds."""
+    (xa, ia, over_a), (xb, ib, over_b) = final_units(groups[a]), final_units(groups[b])
+    if over_a != over_b:
+        raise ValueError(f"{a} ({over_a}) and {b} ({over_b}) are not on one scale")
+    d, low, high, method = difference_ci(xa, xb, ia, ib)
+    return d, low, high, f"{method} over {over_a}"
 
 
 def _verdict(inside: bool, outside: bool, low: float, high: float) -> str:
@@ -44,7 +50,8 @@ def _verdict(inside: bool, outside: bool, low: float, high: float) -> str:
 
 
 def _interval(name: str, group: dict) -> str:
-    return f"t over {len(group['seeds'])} training seeds of {name}"
+    _, ids, over = final_units(group)
+    return f"t over {len(ids)} {over} of {name}"
 
 
 def rule_survives(claim: dict, groups: dict, _: dict) -> dict:
@@ -106,7 +113,7 @@ def rule_greater(claim: dict, groups: dict, settings: dict) -> dict:
         if not flat:
             verdict = UNSURE
     return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict,
-            "note": "; ".join(notes), "interval": f"{method} over training seeds",
+            "note": "; ".join(notes), "interval": method,
             "score": _score(groups, d, difference=True)}
 
 
@@ -124,8 +131,7 @@ def rule_marginal(claim: dict, groups: dict, _: dict) -> dict:
         outside = high < -m or low > m or high < 0
         verdict = _verdict(inside, outside, low, high)
     return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict, "note": note,
-            "interval": f"{method} over training seeds",
-            "score": _score(groups, d, difference=True)}
+            "interval": method, "score": _score(groups, d, difference=True)}
 
 
 def first_reach(group: dict, level: float) -> np.ndarray:
@@ -187,7 +193,11 @@ def judge(claim: dict, groups: dict, settings: dict | None = None) -> dict:
         return {**claim, "ours": None, "ci_low": None, "ci_high": None, "verdict": UNSURE,
                 "note": f"no results for {missing}", "interval": None, "score": None}
     rule, _ = RULES[claim["kind"]]
-    result = rule(claim, groups, settings)
+    try:
+        result = rule(claim, groups, settings)
+    except ValueError as error:  # groups on different scales (one dataset vs several)
+        return {**claim, "ours": None, "ci_low": None, "ci_high": None, "verdict": UNSURE,
+                "note": str(error), "interval": None, "score": None}
     for key in ("ci_low", "ci_high"):
         if result[key] is not None and math.isnan(result[key]):
             result[key] = None
@@ -202,9 +212,10 @@ def claims_markdown(results: list[dict], profile: str) -> str:
     lines = [
         f"# Claims of the paper vs this reproduction (profile `{profile}`)",
         "",
-        "Ours: the rule's estimate with a 95 % interval over training seeds (t-based; paired",
-        "by seed where two groups share seeds, Welch otherwise; every group trains on one",
-        "dataset seed, so no interval carries dataset variance). Score: the D4RL-style",
+        "Ours: the rule's estimate with a 95 % interval (t-based; paired where two groups share",
+        "their units, Welch otherwise). The units are training seeds for groups trained on one",
+        "dataset (no dataset variance in the interval) and dataset seeds for the regime groups,",
+        "each trained on independently generated datasets. Score: the D4RL-style",
         "normalised score of a return or a difference of returns (0 = zero action, 100 =",
         "expert, on our task and reward). Verdicts are computed by `pipeline/claims.py` from",
         "`summary.json` with the rules in `paper/claims.toml`.",
@@ -238,7 +249,30 @@ def load_claims(path: Path = CLAIMS_FILE) -> tuple[list[dict], dict]:
         if missing:
             raise InputError(f"{path}: claim {c.get('id', '?')!r} lacks {missing}")
     settings = {k: data.get(k, v) for k, v in DEFAULTS.items()}
-    return claims, settings
+    return [one for c in claims for one in expand_regimes(c)], settings
+
+
+def expand_regimes(claim: dict) -> list[dict]:
+    """A claim with `regimes = [...]` stands for one claim per regime: `{regime}` in its
+    string fields (and lists of strings) is replaced, and its id gets `_<regime>`."""
+    regimes = claim.get("regimes")
+    if regimes is None:
+        return [claim]
+
+    def fill(value: object, regime: str) -> object:
+        if isinstance(value, str):
+            return value.replace("{regime}", regime)
+        if isinstance(value, list):
+            return [fill(v, regime) for v in value]
+        return value
+
+    out = []
+    for regime in regimes:
+        one = {k: fill(v, regime) for k, v in claim.items() if k != "regimes"}
+        one["id"] = f"{claim['id']}_{regime}"
+        one["regime"] = regime
+        out.append(one)
+    return out
 
 
 @entry_point

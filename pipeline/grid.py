@@ -26,6 +26,8 @@ LEARNER_KINDS = ("offline", "online", "reference")
 LABELLER_KINDS = ("otr", "constant", "env", "none")
 LABEL_STAGE_KINDS = ("otr", "constant")  # labellers that write labels-<name>.npz
 TRAJECTORIES = ("square", "spline")
+DATASET_SOURCES = ("mixture", "replay")  # env collect --mixture | baselines replay <learner>
+MAX_REPLICATES = 50  # replicate r of a dataset is collected with data_seed + seed_offset + r
 
 
 class GridError(ValueError):
@@ -40,6 +42,7 @@ class Budget:
     seeds: str
     steps: int | None = None
     eval_every: int | None = None
+    datasets: int = 1  # independently generated dataset replicates (offline groups)
 
     @property
     def seed_list(self) -> list[int]:
@@ -95,6 +98,28 @@ class Grid:
     def used_datasets(self) -> list[str]:
         return list(dict.fromkeys(d for d, _ in self.labelled_datasets()))
 
+    def replicates(self, profile: dict) -> dict[tuple[str, str], int]:
+        """Dataset replicates each (dataset, labeller) pair needs in `profile`: the most any
+        offline group using it asks for (1 for pairs labelled for diagnostics only)."""
+        counts = dict.fromkeys(self.labelled_datasets(), 1)
+        for g in self.groups:
+            if g.kind == "offline":
+                pair = (g.dataset, g.labeller)
+                counts[pair] = max(counts[pair], budget(profile, g.budget).datasets)  # type: ignore[index]
+        return counts
+
+    def dataset_replicates(self, profile: dict) -> dict[str, int]:
+        """Replicates of each used dataset in `profile`."""
+        out: dict[str, int] = {}
+        for (dataset, _), n in self.replicates(profile).items():
+            out[dataset] = max(out.get(dataset, 1), n)
+        return out
+
+
+def replicate_name(dataset: str, replicate: int) -> str:
+    """Name of replicate r of a dataset: the dataset's own name for r = 0, else `<name>-r<r>`."""
+    return dataset if replicate == 0 else f"{dataset}-r{replicate}"
+
 
 def _require(table: dict, key: str, where: str) -> object:
     if key not in table:
@@ -130,12 +155,21 @@ def parse_grid(data: dict) -> Grid:
         _name_ok(name, f"datasets.{name}")
         if _require(ds, "task", f"datasets.{name}") not in tasks:
             raise GridError(f"datasets.{name}: unknown task {ds['task']!r}")
-        _name_ok(str(_require(ds, "mixture", f"datasets.{name}")), f"datasets.{name}")
+        source = ds.get("source", "mixture")
+        if source not in DATASET_SOURCES:
+            raise GridError(f"datasets.{name}: source must be one of {DATASET_SOURCES}")
+        if source == "mixture":
+            _name_ok(str(_require(ds, "mixture", f"datasets.{name}")), f"datasets.{name}")
+        else:
+            online = str(_require(ds, "learner", f"datasets.{name}"))
+            if learners.get(online, {}).get("kind") != "online":
+                raise GridError(f"datasets.{name}: a replay dataset needs an online learner, "
+                                f"got {online!r}")
         offset = _require(ds, "seed_offset", f"datasets.{name}")
         if not isinstance(offset, int) or not 0 <= offset <= 900:
             raise GridError(f"datasets.{name}: seed_offset must be an integer in [0, 900]")
     offsets = [ds["seed_offset"] for ds in datasets.values()]
-    if len(set(offsets)) != len(offsets):
+    if len(set(offsets)) != len(offsets):  # replicates are checked per profile (stages)
         raise GridError("datasets must have distinct seed_offset values (disjoint episode seeds)")
     for name, lab in labellers.items():
         kind = _kind(lab, f"labellers.{name}", LABELLER_KINDS)
@@ -143,10 +177,10 @@ def parse_grid(data: dict) -> Grid:
             raise GridError(f"labellers.{name}: an otr labeller needs demos >= 1")
         options = lab.get("options", [])
         if kind == "otr" and not (isinstance(options, list) and all(
-                isinstance(o, str) and o and all(c.isalnum() or c in "-_.=" for c in o)
+                isinstance(o, str) and o and all(c.isalnum() or c in "-_.=," for c in o)
                 for o in options) and (not options or options[0].startswith("--"))):
             raise GridError(f"labellers.{name}: options must be a list of otr label options "
-                            "and values (letters, digits, - _ . =)")
+                            "and values (letters, digits, - _ . = ,)")
         if kind == "constant" and not isinstance(lab.get("value"), int | float):
             raise GridError(f"labellers.{name}: a constant labeller needs a numeric value")
     for name, learner in learners.items():
@@ -222,10 +256,13 @@ def budget(profile: dict, name: str) -> Budget:
         raise GridError(f"profile {profile['name']!r} has no budget {name!r}")
     try:
         b = Budget(name=name, seeds=str(table["seeds"]), steps=table.get("steps"),
-                   eval_every=table.get("eval_every"))
+                   eval_every=table.get("eval_every"), datasets=table.get("datasets", 1))
         b.seed_list  # noqa: B018 - validates the seed list
     except (KeyError, ValueError) as error:
         raise GridError(f"profile {profile['name']!r} budget {name!r}: {error}") from None
+    if not isinstance(b.datasets, int) or not 1 <= b.datasets <= MAX_REPLICATES:
+        raise GridError(f"profile {profile['name']!r} budget {name!r}: datasets must be an "
+                        f"integer in [1, {MAX_REPLICATES}]")
     for key in ("steps", "eval_every"):
         value = getattr(b, key)
         if value is not None and (not isinstance(value, int) or value < 1):
@@ -255,9 +292,10 @@ def dataset_dir(profile: str, dataset: str) -> str:
     return f"data/{profile}/{dataset}"
 
 
-def experts_file(grid: Grid, profile: dict, dataset: str, labeller: str) -> str:
+def experts_file(grid: Grid, profile: dict, dataset: str, labeller: str,
+                 replicate: int = 0) -> str:
     """The demonstrations an OTR labeller uses: all of them, or a best-k subset."""
-    d = dataset_dir(profile["name"], dataset)
+    d = dataset_dir(profile["name"], replicate_name(dataset, replicate))
     demos = grid.labellers[labeller]["demos"]
     if demos > profile["experts"]:
         raise GridError(f"labeller {labeller!r} wants {demos} demos; profile "
@@ -265,9 +303,10 @@ def experts_file(grid: Grid, profile: dict, dataset: str, labeller: str) -> str:
     return f"{d}/experts.npz" if demos == profile["experts"] else f"{d}/experts-{demos}.npz"
 
 
-def labelled_file(grid: Grid, profile: str, dataset: str, labeller: str) -> str:
-    """The dataset file an offline learner reads for (dataset, labeller)."""
-    d = dataset_dir(profile, dataset)
+def labelled_file(grid: Grid, profile: str, dataset: str, labeller: str,
+                  replicate: int = 0) -> str:
+    """The dataset file an offline learner reads for (dataset replicate, labeller)."""
+    d = dataset_dir(profile, replicate_name(dataset, replicate))
     if grid.labellers[labeller]["kind"] in LABEL_STAGE_KINDS:
         return f"{d}/labels-{labeller}.npz"
     return f"{d}/unlabeled.npz"  # the true reward is stored with the data; none needs none
@@ -279,64 +318,140 @@ def stamp(profile: str, group: str) -> str:
     return f"build/stamps/{profile}/{group}"
 
 
+def dataset_seed(grid: Grid, profile: dict, dataset: str, replicate: int) -> int:
+    """The collection seed of replicate r: data_seed + seed_offset + r."""
+    return profile["data_seed"] + grid.datasets[dataset]["seed_offset"] + replicate
+
+
+def _check_disjoint_seeds(grid: Grid, profile: dict) -> None:
+    seen: dict[int, str] = {}
+    for ds, n in grid.dataset_replicates(profile).items():
+        for r in range(n):
+            seed = dataset_seed(grid, profile, ds, r)
+            if seed in seen:
+                raise GridError(f"dataset {replicate_name(ds, r)} and {seen[seed]} share "
+                                f"collection seed {seed}")
+            seen[seed] = replicate_name(ds, r)
+
+
+def data_stage(grid: Grid, profile: dict, ds: str, replicate: int) -> Stage:
+    """Collect replicate r of dataset `ds` (demonstrations and unlabeled trajectories)."""
+    p = profile["name"]
+    name = replicate_name(ds, replicate)
+    d = dataset_dir(p, name)
+    row = grid.datasets[ds]
+    trajectory = grid.tasks[row["task"]]["trajectory"]
+    seed = dataset_seed(grid, profile, ds, replicate)
+    if row.get("source", "mixture") == "mixture":
+        cmd = (f"$(PY) -m env collect --out {d} --seed {seed} --experts {profile['experts']} "
+               f"--unlabeled {profile['unlabeled']} --trajectory {trajectory} "
+               f"--mixture {row['mixture']}")
+        sources = _sources("env")
+    else:
+        if "replay_steps" not in profile:
+            raise GridError(f"profile {p!r} lacks replay_steps (dataset {ds} is a replay)")
+        cmd = (f"$(PY) -m baselines replay {row['learner']} --seed {seed} "
+               f"--steps {profile['replay_steps']} --experts {profile['experts']} "
+               f"--trajectory {trajectory} --out {d}")
+        sources = _sources("baselines", "env")
+    keep = f"results/{p}/datasets/{name}"
+    return Stage(key=f"data-{name}", targets=(f"{d}/experts.npz", f"{d}/unlabeled.npz"),
+                 prerequisites=(sources,),
+                 recipe=(f"rm -rf {d}", cmd, f"mkdir -p {keep}",
+                         f"cp {d}/experts.json {d}/unlabeled.json {keep}/"),
+                 command=cmd)
+
+
+def label_stage(grid: Grid, profile: dict, ds: str, lab: str, replicate: int) -> Stage:
+    """Label replicate r of dataset `ds` with labeller `lab` (OTR or a constant)."""
+    p = profile["name"]
+    name = replicate_name(ds, replicate)
+    d = dataset_dir(p, name)
+    target = labelled_file(grid, p, ds, lab, replicate)
+    if grid.labellers[lab]["kind"] == "otr":
+        experts = experts_file(grid, profile, ds, lab, replicate)
+        options = "".join(f" {o}" for o in grid.labellers[lab].get("options", []))
+        cmd = (f"$(PY) -m otr label --experts {experts} --dataset {d}/unlabeled.npz "
+               f"--out {target}{options}")
+        prereqs: tuple[str, ...] = (experts, f"{d}/unlabeled.npz", _sources("otr", "env"))
+    else:
+        cmd = (f"$(PY) -m env relabel --data {d}/unlabeled.npz "
+               f"--constant {grid.labellers[lab]['value']} --out {target}")
+        prereqs = (f"{d}/unlabeled.npz", _sources("env"))
+    keep = f"results/{p}/labels/{name}"
+    return Stage(key=f"label-{name}-{lab}", targets=(target,), prerequisites=prereqs,
+                 recipe=(cmd, f"mkdir -p {keep}",
+                         f"cp {target.removesuffix('.npz')}.json {keep}/{lab}.json"),
+                 command=cmd)
+
+
+MINARI_NAMESPACE = "activetrack"
+
+
+def export_stage(profile: dict, ds: str) -> Stage:
+    """Export replicate 0 of dataset `ds` as Minari datasets under data/<profile>/minari/
+    (env.minari_export): activetrack/<name>/{expert,unlabeled}-v<N>."""
+    p = profile["name"]
+    d = dataset_dir(p, ds)
+    root = f"data/{p}/minari"
+    base, _, version = ds.rpartition("-v")
+    if not base or not version.isdigit():
+        raise GridError(f"dataset {ds!r}: a Minari export needs a name ending in -v<N>")
+    cmd = (f"$(PY) -m env.minari_export --data {d} --name {MINARI_NAMESPACE}/{ds} "
+           f"--out {root}")
+    targets = tuple(f"{root}/{MINARI_NAMESPACE}/{base}/{part}-v{version}/data/metadata.json"
+                    for part in ("expert", "unlabeled"))
+    return Stage(key=f"minari-{ds}", targets=targets,
+                 prerequisites=(f"{d}/experts.npz", f"{d}/unlabeled.npz", "env/minari_export.py"),
+                 recipe=(cmd,), command=cmd)
+
+
 def stages(grid: Grid, profile: dict) -> list[Stage]:
     """Every stage of `profile`, in dependency order."""
     p = profile["name"]
+    _check_disjoint_seeds(grid, profile)
     out: list[Stage] = []
-    for ds in grid.used_datasets():
-        d = dataset_dir(p, ds)
-        trajectory = grid.tasks[grid.datasets[ds]["task"]]["trajectory"]
-        row = grid.datasets[ds]
-        cmd = (f"$(PY) -m env collect --out {d} --seed {profile['data_seed'] + row['seed_offset']}"
-               f" --experts {profile['experts']} --unlabeled {profile['unlabeled']} "
-               f"--trajectory {trajectory} --mixture {row['mixture']}")
-        keep = f"results/{p}/datasets/{ds}"
-        out.append(Stage(
-            key=f"data-{ds}", targets=(f"{d}/experts.npz", f"{d}/unlabeled.npz"),
-            prerequisites=(_sources("env"),),
-            recipe=(f"rm -rf {d}", cmd, f"mkdir -p {keep}",
-                    f"cp {d}/experts.json {d}/unlabeled.json {keep}/"),
-            command=cmd))
-        subsets = sorted({grid.labellers[lab]["demos"] for ds2, lab in grid.labelled_datasets()
-                          if ds2 == ds and grid.labellers[lab]["kind"] == "otr"
-                          and grid.labellers[lab]["demos"] < profile["experts"]})
-        for k in subsets:
-            cmd = f"$(PY) -m env subset --data {d}/experts.npz --best {k} --out {d}/experts-{k}.npz"
-            out.append(Stage(key=f"subset-{ds}-{k}", targets=(f"{d}/experts-{k}.npz",),
-                             prerequisites=(f"{d}/experts.npz",), recipe=(cmd,), command=cmd))
-    for ds, lab in grid.labelled_datasets():
-        kind = grid.labellers[lab]["kind"]
-        if kind not in LABEL_STAGE_KINDS:
-            continue
-        d = dataset_dir(p, ds)
-        target = labelled_file(grid, p, ds, lab)
-        if kind == "otr":
-            experts = experts_file(grid, profile, ds, lab)
-            options = "".join(f" {o}" for o in grid.labellers[lab].get("options", []))
-            cmd = (f"$(PY) -m otr label --experts {experts} --dataset {d}/unlabeled.npz "
-                   f"--out {target}{options}")
-            prereqs: tuple[str, ...] = (experts, f"{d}/unlabeled.npz", _sources("otr", "env"))
-        else:
-            cmd = (f"$(PY) -m env relabel --data {d}/unlabeled.npz "
-                   f"--constant {grid.labellers[lab]['value']} --out {target}")
-            prereqs = (f"{d}/unlabeled.npz", _sources("env"))
-        keep = f"results/{p}/labels/{ds}"
-        out.append(Stage(
-            key=f"label-{ds}-{lab}", targets=(target,),
-            prerequisites=prereqs,
-            recipe=(cmd, f"mkdir -p {keep}", f"cp {target.removesuffix('.npz')}.json "
-                                             f"{keep}/{lab}.json"),
-            command=cmd))
+    pairs = grid.replicates(profile)
+    for ds, n in grid.dataset_replicates(profile).items():
+        for r in range(n):
+            out.append(data_stage(grid, profile, ds, r))
+            d = dataset_dir(p, replicate_name(ds, r))
+            subsets = sorted({grid.labellers[lab]["demos"] for (ds2, lab), m in pairs.items()
+                              if ds2 == ds and r < m and grid.labellers[lab]["kind"] == "otr"
+                              and grid.labellers[lab]["demos"] < profile["experts"]})
+            for k in subsets:
+                cmd = (f"$(PY) -m env subset --data {d}/experts.npz --best {k} "
+                       f"--out {d}/experts-{k}.npz")
+                out.append(Stage(key=f"subset-{replicate_name(ds, r)}-{k}",
+                                 targets=(f"{d}/experts-{k}.npz",),
+                                 prerequisites=(f"{d}/experts.npz",), recipe=(cmd,),
+                                 command=cmd))
+    for (ds, lab), n in pairs.items():
+        if grid.labellers[lab]["kind"] in LABEL_STAGE_KINDS:
+            out += [label_stage(grid, profile, ds, lab, r) for r in range(n)]
+    out += [export_stage(profile, ds) for ds in grid.used_datasets()]
     for g in grid.groups:
-        out.append(run_stage(grid, profile, g))
+        out += run_stages(grid, profile, g)
     return out
 
 
-def run_stage(grid: Grid, profile: dict, g: Group) -> Stage:
-    """The stage that trains or evaluates group `g` into results/<profile>/runs/<name>/."""
+def run_stages(grid: Grid, profile: dict, g: Group) -> list[Stage]:
+    """The stages that train or evaluate group `g`: one into results/<profile>/runs/<name>/,
+    or one per dataset replicate r into runs/<name>/d<r>/ when its budget has several."""
+    n = budget(profile, g.budget).datasets
+    if g.kind != "offline" or n == 1:
+        return [run_stage(grid, profile, g)]
+    return [run_stage(grid, profile, g, r) for r in range(n)]
+
+
+def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None) -> Stage:
+    """The stage that trains or evaluates group `g` (on one dataset replicate, if given)."""
     p = profile["name"]
     b = budget(profile, g.budget)
     run_dir = f"results/{p}/{g.run_dir}"
+    key = g.name
+    if replicate is not None:
+        run_dir, key = f"{run_dir}/d{replicate}", f"{g.name}-d{replicate}"
     runs = f"results/{p}/runs"
     trajectory = grid.tasks[g.task]["trajectory"]
     episodes = profile["eval_episodes"]
@@ -346,7 +461,8 @@ def run_stage(grid: Grid, profile: dict, g: Group) -> Stage:
                         f"(group {g.name})")
     if g.kind == "offline":
         variant = learner["variants"][grid.labellers[g.labeller]["kind"]]
-        data = labelled_file(grid, p, g.dataset, g.labeller)  # type: ignore[arg-type]
+        data = labelled_file(grid, p, g.dataset, g.labeller,  # type: ignore[arg-type]
+                             replicate or 0)
         cmd = (f"$(PY) -m {learner['module']} train --dataset {data} --variant {variant} "
                f"--seeds {b.seeds} --steps {b.steps} --eval-every {b.eval_every} "
                f"--eval-episodes {episodes} --no-progress --out {run_dir}")
@@ -360,12 +476,16 @@ def run_stage(grid: Grid, profile: dict, g: Group) -> Stage:
         cmd = (f"$(PY) -m baselines reference {g.learner} --seeds {b.seeds} "
                f"--eval-episodes {episodes} --trajectory {trajectory} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
-    s = stamp(p, g.name)
+    s = stamp(p, key)
     # A run that never started (or whose stage is out of date) starts from an empty folder;
     # one interrupted in this checkout (.started present) resumes from its checkpoint.
-    recipe = (f"if [ ! -f {s}.started ]; then rm -rf {run_dir}; mkdir -p $(dir {s}); "
+    fresh = f"rm -rf {run_dir}"
+    if replicate is not None:  # also drop what a single-dataset run of the group left
+        fresh += (f"; find results/{p}/{g.run_dir} -mindepth 1 -maxdepth 1 ! -name 'd[0-9]*' "
+                  "-exec rm -rf {} +")
+    recipe = (f"if [ ! -f {s}.started ]; then {fresh}; mkdir -p $(dir {s}); "
               f"touch {s}.started; fi", cmd, f"rm -f {s}.started", "touch $@")
-    return Stage(key=f"run-{g.name}", targets=(f"{s}.done",), prerequisites=prereqs,
+    return Stage(key=f"run-{key}", targets=(f"{s}.done",), prerequisites=prereqs,
                  recipe=recipe, command=cmd)
 
 
@@ -388,10 +508,12 @@ def makefile(grid: Grid, profile: dict) -> str:
     p = profile["name"]
     all_stages = stages(grid, profile)
     runs = [s for s in all_stages if s.key.startswith("run-")]
+    exports = [t for s in all_stages if s.key.startswith("minari-") for t in s.targets]
     lines = [f"# Generated by pipeline/grid.py from experiments.toml and profiles.toml "
              f"(profile {p}). Do not edit.", ""]
     lines.append(f"GRID_RUN_STAMPS := {' '.join(s.targets[0] for s in runs)}")
     lines.append(f"GRID_SUMMARY_CMD := {command_file(p, 'summary')}")
+    lines.append(f"GRID_EXPORTS := {' '.join(exports)}")
     lines.append("")
     for s in all_stages:
         sep = "&:" if len(s.targets) > 1 else ":"

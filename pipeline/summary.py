@@ -16,7 +16,7 @@ from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import results_dir
 from pipeline.aggregate import group_summary, load_group
-from pipeline.grid import Grid, load_grid
+from pipeline.grid import Grid, load_grid, replicate_name
 from pipeline.profiles import load_profile
 
 LABELLING_FIELDS = ("rewards", "expert_wins", "correlation", "diagnostics", "n_episodes",
@@ -28,6 +28,7 @@ def build_summary(profile: str, grid: Grid | None = None,
     """(summary, timing) of every group found; groups without records are listed as missing."""
     grid = grid or load_grid()
     res = results or results_dir(profile)
+    budgets = load_profile(profile)
     groups, missing, timing = {}, [], {}
     for g in grid.groups:
         directory = res / g.run_dir
@@ -41,23 +42,27 @@ def build_summary(profile: str, grid: Grid | None = None,
         timing[g.name] = {(f"d{rep}/{seed}" if loaded.replicates else str(seed)): wall
                           for (rep, seed), wall in sorted(loaded.wall_s.items())}
     labelling = {}
-    for dataset, labeller in grid.labelled_datasets():
-        path = res / "labels" / dataset / f"{labeller}.json"
-        if path.exists():
-            sidecar = read_json(path)
-            labelling[f"{dataset}/{labeller}"] = {k: sidecar[k] for k in LABELLING_FIELDS
-                                                  if k in sidecar}
-    datasets = {}
-    for dataset in grid.used_datasets():
-        parts = {}
-        for part in ("experts", "unlabeled"):
-            path = res / "datasets" / dataset / f"{part}.json"
+    for (dataset, labeller), n in grid.replicates(budgets).items():
+        for r in range(n):
+            name = replicate_name(dataset, r)
+            path = res / "labels" / name / f"{labeller}.json"
             if path.exists():
-                parts[part] = read_json(path)["normalized_returns"]
-        if parts:
-            datasets[dataset] = parts
+                sidecar = read_json(path)
+                labelling[f"{name}/{labeller}"] = {k: sidecar[k] for k in LABELLING_FIELDS
+                                                   if k in sidecar}
+    datasets, lengths = {}, {}
+    for dataset, n in grid.dataset_replicates(budgets).items():
+        for r in range(n):
+            name, parts, sizes = replicate_name(dataset, r), {}, {}
+            for part in ("experts", "unlabeled"):
+                path = res / "datasets" / name / f"{part}.json"
+                if path.exists():
+                    sidecar = read_json(path)
+                    parts[part], sizes[part] = sidecar["normalized_returns"], sidecar["lengths"]
+            if parts:
+                datasets[name], lengths[name] = parts, sizes
     summary = {"profile": profile, "groups": groups, "missing": missing,
-               "labelling": labelling, "datasets": datasets}
+               "labelling": labelling, "datasets": datasets, "dataset_lengths": lengths}
     return summary, {"profile": profile, "wall_s_per_seed": timing}
 
 

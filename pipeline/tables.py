@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from pipeline.aggregate import group_score
+from pipeline.aggregate import final_units, group_score
 from pipeline.grid import Grid
 from pipeline.stats import difference_ci
 
@@ -46,7 +46,7 @@ def comparison_rows(summary: dict, grid: Grid) -> list[tuple]:
 
 DIAGNOSTICS_HEADER = ["labels", "reward range", "Pearson per step", "Spearman per episode",
                       "R² of return on length", "within-episode spread / true"]
-CONTROLS_HEADER = ["difference", "seeds", "estimate [95 % CI]", "interval", "score"]
+CONTROLS_HEADER = ["difference", "units", "estimate [95 % CI]", "interval", "score"]
 
 
 def diagnostics_rows(summary: dict) -> list[tuple]:
@@ -70,21 +70,27 @@ def diagnostics_rows(summary: dict) -> list[tuple]:
 
 
 def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]:
-    """`method` minus each control's final normalised return, with a 95 % CI over training
-    seeds (paired t where the two share seeds, Welch otherwise) and its score difference."""
+    """`method` minus each control's final normalised return, with a 95 % CI over the
+    groups' independent units (aggregate.final_units: dataset seeds for groups trained on
+    several dataset replicates, else training seeds; paired t where the two share their
+    units, Welch otherwise) and its score difference. A control whose units differ from the
+    method's (one dataset against several) is left out: the two are not on one scale."""
     groups = summary["groups"]
     rows = []
     if method not in groups:
         return rows
     a = groups[method]
+    xa, ids_a, over = final_units(a)
     for control in controls:
         if control not in groups:
             continue
         b = groups[control]
-        d, low, high, how = difference_ci(a["final_per_seed"], b["final_per_seed"], a["seeds"],
-                                          b["seeds"])
+        xb, ids_b, over_b = final_units(b)
+        if over_b != over:
+            continue
+        d, low, high, how = difference_ci(xa, xb, ids_a, ids_b)
         score = group_score(groups, d, difference=True)
-        rows.append((f"{a['label']} − {b['label']}", f"{len(a['seeds'])} vs {len(b['seeds'])}",
+        rows.append((f"{a['label']} − {b['label']}", f"{len(ids_a)} vs {len(ids_b)} {over}",
                      f"{d:+.3f} [{_cell(low if math.isfinite(low) else None)}, "
                      f"{_cell(high if math.isfinite(high) else None)}]", how,
                      "–" if score is None else f"{score:+.1f}"))
@@ -104,4 +110,69 @@ def regime_control_rows(summary: dict, grid: Grid) -> list[tuple]:
         for g in on_it:
             if kind[g.name] == "otr":
                 rows += [(dataset, *row) for row in control_rows(summary, g.name, controls)]
+    return rows
+
+
+REGIME_KINDS = {"otr": "OTR + IQL", "constant": "IQL, constant reward", "env": "IQL, true reward",
+                "none": "BC"}
+
+
+def regime_datasets(grid: Grid, summary: dict) -> list[str]:
+    """Datasets whose groups were trained on several dataset replicates (the regimes)."""
+    out = []
+    for g in grid.groups:
+        s = summary["groups"].get(g.name)
+        if g.dataset and s is not None and "replicates" in s and g.dataset not in out:
+            out.append(g.dataset)
+    return out
+
+
+def regime_cells(summary: dict, grid: Grid) -> dict[str, dict[str, dict]]:
+    """{method label: {regime dataset: the group's `final` summary}} of the replicated
+    groups, methods in grid order (OTR labellers by name, controls by kind)."""
+    datasets = regime_datasets(grid, summary)
+    cells: dict[str, dict[str, dict]] = {}
+    for g in grid.groups:
+        s = summary["groups"].get(g.name)
+        if g.dataset not in datasets or s is None or "replicates" not in s:
+            continue
+        kind = grid.labellers[g.labeller]["kind"]  # type: ignore[index]
+        label = f"OTR + IQL ({g.labeller})" if kind == "otr" else REGIME_KINDS[kind]
+        cells.setdefault(label, {})[g.dataset] = s["final"]  # type: ignore[index]
+    return cells
+
+
+def regime_rows(summary: dict, grid: Grid) -> tuple[list[str], list[tuple]]:
+    """(header, rows) of the method × regime table: final normalised return, mean [95 % t CI
+    over dataset seeds], one column per regime."""
+    datasets = regime_datasets(grid, summary)
+    rows = []
+    for label, by in regime_cells(summary, grid).items():
+        row = [label]
+        for d in datasets:
+            f = by.get(d)
+            row.append("–" if f is None else f"{f['mean']:.3f} [{_cell(f['mean_ci_low'])}, "
+                                             f"{_cell(f['mean_ci_high'])}]")
+        rows.append(tuple(row))
+    return ["method", *datasets], rows
+
+
+DATASET_HEADER = ["dataset", "part", "episodes", "mean", "median", "10–90 %",
+                  "≥ 0.9 × expert mean", "full length"]
+
+
+def dataset_rows(summary: dict) -> list[tuple]:
+    """Return distribution of every dataset replicate's parts (normalised returns)."""
+    import numpy as np
+
+    rows = []
+    for name, parts in summary["datasets"].items():
+        expert = float(np.mean(parts["experts"])) if "experts" in parts else None
+        for part, values in parts.items():
+            x = np.asarray(values, dtype=np.float64)
+            good = "–" if expert is None else f"{np.mean(x >= 0.9 * expert):.2f}"
+            lengths = summary.get("dataset_lengths", {}).get(name, {}).get(part)
+            full = "–" if lengths is None else f"{np.mean(np.asarray(lengths) >= 500):.2f}"
+            rows.append((name, part, str(x.size), f"{x.mean():.3f}", f"{np.median(x):.3f}",
+                         f"{np.percentile(x, 10):.3f}–{np.percentile(x, 90):.3f}", good, full))
     return rows

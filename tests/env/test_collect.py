@@ -127,3 +127,17 @@ def test_the_medium_mixture_leaves_out_the_near_expert_behaviours():
     assert len(plan) == 100 and {s.name for s in plan} == {s.name for s, _ in MIXTURES["medium-v1"]}
     assert not {"noisy-0.3", "noisy-0.8", "lapses"} & {s.name for s in plan}
     assert mixture_plan(100) == mixture_plan(100, "mixed-v1")
+
+
+def test_the_regimes_order_by_return(tmp_path):
+    """low-v1 < medium-v1 < mixed-v1 in mean return, and low-v1 is mostly far from expert."""
+    means = {}
+    for seed, mixture in enumerate(("low-v1", "medium-v1", "mixed-v1")):
+        collect(tmp_path / mixture, seed=900 + seed, n_experts=1, n_unlabeled=20,
+                mixture=mixture)
+        values = np.array(json.loads((tmp_path / mixture / "unlabeled.json").read_text())
+                          ["normalized_returns"])
+        means[mixture] = values.mean()
+        if mixture == "low-v1":
+            assert np.mean(values > 0.8) <= 0.1
+    assert means["low-v1"] < means["medium-v1"] < means["mixed-v1"]

@@ -223,3 +223,38 @@ def test_module_entry_point(files: dict[str, Path]) -> None:
     assert run.returncode == 0, run.stderr
     assert files["out"].is_file() and files["out"].with_suffix(".json").is_file()
     assert _leftovers(files["out"].parent) == []
+
+
+def _name_observations(files: dict[str, Path], names: list[str]) -> None:
+    for key in ("experts", "dataset"):
+        files[key].with_suffix(".json").write_text(json.dumps({"observation_names": names}))
+
+
+def test_features_keep_only_the_named_columns(files: dict[str, Path], tmp_path: Path) -> None:
+    names = [f"x{i}" for i in range(6)]
+    _name_observations(files, names)
+    assert cli.main(_args(files, "--features", "x4,x1")) == 0
+    restricted = dict(np.load(files["out"]))
+    sidecar = json.loads(files["out"].with_suffix(".json").read_text())
+    assert sidecar["features"] == ["x4", "x1"]
+    # The same labels as a dataset that holds only those columns (in that order).
+    sliced = {}
+    for key in ("experts", "dataset"):
+        arrays = dict(np.load(files[key]))
+        for obs in ("observations", "next_observations"):
+            if obs in arrays:
+                arrays[obs] = arrays[obs][:, [4, 1]]
+        sliced[key] = _write(tmp_path / f"sliced-{key}.npz", arrays)
+    sliced["out"] = tmp_path / "sliced-L.npz"
+    assert cli.main(_args(sliced)) == 0
+    np.testing.assert_array_equal(restricted["rewards"], np.load(sliced["out"])["rewards"])
+
+
+def test_features_need_known_names(files: dict[str, Path], capsys) -> None:
+    assert cli.main(_args(files, "--features", "x1")) == 1  # no sidecars: no names
+    assert "needs observation names" in capsys.readouterr().err
+    _name_observations(files, [f"x{i}" for i in range(6)])
+    _assert_failed(cli.main(_args(files, "--features", "x1,nope")), files, capsys,
+                   "unknown observation names ['nope']")
+    assert cli.main(_args(files, "--features", "x1,x1")) == 2
+    assert not files["out"].exists()

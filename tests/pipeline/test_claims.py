@@ -60,6 +60,8 @@ def trivial(refs):
 def test_every_claim_of_the_file_has_a_test_here():
     tested = {"reaches_500_steps", "otr_score", "demos_marginal", "otr_vs_sac", "sac_vs_ddpg",
               "early_high_performance"}
+    tested |= {f"{c}_{r}" for c in ("otr_beats_constant", "otr_beats_bc", "otr_near_true")
+               for r in REGIMES}
     assert set(CLAIMS) == tested
 
 
@@ -136,3 +138,62 @@ def test_t_intervals_are_wider_than_the_percentile_bootstrap_at_five_seeds():
     assert method == "paired t" and pl == pytest.approx(0.01) and ph == pytest.approx(0.01)
     _, wl, wh, method = difference_ci(values, values[::-1] - 0.01)
     assert method == "Welch t" and wl < 0.01 < wh
+
+
+REGIMES = ("mixed", "medium", "low", "replay")
+
+
+def replicated(dataset_means, sd=0.003):
+    """A group trained on len(dataset_means) dataset replicates, one training seed each."""
+    means = np.asarray(dataset_means, dtype=float)
+    g = group(means + sd * RNG.standard_normal(means.size), seeds=[0] * means.size)
+    g["replicates"] = list(range(means.size))
+    g["final_per_dataset"] = g["final_per_seed"]
+    return g
+
+
+def regime(refs, name, **groups):
+    """Reference groups plus `groups` named <group>_<name>."""
+    return {**refs, **{f"{k}_{name}": v for k, v in groups.items()}}
+
+
+def test_regime_claims_expand_per_regime():
+    for r in REGIMES:
+        assert CLAIMS[f"otr_beats_constant_{r}"]["a"] == f"otr10_{r}"
+        assert CLAIMS[f"otr_near_true_{r}"]["scale_low"] == f"bc_{r}"
+        assert "{regime}" not in CLAIMS[f"otr_beats_bc_{r}"]["text"]
+
+
+def test_otr_must_beat_the_constant_reward_and_bc_on_the_same_datasets(refs):
+    datasets = np.array([0.70, 0.78, 0.74])  # dataset variance larger than the effect
+    constant, bc = replicated(datasets), replicated(datasets - 0.2)
+    for claim, control in (("otr_beats_constant", "constant"), ("otr_beats_bc", "bc")):
+        groups = {"constant": constant, "bc": bc}
+        copy = {**groups, "otr10": replicated(final_units_of(groups[control]), sd=0.0)}
+        assert verdict(f"{claim}_low", regime(refs, "low", **copy)) != HOLDS  # a copy
+        zero_like = {**groups, "otr10": replicated([0.42, 0.42, 0.42])}
+        assert verdict(f"{claim}_low", regime(refs, "low", **zero_like)) == FAILS
+        better = {**groups, "otr10": replicated(datasets + 0.05)}
+        assert verdict(f"{claim}_low", regime(refs, "low", **better)) == HOLDS
+
+
+def final_units_of(g):
+    return np.asarray(g["final_per_dataset"])
+
+
+def test_otr_near_true_needs_more_than_bc(refs):
+    datasets = np.array([0.70, 0.78, 0.74])
+    base = {"true_reward": replicated(datasets + 0.2), "bc": replicated(datasets - 0.2)}
+    at_bc = {**base, "otr10": replicated(datasets - 0.2)}
+    assert verdict("otr_near_true_medium", regime(refs, "medium", **at_bc)) == FAILS
+    zero = {**base, "otr10": replicated([0.42, 0.42, 0.42])}
+    assert verdict("otr_near_true_medium", regime(refs, "medium", **zero)) == FAILS
+    close = {**base, "otr10": replicated(datasets + 0.19)}
+    assert verdict("otr_near_true_medium", regime(refs, "medium", **close)) == HOLDS
+
+
+def test_one_dataset_against_several_is_inconclusive(refs):
+    groups = regime(refs, "mixed", otr10=replicated([0.9, 0.9, 0.9]),
+                    constant=group(spread(0.5, n=3)))
+    result = judge(CLAIMS["otr_beats_constant_mixed"], groups)
+    assert result["verdict"] == UNSURE and "not on one scale" in result["note"]

@@ -13,6 +13,7 @@ from pipeline.check import TOLERANCES, compare
 from pipeline.grid import (
     EXPERIMENTS_FILE,
     GridError,
+    budget,
     load_grid,
     makefile,
     parse_grid,
@@ -89,12 +90,35 @@ def test_bad_grid_entries_are_named(edit, message):
 
 def test_makefile_has_one_rule_per_stage_and_only_untracked_stamps():
     grid = load_grid()
-    text = makefile(grid, load_profile("smoke"))
+    profile = load_profile("smoke")
+    text = makefile(grid, profile)
     for g in grid.groups:
-        assert f"build/stamps/smoke/{g.name}.done :" in text
+        n = budget(profile, g.budget).datasets if g.kind == "offline" else 1
+        keys = [g.name] if n == 1 else [f"{g.name}-d{r}" for r in range(n)]
+        for key in keys:
+            assert f"build/stamps/smoke/{key}.done :" in text
         assert f"results/smoke/runs/{g.name}" in text
     done = [w for w in text.split() if w.endswith(".done")]
     assert done and all(w.startswith("build/stamps/smoke/") for w in done)
+
+
+def test_replicated_groups_train_on_disjoint_dataset_replicates():
+    grid = load_grid()
+    profile = {**load_profile("smoke"), "budgets": {
+        **load_profile("smoke")["budgets"],
+        "regime": {"seeds": "0", "steps": 10, "eval_every": 5, "datasets": 3}}}
+    text = makefile(grid, profile)
+    for r, suffix in enumerate(("", "-r1", "-r2")):
+        assert (f"env collect --out data/smoke/square-low-v1{suffix} --seed {300 + r} "
+                in text)
+        assert (f"--dataset data/smoke/square-low-v1{suffix}/labels-otr10.npz --variant iql "
+                f"--seeds 0 --steps 10 --eval-every 5 --eval-episodes 10 --no-progress --out "
+                f"results/smoke/runs/otr10_low/d{r}") in text
+    assert "baselines replay sac --seed 402 " in text
+    clash = {**profile, "data_seed": 0}
+    grid.datasets["square-medium-v1"]["seed_offset"] = 298  # replicates 298, 299, 300
+    with pytest.raises(GridError, match="share collection seed 300"):
+        makefile(grid, clash)
 
 
 def test_command_files_change_only_with_their_own_settings(tmp_path, monkeypatch):
