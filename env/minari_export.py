@@ -70,7 +70,7 @@ def export(data_dir: str | Path, name: str, root: str | Path) -> dict[str, Path]
     import minari
 
     parse_name(name)
-    data_dir, root = Path(data_dir), Path(root)
+    data_dir, root = Path(data_dir), Path(root).resolve()  # minari joins relative paths
     files = {"expert": data_dir / "experts.npz", "unlabeled": data_dir / "unlabeled.npz"}
     out: dict[str, Path] = {}
     for part, path in files.items():

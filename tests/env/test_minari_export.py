@@ -63,3 +63,12 @@ def test_bad_name_and_missing_data_are_one_line_errors(tmp_path, capsys):
                  "--out", str(tmp_path)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("error: ") for line in err)
+
+
+def test_a_relative_root_works(tmp_path, monkeypatch, exported):
+    data, _ = exported
+    monkeypatch.chdir(tmp_path)
+    paths = export(data, "activetrack/spline-low-v1", "relative/root")
+    assert (tmp_path / "relative/root/activetrack/spline-low/unlabeled-v1/data/metadata.json"
+            ).is_file()
+    assert set(paths) == {"expert", "unlabeled"}
