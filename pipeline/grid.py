@@ -481,8 +481,8 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None)
     # one interrupted in this checkout (.started present) resumes from its checkpoint.
     fresh = f"rm -rf {run_dir}"
     if replicate is not None:  # also drop what a single-dataset run of the group left
-        fresh += (f"; find results/{p}/{g.run_dir} -mindepth 1 -maxdepth 1 ! -name 'd[0-9]*' "
-                  "-exec rm -rf {} +")
+        fresh += (f"; mkdir -p results/{p}/{g.run_dir}; find results/{p}/{g.run_dir} "
+                  "-mindepth 1 -maxdepth 1 ! -name 'd[0-9]*' -exec rm -rf {} +")
     recipe = (f"if [ ! -f {s}.started ]; then {fresh}; mkdir -p $(dir {s}); "
               f"touch {s}.started; fi", cmd, f"rm -f {s}.started", "touch $@")
     return Stage(key=f"run-{key}", targets=(f"{s}.done",), prerequisites=prereqs,
