@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 from pipeline.aggregate import final_units, group_score
 from pipeline.grid import Grid
@@ -50,11 +51,13 @@ CONTROLS_HEADER = ["difference", "units", "estimate [95 % CI]", "interval", "sco
 
 
 def diagnostics_rows(summary: dict) -> list[tuple]:
-    """One row per labelled dataset: what its labels carry beyond survival (env/labels.py);
-    each dataset's rows end with its true reward's own row."""
+    """One row per labelled dataset (replicate 0 of each): what its labels carry beyond
+    survival (env/labels.py); each dataset's rows end with its true reward's own row."""
     rows: list[tuple] = []
     by_dataset: dict[str, list[tuple[str, dict]]] = {}
     for key, lab in summary["labelling"].items():
+        if re.search(r"-r\d+/", key):  # replicates 1, 2, ...: replicate 0 stands for them
+            continue
         if lab.get("diagnostics") is not None:
             by_dataset.setdefault(key.split("/", 1)[0], []).append((key, lab["diagnostics"]))
     for dataset, entries in by_dataset.items():
