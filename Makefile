@@ -19,11 +19,12 @@ R := results/$(P)
 # Profile settings (profiles.toml); pipeline/profiles.py needs only the standard library.
 prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1))
 
-.PHONY: help setup test unit lint data bench clean reproduce check store recordings tex paper \
-	paper-build
+.PHONY: help setup setup-ray setup-gpu test test-launch unit lint data bench bench-scale clean \
+	reproduce check store recordings tex paper paper-build
 
 help:
 	@echo "make setup   - create .venv from environment.lock and check the Vulkan renderer"
+	@echo "make setup-ray / setup-gpu - add the Ray extra / the CUDA build of JAX (own locks)"
 	@echo "make test    - setup, then run the test suite"
 	@echo "make data    - write expert demos and unlabeled trajectories to $(DATA_DIR)"
 	@echo "make bench   - run the speed benchmarks in benchmarks/"
@@ -43,6 +44,23 @@ $(STAMP): environment.lock pyproject.toml
 
 setup: $(STAMP)
 	@PY=$(PY) bash .ci/vulkan_setup.sh
+
+# Optional extras on top of the CPU lock (which stays the default): Ray for the launcher
+# (pipeline/launch.py) and the CUDA 12 build of jaxlib for IQL on an NVIDIA GPU. Each installs
+# its own pinned lock with environment.lock as constraints, so no pinned package moves.
+$(VENV)/.installed-ray: environment-ray.lock $(STAMP)
+	$(PY) -m pip install --quiet -r environment-ray.lock -c environment.lock
+	@touch $@
+
+$(VENV)/.installed-gpu: environment-gpu.lock $(STAMP)
+	$(PY) -m pip install --quiet -r environment-gpu.lock -c environment.lock
+	@touch $@
+
+setup-ray: setup $(VENV)/.installed-ray
+
+setup-gpu: setup $(VENV)/.installed-gpu
+	$(PY) -c "import jax; d = jax.devices(); print('jax devices:', d); \
+		assert jax.default_backend() == 'gpu', 'no CUDA device visible to JAX'"
 
 unit: setup
 	$(PY) -m pytest -q
@@ -88,7 +106,7 @@ clean:
 GRID_MK := build/grid/$(P).mk
 $(GRID_MK): experiments.toml profiles.toml pipeline/grid.py pipeline/profiles.py
 	$(PYTHON_BASE) -m pipeline.grid makefile --profile $(P) --out $@
-ifeq ($(filter help setup unit lint clean tex,$(MAKECMDGOALS)),)
+ifeq ($(filter help setup setup-ray setup-gpu unit lint clean tex,$(MAKECMDGOALS)),)
 ifneq ($(MAKECMDGOALS),)
 include $(GRID_MK)
 endif

@@ -1,6 +1,6 @@
 """Command line: `python -m baselines train | reference | speed`.
 
-train sac|ddpg --seeds 0-9 --steps 100000 --eval-every 10000 --out DIR [--workers 2]
+train sac|ddpg --seeds 0-9 --steps 100000 --eval-every 10000 --out DIR [--workers N]
     [--<hyper-parameter> VALUE ...]   (every field of SACConfig / DDPGConfig)
 reference zero random expert --seeds 0-9 --out DIR
 speed sac ddpg --steps 3000 [--out FILE.json]
@@ -9,6 +9,7 @@ speed sac ddpg --steps 3000 [--out FILE.json]
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -27,6 +28,12 @@ from infra.cli import (
     fail,
 )
 from infra.seeds import parse_seed_list
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on (at most 64, the --workers bound)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(cores or 1, 64))
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -54,8 +61,10 @@ def build_parser() -> OneLineParser:
     for method in METHODS:
         one = methods.add_parser(method, help=f"train {method.upper()}")
         _add_task_args(one)
-        one.add_argument("--workers", type=bounded_int(1, 64, "--workers"), default=2,
-                         help="seeds run at once (default 2)")
+        one.add_argument("--workers", type=bounded_int(1, 64, "--workers"),
+                         default=usable_cores(),
+                         help=f"seeds run at once, one process each (default: the usable "
+                              f"cores, here {usable_cores()})")
         one.add_argument("--out", type=Path, required=True, help="output directory")
         add_dataclass_options(one.add_argument_group(f"{method.upper()} hyper-parameters"),
                               HYPERPARAMETERS[method])

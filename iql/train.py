@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -212,6 +213,7 @@ def train(
     dataset_path: str | os.PathLike | None = None,
     progress: bool = True,
     settings: dict | None = None,
+    overlap_eval: bool | None = None,
 ) -> dict:
     """Train the learner of `variant` (iql.registry) for every seed in one vmapped program,
     evaluating at `run.eval_steps()` on `task`; see `train_learner`. `settings`, when the
@@ -220,7 +222,8 @@ def train(
     if settings is None:
         settings = run_settings(variant, hp, run, seeds, data, dataset_path, task)
     return train_learner(fit, run, data, seeds, out, backend, settings, task=task,
-                         method=method_name(variant), variant=variant, progress=progress)
+                         method=method_name(variant), variant=variant, progress=progress,
+                         overlap_eval=overlap_eval)
 
 
 def train_learner(
@@ -236,8 +239,10 @@ def train_learner(
     method: str | None = None,
     variant: str | None = None,
     progress: bool = True,
+    overlap_eval: bool | None = None,
 ) -> dict:
-    """Train `fit` for every seed, evaluating at `run.eval_steps()`.
+    """Train `fit` for every seed, evaluating at `run.eval_steps()` (beside training when
+    `overlap_eval`, by default on an accelerator: `overlap_default`).
 
     Writes OUT/settings.json, OUT/results.jsonl (one record per seed and evaluation step),
     OUT/checkpoint.npz (after every evaluation), OUT/provenance.json, OUT/paths/step_<k>.npz
@@ -258,12 +263,20 @@ def train_learner(
         if status == "done":
             return summarize(session.records.read(), seeds)
         return _train_locked(fit, run, data, seeds, session, backend, status, task,
-                             method or fit.name, variant or fit.name, progress)
+                             method or fit.name, variant or fit.name, progress,
+                             overlap_default() if overlap_eval is None else overlap_eval)
+
+
+def overlap_default() -> bool:
+    """Whether evaluation runs beside training by default: on an accelerator, where the host's
+    numpy rollouts would otherwise leave the device idle; not on the CPU, where both would
+    share the same cores."""
+    return jax.default_backend() != "cpu"
 
 
 def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seeds: list[int],
                   session: Run, backend: EvalBackend, status: Status, task: TaskConfig | None,
-                  method: str, variant: str, progress: bool) -> dict:
+                  method: str, variant: str, progress: bool, overlap: bool) -> dict:
     out = session.files.root
     ckpt_path = out / CHECKPOINT_FILE
     states = fit.init(seeds, data.obs_dim, data.act_dim)
@@ -286,7 +299,7 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
     path_steps = set(run.path_steps())
     clock = session.clock
 
-    def evaluate_and_commit(at: int, metrics: dict | None) -> None:
+    def evaluate_and_commit(at: int, states: Any, metrics: dict | None) -> None:
         keep = run.keep_paths if at in path_steps else 0
         policy = checked_policy(fit.policy(states), data.obs_dim, data.act_dim, at)
         with clock.phase("eval_s"):
@@ -320,9 +333,25 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
 
     bar = tqdm(total=run.steps, initial=step, disable=not progress, unit="step",
                desc=f"{method} x{len(seeds)} seeds", dynamic_ncols=True)
+    # With `overlap`, the evaluation of step k (of its own immutable states) runs in a thread
+    # while the device trains towards the next evaluation; commits stay in step order, since
+    # each waits for the one before, and nothing of a later step is written before an earlier
+    # evaluation has passed its checks.
+    pool = ThreadPoolExecutor(max_workers=1) if overlap else None
+    pending: list[Future] = []
+
+    def commit(at: int, states_at: Any, metrics: dict | None) -> None:
+        while pending:
+            pending.pop().result()
+        if pool is None:
+            evaluate_and_commit(at, states_at, metrics)
+        else:  # a copy: the next training call donates (invalidates) the state buffers
+            snapshot = jax.tree_util.tree_map(jnp.copy, states_at)
+            pending.append(pool.submit(evaluate_and_commit, at, snapshot, metrics))
+
     try:
         if status == "new":
-            evaluate_and_commit(0, None)
+            commit(0, states, None)
         for target in run.eval_steps():
             if target <= step:
                 continue
@@ -337,8 +366,12 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
                 bar.update(n)
             if fit.step(states) != step:
                 raise RuntimeError(f"state step {fit.step(states)} != loop step {step}")
-            evaluate_and_commit(target, metrics)
+            commit(target, states, metrics)
+        while pending:
+            pending.pop().result()
     finally:
+        if pool is not None:
+            pool.shutdown(wait=True)  # an in-flight commit finishes (or fails) whole
         bar.close()
     return summarize(session.records.read(), seeds)
 

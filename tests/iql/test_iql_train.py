@@ -149,3 +149,37 @@ def test_run_folders_of_the_former_settings_layout_are_recognised(tmp_path):
     longer = tiny_config(variant="bc", steps=30)
     with pytest.raises(ValueError, match=r"differing: run\.steps"):
         train_tiny(longer, _data("bc"), [0], out, fake_backend(), progress=False)
+
+
+def test_overlapped_evaluation_writes_what_the_sequential_one_does(tmp_path):
+    cfg = tiny_config(eval_every=10)
+    data = _data()
+    train_tiny(cfg, data, SEEDS, tmp_path / "seq", fake_backend(), progress=False,
+               overlap_eval=False)
+    train_tiny(cfg, data, SEEDS, tmp_path / "par", fake_backend(), progress=False,
+               overlap_eval=True)
+    assert _strip(train.read_records(tmp_path / "par")) == _strip(
+        train.read_records(tmp_path / "seq"))
+    (a, meta_a), (b, meta_b) = _params(tmp_path / "seq", cfg, data), _params(tmp_path / "par",
+                                                                             cfg, data)
+    assert meta_a["step"] == meta_b["step"] == 40
+    import jax
+
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert sorted(os.listdir(tmp_path / "par" / "paths")) == sorted(
+        os.listdir(tmp_path / "seq" / "paths"))
+
+
+def test_a_failed_overlapped_evaluation_stops_the_run_and_it_resumes(tmp_path):
+    cfg = tiny_config(eval_every=10)
+    data = _data()
+    part = tmp_path / "part"
+    with pytest.raises(KeyboardInterrupt):  # the evaluation at step 30 fails in its thread
+        train_tiny(cfg, data, SEEDS, part, fake_backend(fail_at_call=4), progress=False,
+                   overlap_eval=True)
+    assert max(r["step"] for r in train.read_records(part)) == 20
+    assert checkpoint.read_meta(part / train.CHECKPOINT_FILE)["step"] == 20
+    train_tiny(cfg, data, SEEDS, part, fake_backend(), progress=False, overlap_eval=True)
+    train_tiny(cfg, data, SEEDS, tmp_path / "full", fake_backend(), progress=False)
+    assert _strip(train.read_records(part)) == _strip(train.read_records(tmp_path / "full"))
