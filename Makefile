@@ -70,10 +70,12 @@ unit: setup
 # stored summary, and a consistency check: the committed runs re-aggregated must give the
 # stored summary. TeX is checked (and installed where possible) first; the report is built
 # for smoke and, from the committed results, for standard, whose generated inputs must
-# equal the committed ones.
+# equal the committed ones. test-launch installs the Ray extra and runs the smoke profile
+# through the launcher (below).
 test: tex unit
 	$(MAKE) reproduce PROFILE=smoke
 	$(MAKE) paper PROFILE=smoke
+	$(MAKE) test-launch
 	@if [ -f results/stored/standard/summary.json ]; then \
 		$(PY) -m pipeline.recheck --profile standard && \
 		$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json && \
@@ -82,6 +84,28 @@ test: tex unit
 		$(MAKE) paper-build PROFILE=standard && \
 		$(PY) -m pipeline.readme --check; \
 	else echo "no stored standard results yet: skipping their checks"; fi
+
+# The Ray launcher on the smoke profile, in a copy of this working tree (build/launch-test/)
+# that starts from make's smoke datasets and labels (their tasks find them fresh) and splits
+# every group into one-seed chunks. Its summary must equal make's: identical, except that an
+# IQL seed trained alone is vmapped differently from one trained beside another, which moved
+# per-seed returns by up to 0.033 on smoke (measured; hence --atol 0.05 there).
+LAUNCH_TEST := build/launch-test
+test-launch: setup-ray
+	$(PY) -m pytest -q tests/pipeline/test_launch_ray.py
+	$(MAKE) results/smoke/summary.json PROFILE=smoke
+	rm -rf $(LAUNCH_TEST) && mkdir -p $(LAUNCH_TEST)/build/grid $(LAUNCH_TEST)/data \
+		$(LAUNCH_TEST)/results/smoke
+	git ls-files -z -co --exclude-standard | grep -zv '^\.venv$$' | tar --null -T - -cf - \
+		| tar -xf - -C $(LAUNCH_TEST)
+	ln -s $(abspath $(VENV)) $(LAUNCH_TEST)/.venv
+	cp -a data/smoke $(LAUNCH_TEST)/data/
+	cp -a build/grid/smoke build/grid/smoke.mk $(LAUNCH_TEST)/build/grid/
+	cp -a results/smoke/datasets results/smoke/labels $(LAUNCH_TEST)/results/smoke/
+	cd $(LAUNCH_TEST) && $(PY) -m pipeline.launch --profile smoke --seeds-per-task 1
+	cd $(LAUNCH_TEST) && $(PY) -m pipeline.summary --profile smoke > /dev/null
+	$(PY) -m pipeline.check --profile smoke --summary $(LAUNCH_TEST)/results/smoke/summary.json \
+		--against results/smoke/summary.json --atol 0.05
 
 lint: setup
 	$(VENV)/bin/ruff check .
@@ -109,6 +133,10 @@ $(GRID_MK): experiments.toml profiles.toml pipeline/grid.py pipeline/profiles.py
 ifeq ($(filter help setup setup-ray setup-gpu unit lint clean tex,$(MAKECMDGOALS)),)
 ifneq ($(MAKECMDGOALS),)
 include $(GRID_MK)
+# The seed-chunk stages of the Ray launcher (pipeline/launch.py), which names this file.
+ifneq ($(LAUNCH_MK),)
+-include $(LAUNCH_MK)
+endif
 endif
 endif
 
@@ -119,7 +147,12 @@ SUMMARY_SOURCES = pipeline/summary.py pipeline/aggregate.py pipeline/stats.py pi
 
 ifneq ($(filter reproduce,$(MAKECMDGOALS)),)
 $(info profile $(P): $(call prof,description))
+ifeq ($(P),paper)
+# From the rates benchmarks/paper_slice.py stored in benchmarks/rates.json (pipeline/estimate.py).
+ESTIMATE := $(shell $(PYTHON_BASE) -m pipeline.estimate --profile $(P) 1>&2)
+else
 $(info expected duration on 2 CPU cores: about $(call prof,expected_minutes) minutes)
+endif
 endif
 
 reproduce: $(R)/claims.md $(NOTEBOOK_OUTPUTS)

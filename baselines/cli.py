@@ -9,7 +9,6 @@ speed sac ddpg --steps 3000 [--out FILE.json]
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -27,13 +26,8 @@ from infra.cli import (
     entry_point,
     fail,
 )
+from infra.machine import usable_cores
 from infra.seeds import parse_seed_list
-
-
-def usable_cores() -> int:
-    """CPU cores this process may run on (at most 64, the --workers bound)."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(1, min(cores or 1, 64))
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -62,9 +56,9 @@ def build_parser() -> OneLineParser:
         one = methods.add_parser(method, help=f"train {method.upper()}")
         _add_task_args(one)
         one.add_argument("--workers", type=bounded_int(1, 64, "--workers"),
-                         default=usable_cores(),
+                         default=min(usable_cores(), 64),
                          help=f"seeds run at once, one process each (default: the usable "
-                              f"cores, here {usable_cores()})")
+                              f"cores, here {min(usable_cores(), 64)})")
         one.add_argument("--out", type=Path, required=True, help="output directory")
         add_dataclass_options(one.add_argument_group(f"{method.upper()} hyper-parameters"),
                               HYPERPARAMETERS[method])

@@ -10,6 +10,13 @@ from importlib import metadata
 from pathlib import Path
 
 
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 def cpu_model() -> str:
     """The CPU's model name as the OS reports it."""
     cpuinfo = Path("/proc/cpuinfo")

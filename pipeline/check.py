@@ -24,7 +24,7 @@ from collections.abc import Sequence
 
 from scipy import stats
 
-from infra.cli import InputError, OneLineParser, entry_point
+from infra.cli import InputError, OneLineParser, UsageError, entry_point
 from infra.jsonl import non_finite_fields, read_json
 from infra.paths import ROOT, results_dir, stored_dir
 from pipeline.stats import t_interval
@@ -186,6 +186,50 @@ def compare(ours: dict, stored: dict, tolerances: dict) -> list[str]:
     return c.failures
 
 
+def compare_same_runs(ours: dict, other: dict, tolerances: dict, atol: float) -> list[str]:
+    """Failures of a summary against another made from the same runs by another route (the
+    Ray launcher with seed chunks vs make): everything identical, except that an offline
+    group's per-seed returns may differ by `atol` and its statistics by the training
+    tolerance, because a seed vmapped among fewer seeds gets other float rounding."""
+    c = Comparison()
+    bad = non_finite_fields(ours) + non_finite_fields(other)
+    if bad:
+        return [f"non-finite values at {', '.join(bad[:3])}"]
+    offline = {n for n, g in other.get("groups", {}).items() if g.get("kind") == "offline"}
+    strip = {**ours, "groups": {n: g for n, g in ours.get("groups", {}).items()
+                                if n not in offline}}
+    c.same_numbers("summary", strip, {**other, "groups": {
+        n: g for n, g in other.get("groups", {}).items() if n not in offline}}, 0.0, 0.0)
+    for name in sorted(offline):
+        a, b = ours["groups"].get(name), other["groups"][name]
+        if a is None:
+            c.failures.append(f"{name}: missing")
+            continue
+        c.same_numbers(name, {k: a.get(k) for k in (*EXACT_FIELDS, "kind", "learner")},
+                       {k: b.get(k) for k in (*EXACT_FIELDS, "kind", "learner")}, 0.0, 0.0)
+        c.same_numbers(f"{name}.curve_per_seed", a["curve_per_seed"], b["curve_per_seed"],
+                       0.0, atol)
+        compare_training(c, name, a, b, tolerances["training"])
+    return c.failures
+
+
+def max_offline_difference(ours: dict, other: dict) -> tuple[float, str]:
+    """The largest |difference| of a per-seed mean normalised return of an offline group, and
+    where it is."""
+    worst, where = 0.0, "-"
+    for name, b in other["groups"].items():
+        a = ours["groups"].get(name)
+        if b.get("kind") != "offline" or a is None:
+            continue
+        for i, (row_a, row_b) in enumerate(zip(a["curve_per_seed"], b["curve_per_seed"],
+                                               strict=False)):
+            for j, (x, y) in enumerate(zip(row_a, row_b, strict=False)):
+                if abs(x - y) > worst:
+                    worst = abs(x - y)
+                    where = f"{name} seed {b['seeds'][i]} step {b['curve']['steps'][j]}"
+    return worst, where
+
+
 def load_tolerances() -> dict:
     try:
         with TOLERANCES.open("rb") as handle:
@@ -206,10 +250,29 @@ def main(argv: Sequence[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.check")
     parser.add_argument("--profile", required=True)
     parser.add_argument("--summary", help="summary to check (default: regenerated)")
+    parser.add_argument("--against", help="another summary of the same runs (e.g. make's, "
+                                          "beside the launcher's): identical, offline groups "
+                                          "within --atol and the training tolerance")
+    parser.add_argument("--atol", type=float, default=0.0,
+                        help="with --against: allowed |difference| of an offline group's "
+                             "per-seed returns (default 0)")
     args = parser.parse_args(argv)
     ours_path = args.summary or results_dir(args.profile) / "summary.json"
-    stored_path = stored_dir(args.profile) / "summary.json"
+    stored_path = args.against or stored_dir(args.profile) / "summary.json"
     ours, stored = read_json(ours_path), read_json(stored_path)
+    if args.against:
+        if not (args.atol >= 0 and math.isfinite(args.atol)):
+            raise UsageError("--atol must be a finite number >= 0")
+        failures = compare_same_runs(ours, stored, load_tolerances(), args.atol)
+        worst, where = max_offline_difference(ours, stored)
+        if failures:
+            print(f"{ours_path} vs {stored_path}: {len(failures)} difference(s)")
+            for line in failures[:20]:
+                print(f"  {line}")
+            return 1
+        print(f"{ours_path} equals {stored_path}: identical except offline groups' per-seed "
+              f"returns, largest |difference| {worst:.4f} ({where}; allowed {args.atol})")
+        return 0
     failures = compare(ours, stored, load_tolerances())
     if failures:
         print(f"check {args.profile}: {len(failures)} value(s) outside tolerance")

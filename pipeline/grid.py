@@ -332,12 +332,47 @@ def stages(grid: Grid, profile: dict) -> list[Stage]:
     return out
 
 
-def run_stage(grid: Grid, profile: dict, g: Group) -> Stage:
-    """The stage that trains or evaluates group `g` into results/<profile>/runs/<name>/."""
+def chunk_name(seeds: Sequence[int]) -> str:
+    """Folder (below runs/<group>/) of one seed chunk: seeds-0-4, or seeds-1_3_8 when the
+    seeds are not consecutive (never d<r>, the dataset-replicate folders)."""
+    seeds = list(seeds)
+    if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"seeds-{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"seeds-{seeds[0]}"
+    return "seeds-" + "_".join(str(s) for s in seeds)
+
+
+def seed_chunks(seeds: Sequence[int], size: int) -> list[list[int]]:
+    """`seeds` cut, in order, into chunks of at most `size`."""
+    if size < 1:
+        raise GridError("a seed chunk holds at least one seed")
+    seeds = list(seeds)
+    return [seeds[i:i + size] for i in range(0, len(seeds), size)]
+
+
+def _seed_text(seeds: Sequence[int]) -> str:
+    seeds = list(seeds)
+    if len(seeds) > 1 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ",".join(str(s) for s in seeds)
+
+
+def run_stage(grid: Grid, profile: dict, g: Group, chunk: Sequence[int] | None = None) -> Stage:
+    """The stage that trains or evaluates group `g` into results/<profile>/runs/<name>/, or,
+    given a `chunk` of its seeds, those seeds into runs/<name>/<chunk_name>/ (an online
+    learner writes <chunk folder>/<learner>/, as `baselines` writes <out>/<learner>/), with
+    as many SB3 worker processes as the chunk has seeds. Chunk stages are not make rules of
+    the profile: the launcher (pipeline/launch.py) runs them."""
     p = profile["name"]
     b = budget(profile, g.budget)
-    run_dir = f"results/{p}/{g.run_dir}"
-    runs = f"results/{p}/runs"
+    if chunk is not None:
+        wanted = b.seed_list
+        if not chunk or any(s not in wanted for s in chunk):
+            raise GridError(f"group {g.name}: seed chunk {list(chunk)} is not part of its "
+                            f"seeds {b.seeds}")
+        b = Budget(b.name, _seed_text(chunk), b.steps, b.eval_every)
+    sub = "" if chunk is None else f"/{chunk_name(chunk)}"
+    run_dir = f"results/{p}/{g.run_dir}{sub}"
+    runs = f"results/{p}/runs" if chunk is None else run_dir
     trajectory = grid.tasks[g.task]["trajectory"]
     episodes = profile["eval_episodes"]
     learner = grid.learners[g.learner]
@@ -352,21 +387,22 @@ def run_stage(grid: Grid, profile: dict, g: Group) -> Stage:
                f"--eval-episodes {episodes} --no-progress --out {run_dir}")
         prereqs: tuple[str, ...] = (data, _sources(learner["module"], "env"))
     elif g.kind == "online":
+        workers = "" if chunk is None else f" --workers {len(chunk)}"
         cmd = (f"$(PY) -m baselines train {g.learner} --seeds {b.seeds} --steps {b.steps} "
                f"--eval-every {b.eval_every} --eval-episodes {episodes} "
-               f"--trajectory {trajectory} --out {runs}")
+               f"--trajectory {trajectory}{workers} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
     else:
         cmd = (f"$(PY) -m baselines reference {g.learner} --seeds {b.seeds} "
                f"--eval-episodes {episodes} --trajectory {trajectory} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
-    s = stamp(p, g.name)
+    s = stamp(p, g.name) + sub
     # A run that never started (or whose stage is out of date) starts from an empty folder;
     # one interrupted in this checkout (.started present) resumes from its checkpoint.
-    recipe = (f"if [ ! -f {s}.started ]; then rm -rf {run_dir}; mkdir -p $(dir {s}); "
-              f"touch {s}.started; fi", cmd, f"rm -f {s}.started", "touch $@")
-    return Stage(key=f"run-{g.name}", targets=(f"{s}.done",), prerequisites=prereqs,
-                 recipe=recipe, command=cmd)
+    recipe = (f"if [ ! -f {s}.started ]; then rm -rf {run_dir}; mkdir -p {Path(s).parent}; "
+              f"touch {s}.started; fi", cmd, f"rm -f {s}.started", f"touch {s}.done")
+    return Stage(key=f"run-{g.name}{sub.replace('/', '-')}", targets=(f"{s}.done",),
+                 prerequisites=prereqs, recipe=recipe, command=cmd)
 
 
 def command_file(profile: str, key: str) -> str:
@@ -394,12 +430,16 @@ def makefile(grid: Grid, profile: dict) -> str:
     lines.append(f"GRID_SUMMARY_CMD := {command_file(p, 'summary')}")
     lines.append("")
     for s in all_stages:
-        sep = "&:" if len(s.targets) > 1 else ":"
-        prereqs = " ".join((*s.prerequisites, command_file(p, s.key)))
-        lines.append(f"{' '.join(s.targets)} {sep} {prereqs} | setup")
-        lines += [f"\t{line}" for line in s.recipe]
-        lines.append("")
+        lines += rule(p, s)
     return "\n".join(lines)
+
+
+def rule(profile: str, s: Stage) -> list[str]:
+    """The make rule of one stage (it depends on its command file)."""
+    sep = "&:" if len(s.targets) > 1 else ":"
+    prereqs = " ".join((*s.prerequisites, command_file(profile, s.key)))
+    return [f"{' '.join(s.targets)} {sep} {prereqs} | setup", *(f"\t{line}" for line in s.recipe),
+            ""]
 
 
 def summary_command(grid: Grid) -> str:

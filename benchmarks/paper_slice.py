@@ -1,0 +1,142 @@
+"""A fixed slice of the paper profile on this machine's JAX device, and the whole profile
+extrapolated from it.
+
+Trains one IQL group of the grid (default otr10: 10 seeds, 20,000 gradient steps, an
+evaluation of 10 episodes per seed every 10,000, as the paper profile evaluates) through the
+real lifecycle (iql.train: checkpoints, records, evaluation beside training on an
+accelerator), reads the time it spent training and evaluating from the run's provenance,
+times SB3 SAC and DDPG for a few hundred env steps (one process, one torch thread), stores
+the rates under this device's name in benchmarks/rates.json and prints the paper profile's
+expected duration (pipeline.estimate).
+
+    .venv/bin/python benchmarks/paper_slice.py [--group otr10] [--seeds 0-9] [--steps 20000]
+        [--eval-every 10000] [--sb3-steps 500] [--no-store]
+
+The group's labelled dataset is made by make (`make <file> PROFILE=paper`) if it is missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from infra.atomic import save_json  # noqa: E402
+from infra.machine import usable_cores  # noqa: E402
+from infra.seeds import parse_seed_list  # noqa: E402
+from pipeline import estimate  # noqa: E402
+from pipeline.grid import labelled_file, load_grid  # noqa: E402
+from pipeline.profiles import load_profile  # noqa: E402
+
+
+def dataset_for(group: str, profile: str) -> Path:
+    """The labelled dataset of an offline group, made with make when missing."""
+    grid = load_grid()
+    g = grid.group(group)
+    if g.kind != "offline":
+        raise SystemExit(f"error: group {group!r} is not an offline (IQL) group")
+    path = labelled_file(grid, profile, g.dataset, g.labeller)  # type: ignore[arg-type]
+    if not (ROOT / path).is_file():
+        subprocess.run(["make", "--no-print-directory", path, f"PROFILE={profile}"], cwd=ROOT,
+                       check=True)
+    return ROOT / path
+
+
+def time_iql(group: str, profile: str, seeds: list[int], steps: int, eval_every: int,
+             episodes: int, out: Path) -> dict:
+    """Train the slice into `out`; its seconds of training and evaluation, and the device."""
+    import jax
+
+    from iql import data as data_mod
+    from iql import train as train_mod
+    from iql.config import IQLConfig, RunSettings
+    from iql.registry import data_variant
+    from iql.task import resolve_task
+
+    grid = load_grid()
+    g = grid.group(group)
+    variant = grid.learners[g.learner]["variants"][grid.labellers[g.labeller]["kind"]]
+    path = dataset_for(group, profile)
+    hp = IQLConfig()
+    run = RunSettings(steps=steps, eval_every=eval_every, eval_episodes=episodes)
+    data = data_mod.load_dataset(path, data_variant(variant), hp.reward_scale)
+    task, _ = resolve_task(path, None)
+    train_mod.train(variant, hp, run, data, seeds, out, train_mod.env_backend(), task=task,
+                    dataset_path=path, progress=False)
+    spent = json.loads((out / "provenance.json").read_text())["time"]
+    n_evals = len(run.eval_steps())
+    # Evaluation time grows with episode length (an episode ends when the cube is lost):
+    # scaled to full-length episodes, as a trained policy mostly plays them.
+    lengths = [n for r in train_mod.read_records(out) for n in r["lengths"]]
+    full = estimate.EPISODE_STEPS * len(lengths) / max(sum(lengths), 1)
+    return {
+        "device": jax.default_backend(),
+        "device_kind": jax.devices()[0].device_kind,
+        "train_s": spent["train_s"], "eval_s": spent["eval_s"],
+        "checkpoint_s": spent["checkpoint_s"], "wall_s": spent["wall_s"],
+        "evaluations": n_evals,
+        "iql_seed_steps_per_s": round(len(seeds) * steps / spent["train_s"], 2),
+        "mean_episode_length": round(sum(lengths) / len(lengths), 1),
+        "eval_s_per_seed_episode": round(spent["eval_s"] * full / len(lengths), 5),
+        "overlap": train_mod.overlap_default(),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="benchmarks/paper_slice.py")
+    parser.add_argument("--profile", default="paper", help="whose data and estimate")
+    parser.add_argument("--group", default="otr10")
+    parser.add_argument("--seeds", default="0-9")
+    parser.add_argument("--steps", type=int, default=20_000)
+    parser.add_argument("--eval-every", type=int, default=10_000)
+    parser.add_argument("--sb3-steps", type=int, default=500,
+                        help="SB3 env steps timed per method after its warm-up (0: keep the "
+                             "stored SB3 rates)")
+    parser.add_argument("--no-store", action="store_true", help="do not update rates.json")
+    args = parser.parse_args(argv)
+    seeds = parse_seed_list(args.seeds)
+    episodes = int(load_profile(args.profile)["eval_episodes"])
+    with tempfile.TemporaryDirectory(prefix="paper-slice-") as tmp:
+        iql = time_iql(args.group, args.profile, seeds, args.steps, args.eval_every, episodes,
+                       Path(tmp) / "run")
+    stored = json.loads(estimate.RATES_FILE.read_text()) if estimate.RATES_FILE.is_file() else {}
+    sb3 = stored.get("cpu", {}).get("sb3_env_steps_per_s", {})
+    if args.sb3_steps > 0:
+        from baselines.speed import measure_speed
+
+        sb3 = {m: measure_speed(m, args.sb3_steps)["env_steps_per_s"] for m in ("sac", "ddpg")}
+    cores = usable_cores()
+    entry = {**iql, "sb3_env_steps_per_s": sb3, "cores": cores,
+             "measured": (f"{args.group} {len(seeds)} seeds x {args.steps} steps, eval every "
+                          f"{args.eval_every}, on {iql['device_kind']} with {cores} cores, "
+                          f"{dt.date.today().isoformat()}")}
+    share = iql["eval_s"] / max(iql["train_s"] + iql["eval_s"], 1e-9)
+    print(f"device {iql['device']} ({iql['device_kind']}): IQL "
+          f"{iql['iql_seed_steps_per_s']:.1f} seed-steps/s over {len(seeds)} seeds "
+          f"(training {iql['train_s']:.1f} s incl. compilation, evaluation {iql['eval_s']:.1f} s "
+          f"= {100 * share:.0f} % of the two, {iql['evaluations']} evaluations"
+          f"{', overlapped with training' if iql['overlap'] else ''}); SB3 env steps/s "
+          + ", ".join(f"{m} {r:.1f}" for m, r in sb3.items()))
+    if not args.no_store:
+        stored[iql["device"]] = entry
+        save_json(estimate.RATES_FILE, stored)
+        print(f"stored in {estimate.RATES_FILE.relative_to(ROOT)}")
+    rates = {**{k: estimate.Rates.from_dict(v) for k, v in stored.items()},
+             iql["device"]: estimate.Rates.from_dict(entry)}
+    if "cpu" not in rates:
+        rates["cpu"] = estimate.Rates.from_dict({**entry, "device": "cpu"})
+    for line in estimate.report("paper", rates, usable_cores(),
+                                max(estimate.visible_gpus(), int(iql["device"] == "gpu"))):
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,174 @@
+"""Expected duration of a profile's run stages from measured rates.
+
+The rates come from `benchmarks/paper_slice.py`, which stores them per device in
+benchmarks/rates.json: IQL seed-steps per second (seeds vectorised on one device), evaluation
+seconds per seed-episode, whether evaluation overlapped training, and SB3 env steps per second
+of one process. `python -m pipeline.estimate --profile P [--gpus G] [--cores C]` prints the
+expected duration on this machine's kind of device and, for a Ray cluster, per resource.
+
+Standard library only: the Makefile runs it with the system Python before `make reproduce`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from infra.machine import usable_cores
+from infra.paths import ROOT
+from pipeline.grid import GridError, budget, load_grid
+from pipeline.profiles import load_profile
+
+RATES_FILE = ROOT / "benchmarks" / "rates.json"
+EPISODE_STEPS = 500  # ActiveTrack's time limit; evaluation episodes run to it when tracked
+
+
+@dataclass(frozen=True)
+class Rates:
+    """Measured speeds of one kind of device (one entry of benchmarks/rates.json)."""
+
+    device: str  # "cpu" or "gpu" (jax.default_backend())
+    device_kind: str
+    iql_seed_steps_per_s: float
+    eval_s_per_seed_episode: float
+    overlap: bool
+    sb3_env_steps_per_s: dict[str, float]
+    measured: str  # what was run, for the printout
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Rates:
+        return cls(str(d["device"]), str(d["device_kind"]), float(d["iql_seed_steps_per_s"]),
+                   float(d["eval_s_per_seed_episode"]), bool(d["overlap"]),
+                   {k: float(v) for k, v in d["sb3_env_steps_per_s"].items()},
+                   str(d.get("measured", "")))
+
+
+def load_rates(path: Path = RATES_FILE) -> dict[str, Rates]:
+    """Rates per device ("cpu", "gpu"); empty if nothing was measured yet."""
+    if not path.is_file():
+        return {}
+    return {k: Rates.from_dict(v) for k, v in json.loads(path.read_text()).items()}
+
+
+@dataclass(frozen=True)
+class Workload:
+    """Seconds of work of one profile's run stages at given rates."""
+
+    iql_train_s: list[float]  # per offline group (all its seeds in one vectorised program)
+    iql_eval_s: list[float]
+    sb3_seed_s: list[float]  # per online (group, seed): one process each
+
+    def iql_group_s(self, overlap: bool) -> list[float]:
+        return [max(t, e) if overlap else t + e
+                for t, e in zip(self.iql_train_s, self.iql_eval_s, strict=True)]
+
+
+def workload(profile_name: str, iql: Rates, sb3: Rates) -> Workload:
+    """The run stages of `profile_name` (experiments.toml, profiles.toml) at these rates;
+    reference policies (seconds) and datasets and labels (about a minute) are left out."""
+    grid = load_grid()
+    profile = load_profile(profile_name)
+    episodes = int(profile["eval_episodes"])
+    train, evals, seed_s = [], [], []
+    for g in grid.groups:
+        b = budget(profile, g.budget)
+        seeds = len(b.seed_list)
+        if g.kind == "offline":
+            assert b.steps and b.eval_every
+            n_evals = len(range(0, b.steps + 1, b.eval_every)) + (b.steps % b.eval_every > 0)
+            train.append(seeds * b.steps / iql.iql_seed_steps_per_s)
+            evals.append(n_evals * seeds * episodes * iql.eval_s_per_seed_episode)
+        elif g.kind == "online":
+            rate = sb3.sb3_env_steps_per_s.get(g.learner)
+            if rate is None:
+                raise GridError(f"no measured SB3 rate for {g.learner!r} in {RATES_FILE}")
+            seed_s += [float(b.steps or 0) / rate] * seeds
+    return Workload(train, evals, seed_s)
+
+
+def sb3_wall_s(w: Workload, cores: int) -> float:
+    """SB3 seeds as one process per core: the total work spread over the cores, never less
+    than the longest seed."""
+    if not w.sb3_seed_s:
+        return 0.0
+    return max(sum(w.sb3_seed_s) / max(cores, 1), max(w.sb3_seed_s))
+
+
+def expected_s(w: Workload, rates: Rates, cores: int, gpus: int = 0) -> float:
+    """Wall seconds of the run stages. On CPUs only, IQL and SB3 share the cores (their
+    times add); with G GPUs the IQL groups run on them (spread over G, one group at a time
+    per GPU) while SB3 runs on the cores, side by side."""
+    iql = w.iql_group_s(rates.overlap)
+    if gpus <= 0:
+        return sum(iql) + sb3_wall_s(w, cores)
+    per_gpu = max(sum(iql) / gpus, max(iql, default=0.0))
+    return max(per_gpu, sb3_wall_s(w, max(cores - gpus, 1)))
+
+
+def hours(seconds: float) -> str:
+    return f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{seconds / 60:.0f} min"
+
+
+def report(profile: str, rates: dict[str, Rates], cores: int, gpus: int) -> list[str]:
+    """Lines describing the expected duration of `profile` with `cores` and `gpus`."""
+    cpu = rates.get("cpu")
+    if cpu is None:
+        return [f"expected duration of profile {profile}: no measured rates "
+                f"({RATES_FILE.name} missing; run benchmarks/paper_slice.py)"]
+    lines = []
+    w_cpu = workload(profile, cpu, cpu)
+    lines.append(f"expected duration of profile {profile} on {cores} CPU cores: about "
+                 f"{hours(expected_s(w_cpu, cpu, cores))} (IQL "
+                 f"{cpu.iql_seed_steps_per_s:.0f} seed-steps/s, SAC "
+                 f"{cpu.sb3_env_steps_per_s.get('sac', 0):.0f} and DDPG "
+                 f"{cpu.sb3_env_steps_per_s.get('ddpg', 0):.0f} env steps/s per process; "
+                 f"{cpu.measured})")
+    gpu = rates.get("gpu")
+    if gpus > 0 and gpu is None:
+        lines.append(f"expected duration with {gpus} GPU(s): not yet measured (run "
+                     "benchmarks/paper_slice.py on this machine; it adds the GPU rates)")
+    elif gpu is not None:
+        w_gpu = workload(profile, gpu, gpu)
+        lines.append(f"expected duration with {max(gpus, 1)} GPU(s) ({gpu.device_kind}) and "
+                     f"{cores} cores: about {hours(expected_s(w_gpu, gpu, cores, max(gpus, 1)))}"
+                     f" (IQL {gpu.iql_seed_steps_per_s:.0f} seed-steps/s; {gpu.measured})")
+    return lines
+
+
+def visible_gpus() -> int:
+    """NVIDIA GPUs this machine shows (CUDA_VISIBLE_DEVICES, else /proc/driver/nvidia)."""
+    visible = os.environ.get("CUDA_VISIBLE_DEVICES")
+    if visible is not None:
+        return len([d for d in visible.split(",") if d.strip() and d.strip() != "-1"])
+    gpus = Path("/proc/driver/nvidia/gpus")
+    return len(list(gpus.iterdir())) if gpus.is_dir() else 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipeline.estimate")
+    parser.add_argument("--profile", required=True)
+    parser.add_argument("--cores", type=int, default=None, help="default: this machine's")
+    parser.add_argument("--gpus", type=int, default=None, help="default: this machine's")
+    args = parser.parse_args(argv)
+    cores = args.cores if args.cores is not None else usable_cores()
+    gpus = args.gpus if args.gpus is not None else visible_gpus()
+    if cores < 1 or gpus < 0:
+        print("error: --cores must be >= 1 and --gpus >= 0", file=sys.stderr)
+        return 2
+    try:
+        lines = report(args.profile, load_rates(), cores, gpus)
+    except (GridError, KeyError, ValueError, OSError) as error:
+        message = error.args[0] if isinstance(error, KeyError) else str(error)
+        print(f"error: {message}", file=sys.stderr)
+        return 1
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
