@@ -13,6 +13,9 @@ DATA_SEED ?= 0
 DATA_DIR ?= data/seed$(DATA_SEED)
 
 PROFILE ?= standard
+# JAX takes GPU memory as it needs it, so that `make -j` can run several IQL groups on one
+# GPU (by default each process would reserve 75 % of it). No effect on the CPU.
+export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 P := $(PROFILE)
 D := data/$(P)
 R := results/$(P)
@@ -28,6 +31,8 @@ help:
 	@echo "make test    - setup, then run the test suite"
 	@echo "make data    - write expert demos and unlabeled trajectories to $(DATA_DIR)"
 	@echo "make bench   - run the speed benchmarks in benchmarks/"
+	@echo "make bench-scale - paper-profile slice on this device -> benchmarks/rates.json"
+	@echo "make test-launch - the smoke profile through the Ray launcher vs make's summary"
 	@echo "make lint    - ruff"
 	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
@@ -115,6 +120,11 @@ data: setup
 
 bench: setup
 	$(PY) benchmarks/env_speed.py
+
+# One IQL group of the paper profile (10 seeds x 20k steps) on this machine's JAX device and
+# SAC/DDPG rates -> benchmarks/rates.json, which make reproduce PROFILE=paper's estimate reads.
+bench-scale: setup
+	$(PY) benchmarks/paper_slice.py
 
 clean:
 	rm -rf data build .pytest_cache .ruff_cache

@@ -39,13 +39,14 @@ class Rates:
     overlap: bool
     sb3_env_steps_per_s: dict[str, float]
     measured: str  # what was run, for the printout
+    cores: int = 0  # of the machine that measured them (0: not recorded)
 
     @classmethod
     def from_dict(cls, d: dict) -> Rates:
         return cls(str(d["device"]), str(d["device_kind"]), float(d["iql_seed_steps_per_s"]),
                    float(d["eval_s_per_seed_episode"]), bool(d["overlap"]),
                    {k: float(v) for k, v in d["sb3_env_steps_per_s"].items()},
-                   str(d.get("measured", "")))
+                   str(d.get("measured", "")), int(d.get("cores", 0)))
 
 
 def load_rates(path: Path = RATES_FILE) -> dict[str, Rates]:
@@ -122,7 +123,9 @@ def report(profile: str, rates: dict[str, Rates], cores: int, gpus: int) -> list
                 f"({RATES_FILE.name} missing; run benchmarks/paper_slice.py)"]
     lines = []
     w_cpu = workload(profile, cpu, cpu)
-    lines.append(f"expected duration of profile {profile} on {cores} CPU cores: about "
+    where = (f"{cores} CPU cores" if cpu.cores in (0, cores) else
+             f"{cores} CPU cores (IQL at the rate of {cpu.cores} cores, SB3 over {cores})")
+    lines.append(f"expected duration of profile {profile} on {where}: about "
                  f"{hours(expected_s(w_cpu, cpu, cores))} (IQL "
                  f"{cpu.iql_seed_steps_per_s:.0f} seed-steps/s, SAC "
                  f"{cpu.sb3_env_steps_per_s.get('sac', 0):.0f} and DDPG "

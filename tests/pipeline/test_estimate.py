@@ -1,0 +1,51 @@
+"""Expected durations from measured rates (pipeline.estimate)."""
+
+import json
+
+import pytest
+
+from pipeline import estimate
+from pipeline.grid import budget, load_grid
+from pipeline.profiles import load_profile
+
+
+def _rates(device="cpu", seed_steps=100.0, overlap=False) -> estimate.Rates:
+    return estimate.Rates(device, device, seed_steps, 0.01, overlap,
+                          {"sac": 50.0, "ddpg": 50.0}, "test", 2)
+
+
+def test_the_paper_workload_follows_the_grid():
+    w = estimate.workload("paper", _rates(), _rates())
+    grid, profile = load_grid(), load_profile("paper")
+    offline = [g for g in grid.groups if g.kind == "offline"]
+    assert len(w.iql_train_s) == len(offline)
+    assert w.iql_train_s[0] == pytest.approx(10 * 1_000_000 / 100.0)
+    assert w.iql_eval_s[0] == pytest.approx(101 * 10 * 10 * 0.01)  # evaluations 0, 10k..1M
+    online = [g for g in grid.groups if g.kind == "online"]
+    assert len(w.sb3_seed_s) == sum(len(budget(profile, g.budget).seed_list) for g in online)
+    assert w.sb3_seed_s[0] == pytest.approx(100_000 / 50.0)
+
+
+def test_resources_divide_the_work():
+    w = estimate.Workload([100.0, 100.0, 100.0, 100.0], [10.0] * 4, [50.0] * 8)
+    cpu = _rates()
+    assert estimate.expected_s(w, cpu, cores=2) == pytest.approx(440 + 200)
+    gpu = _rates("gpu", overlap=True)
+    assert estimate.expected_s(w, gpu, cores=9, gpus=1) == pytest.approx(400)
+    assert estimate.expected_s(w, gpu, cores=9, gpus=4) == pytest.approx(100)
+    assert estimate.expected_s(w, gpu, cores=2, gpus=4) == pytest.approx(400)  # SB3 on 1 core
+    assert estimate.sb3_wall_s(estimate.Workload([], [], [50.0, 10.0]), 8) == 50.0
+
+
+def test_report_says_what_is_not_measured(tmp_path, monkeypatch):
+    assert "no measured rates" in estimate.report("paper", {}, 2, 0)[0]
+    lines = estimate.report("paper", {"cpu": _rates()}, 2, 1)
+    assert "on 2 CPU cores: about" in lines[0] and "not yet measured" in lines[1]
+    path = tmp_path / "rates.json"
+    path.write_text(json.dumps({"gpu": {
+        "device": "gpu", "device_kind": "H100", "iql_seed_steps_per_s": 5000,
+        "eval_s_per_seed_episode": 0.01, "overlap": True,
+        "sb3_env_steps_per_s": {"sac": 50, "ddpg": 50}}}))
+    rates = estimate.load_rates(path)
+    lines = estimate.report("paper", {"cpu": _rates(), **rates}, 16, 1)
+    assert "1 GPU(s) (H100)" in lines[1]
