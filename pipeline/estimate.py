@@ -60,7 +60,7 @@ def load_rates(path: Path = RATES_FILE) -> dict[str, Rates]:
 class Workload:
     """Seconds of work of one profile's run stages at given rates."""
 
-    iql_train_s: list[float]  # per offline group (all its seeds in one vectorised program)
+    iql_train_s: list[float]  # per offline run stage (its seeds in one vectorised program)
     iql_eval_s: list[float]
     sb3_seed_s: list[float]  # per online (group, seed): one process each
 
@@ -82,8 +82,9 @@ def workload(profile_name: str, iql: Rates, sb3: Rates) -> Workload:
         if g.kind == "offline":
             assert b.steps and b.eval_every
             n_evals = len(range(0, b.steps + 1, b.eval_every)) + (b.steps % b.eval_every > 0)
-            train.append(seeds * b.steps / iql.iql_seed_steps_per_s)
-            evals.append(n_evals * seeds * episodes * iql.eval_s_per_seed_episode)
+            for _ in range(b.datasets):  # one run stage per dataset replicate
+                train.append(seeds * b.steps / iql.iql_seed_steps_per_s)
+                evals.append(n_evals * seeds * episodes * iql.eval_s_per_seed_episode)
         elif g.kind == "online":
             rate = sb3.sb3_env_steps_per_s.get(g.learner)
             if rate is None:

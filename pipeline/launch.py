@@ -18,6 +18,7 @@ Ray is an optional dependency (`make setup-ray`); --dry-run lists the tasks with
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -33,12 +34,14 @@ from infra.paths import ROOT
 from pipeline.grid import (
     Grid,
     GridError,
+    Group,
     Stage,
     budget,
     command_file,
     load_grid,
     rule,
     run_stage,
+    run_stages,
     seed_chunks,
     stages,
     stamp,
@@ -47,6 +50,7 @@ from pipeline.grid import (
 )
 from pipeline.profiles import load_profile
 
+REPLICATE_DIR = re.compile(r"d[0-9]+")  # runs/<group>/d<r>/ (pipeline.aggregate)
 KILLED = {-signal.SIGKILL, -signal.SIGTERM, 128 + signal.SIGKILL, 128 + signal.SIGTERM}
 
 
@@ -59,11 +63,17 @@ class Task:
     cpus: float
     gpus: float
     group: str | None = None  # the group of a run stage
-    chunked: bool = False  # one seed chunk of its group
+    unit: str | None = None  # a chunk's whole run stage: its stamp name (group or group-d<r>)
+    unit_dir: str | None = None  # and its run folder
+    replicate: int | None = None
 
     @property
     def key(self) -> str:
         return self.stage.key
+
+    @property
+    def chunked(self) -> bool:
+        return self.unit is not None
 
 
 def launch_file(profile: str) -> str:
@@ -80,30 +90,40 @@ def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float
     made_by: dict[str, str] = {}
     tasks: list[Task] = []
 
-    def add(stage: Stage, cpus: float, gpus: float, group: str | None = None,
-            chunked: bool = False) -> None:
+    def add(stage: Stage, cpus: float, gpus: float, **where: object) -> None:
         needs = sorted({made_by[p] for p in stage.prerequisites if p in made_by})
-        tasks.append(Task(stage, tuple(needs), cpus, gpus, group, chunked))
+        tasks.append(Task(stage, tuple(needs), cpus, gpus, **where))  # type: ignore[arg-type]
         for target in stage.targets:
             made_by[target] = stage.key
 
-    groups = {f"run-{g.name}": g for g in grid.groups}
+    runs: dict[str, tuple[Group, int | None]] = {}
+    for g in grid.groups:
+        whole = run_stages(grid, profile, g)
+        for r, s in enumerate(whole):
+            runs[s.key] = (g, None if len(whole) == 1 else r)
     for stage in stages(grid, profile):
-        g = groups.get(stage.key)
-        if g is None:
+        if stage.key not in runs:
             add(stage, 1, 0)
             continue
+        g, r = runs[stage.key]
         seeds = budget(profile, g.budget).seed_list
         chunks = (seed_chunks(seeds, seeds_per_task)
                   if seeds_per_task and g.kind in ("offline", "online") else [seeds])
         for chunk in chunks:
-            one = stage if len(chunks) == 1 else run_stage(grid, profile, g, chunk)
+            where: dict[str, object] = {"group": g.name}
+            one = stage
+            if len(chunks) > 1:
+                one = run_stage(grid, profile, g, r, chunk)
+                unit_dir = f"results/{profile['name']}/{g.run_dir}" + (
+                    "" if r is None else f"/d{r}")
+                where |= {"unit": stage.key.removeprefix("run-"), "unit_dir": unit_dir,
+                          "replicate": r}
             if g.kind == "offline":
-                add(one, 1, gpu_per_task, g.name, len(chunks) > 1)
+                add(one, 1, gpu_per_task, **where)
             elif g.kind == "online":
-                add(one, min(len(chunk), max_cpus), 0, g.name, len(chunks) > 1)
+                add(one, min(len(chunk), max_cpus), 0, **where)
             else:
-                add(one, 1, 0, g.name)
+                add(one, 1, 0, **where)
     return tasks
 
 
@@ -132,12 +152,14 @@ def up_to_date(profile: str, target: str) -> bool:
                           env=task_env(gpu=False), capture_output=True).returncode == 0
 
 
-def prepare_chunked_group(profile: dict, group: str, chunk_tasks: Sequence[Task]) -> bool:
-    """Before a group's chunks run: False if the group's make stamp is fresh (nothing to do);
-    otherwise its run folder is emptied unless its chunks (the same ones) were started or
-    finished in this checkout, which then resume."""
+def prepare_chunked_unit(profile: dict, chunk_tasks: Sequence[Task]) -> bool:
+    """Before the chunks of one run stage run: False if that stage's make stamp is fresh
+    (nothing to do); otherwise its run folder is emptied (for a dataset replicate, with what
+    a single-dataset run of the group left, as make's rule does) unless its chunks, the same
+    ones, were started or finished in this checkout, which then resume."""
     p = profile["name"]
-    whole = stamp(p, group)
+    first = chunk_tasks[0]
+    whole = stamp(p, first.unit or "")
     if up_to_date(p, f"{whole}.done"):
         return False
     chunk_dir = ROOT / whole
@@ -145,15 +167,20 @@ def prepare_chunked_group(profile: dict, group: str, chunk_tasks: Sequence[Task]
     found = ({f.name.removesuffix(".done").removesuffix(".started")
               for f in chunk_dir.iterdir()} if chunk_dir.is_dir() else set())
     if not found or not found <= mine:  # a run of make's, another chunking, or nothing
-        shutil.rmtree(ROOT / f"results/{p}/runs/{group}", ignore_errors=True)
+        shutil.rmtree(ROOT / (first.unit_dir or ""), ignore_errors=True)
         shutil.rmtree(chunk_dir, ignore_errors=True)
+        if first.replicate is not None:
+            group_dir = ROOT / f"results/{p}/runs/{first.group}"
+            for entry in group_dir.iterdir() if group_dir.is_dir() else ():
+                if not REPLICATE_DIR.fullmatch(entry.name):
+                    shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
     (ROOT / f"{whole}.started").unlink(missing_ok=True)
     return True
 
 
-def finish_chunked_group(profile: str, group: str) -> None:
-    """Every chunk is done: the group's make stamp says so too."""
-    done = ROOT / f"{stamp(profile, group)}.done"
+def finish_chunked_unit(profile: str, unit: str) -> None:
+    """Every chunk of a run stage is done: the stage's make stamp says so too."""
+    done = ROOT / f"{stamp(profile, unit)}.done"
     done.parent.mkdir(parents=True, exist_ok=True)
     done.touch()
 
@@ -215,11 +242,11 @@ def run(tasks: Sequence[Task], profile: dict, address: str | None, max_retries: 
     refs: dict[str, object] = {}
     chunked: dict[str, list[Task]] = {}
     for t in tasks:
-        if t.chunked:
-            chunked.setdefault(t.group or "", []).append(t)
+        if t.unit is not None:
+            chunked.setdefault(t.unit, []).append(t)
     skip: set[str] = set()
-    for group, chunk_tasks in chunked.items():
-        if not prepare_chunked_group(profile, group, chunk_tasks):
+    for chunk_tasks in chunked.values():
+        if not prepare_chunked_unit(profile, chunk_tasks):
             skip |= {t.key for t in chunk_tasks}
     for t in tasks:
         if t.key in skip:
@@ -236,9 +263,9 @@ def run(tasks: Sequence[Task], profile: dict, address: str | None, max_retries: 
             failed.append(key)
             cause = getattr(error, "cause", None) or error
             print(f"error: {' '.join(str(cause).split())[:300]}", file=sys.stderr)
-    for group, chunk_tasks in chunked.items():
+    for unit, chunk_tasks in chunked.items():
         if not any(t.key in failed for t in chunk_tasks):
-            finish_chunked_group(p, group)
+            finish_chunked_unit(p, unit)
     ray.shutdown()
     return failed
 

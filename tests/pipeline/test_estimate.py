@@ -18,7 +18,7 @@ def test_the_paper_workload_follows_the_grid():
     w = estimate.workload("paper", _rates(), _rates())
     grid, profile = load_grid(), load_profile("paper")
     offline = [g for g in grid.groups if g.kind == "offline"]
-    assert len(w.iql_train_s) == len(offline)
+    assert len(w.iql_train_s) == sum(budget(profile, g.budget).datasets for g in offline)
     assert w.iql_train_s[0] == pytest.approx(10 * 1_000_000 / 100.0)
     assert w.iql_eval_s[0] == pytest.approx(101 * 10 * 10 * 0.01)  # evaluations 0, 10k..1M
     online = [g for g in grid.groups if g.kind == "online"]

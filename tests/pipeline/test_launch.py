@@ -15,6 +15,7 @@ from pipeline.grid import (
     load_grid,
     rule,
     run_stage,
+    run_stages,
     seed_chunks,
     stages,
     write_if_changed,
@@ -33,16 +34,16 @@ def test_seed_chunks_and_their_folder_names():
 
 def test_chunk_stages_train_their_seeds_into_subfolders():
     grid, profile = load_grid(), load_profile("standard")
-    iql = run_stage(grid, profile, grid.group("otr10"), [5, 6, 7, 8, 9])
+    iql = run_stage(grid, profile, grid.group("otr10"), chunk=[5, 6, 7, 8, 9])
     assert "--seeds 5-9 " in iql.command
     assert iql.command.endswith("--out results/standard/runs/otr10/seeds-5-9")
     assert iql.targets == ("build/stamps/standard/otr10/seeds-5-9.done",)
     assert iql.key == "run-otr10-seeds-5-9"
-    sac = run_stage(grid, profile, grid.group("sac"), [1, 3])
+    sac = run_stage(grid, profile, grid.group("sac"), chunk=[1, 3])
     assert "--seeds 1,3 " in sac.command and "--workers 2 " in sac.command
     assert sac.command.endswith("--out results/standard/runs/sac/seeds-1_3")
     with pytest.raises(GridError, match="not part of its seeds"):
-        run_stage(grid, profile, grid.group("sac"), [5])  # standard trains SAC on 0-4
+        run_stage(grid, profile, grid.group("sac"), chunk=[5])  # standard trains SAC on 0-4
     # the whole group's stage is make's rule, unchanged by chunking
     whole = run_stage(grid, profile, grid.group("otr10"))
     assert whole.command.endswith("--out results/standard/runs/otr10")
@@ -64,9 +65,14 @@ def test_plan_covers_every_stage_and_seed_once_in_dependency_order():
         if g.kind == "reference":
             assert len(mine) == 1 and not mine[0].chunked and mine[0].cpus == 1
             continue
-        assert [len(seed_chunks(seeds, 3))] == [len(mine)] and all(t.chunked for t in mine)
+        replicates = len(run_stages(grid, profile, g))
+        chunks = seed_chunks(seeds, 3)
+        assert len(mine) == replicates * len(chunks)
+        assert all(t.chunked == (len(chunks) > 1) for t in mine)
         covered = sorted(int(s) for t in mine for s in _seeds_of(t.stage.command))
-        assert covered == seeds
+        assert covered == sorted(seeds * replicates)
+        if replicates > 1 and len(chunks) > 1:
+            assert {t.unit for t in mine} == {f"{g.name}-d{r}" for r in range(replicates)}
         for t in mine:
             if g.kind == "offline":
                 assert (t.cpus, t.gpus) == (1, 0.25)
@@ -96,7 +102,7 @@ def test_whole_groups_are_make_stages_and_cpus_fit_the_largest_machine():
 
 def test_chunk_rules_are_make_rules_that_make_can_read(tmp_path):
     grid, profile = load_grid(), load_profile("smoke")
-    stage = run_stage(grid, profile, grid.group("otr10"), [1])
+    stage = run_stage(grid, profile, grid.group("otr10"), chunk=[1])
     text = "\n".join(rule("smoke", stage))
     assert text.startswith("build/stamps/smoke/otr10/seeds-1.done : ")
     assert "build/grid/smoke/run-otr10-seeds-1.cmd | setup" in text
