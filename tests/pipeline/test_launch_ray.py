@@ -8,6 +8,10 @@ ray = pytest.importorskip("ray")
 
 from pipeline import launch  # noqa: E402
 
+# Ray starts its processes by fork from a test process in which other tests imported JAX; the
+# forked children exec at once, so JAX's warning about threads does not apply.
+pytestmark = pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")
+
 
 @pytest.fixture(scope="module")
 def local_ray():
