@@ -13,20 +13,26 @@ DATA_SEED ?= 0
 DATA_DIR ?= data/seed$(DATA_SEED)
 
 PROFILE ?= standard
+# JAX takes GPU memory as it needs it, so that `make -j` can run several IQL groups on one
+# GPU (by default each process would reserve 75 % of it). No effect on the CPU.
+export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 P := $(PROFILE)
 D := data/$(P)
 R := results/$(P)
 # Profile settings (profiles.toml); pipeline/profiles.py needs only the standard library.
 prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1))
 
-.PHONY: help setup test unit lint data bench clean reproduce check store recordings tex paper \
-	paper-build
+.PHONY: help setup setup-ray setup-gpu test test-launch unit lint data bench bench-scale clean \
+	reproduce check store recordings tex paper paper-build
 
 help:
 	@echo "make setup   - create .venv from environment.lock and check the Vulkan renderer"
+	@echo "make setup-ray / setup-gpu - add the Ray extra / the CUDA build of JAX (own locks)"
 	@echo "make test    - setup, then run the test suite"
 	@echo "make data    - write expert demos and unlabeled trajectories to $(DATA_DIR)"
 	@echo "make bench   - run the speed benchmarks in benchmarks/"
+	@echo "make bench-scale - paper-profile slice on this device -> benchmarks/rates.json"
+	@echo "make test-launch - the smoke profile through the Ray launcher vs make's summary"
 	@echo "make lint    - ruff"
 	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
@@ -44,6 +50,23 @@ $(STAMP): environment.lock pyproject.toml
 setup: $(STAMP)
 	@PY=$(PY) bash .ci/vulkan_setup.sh
 
+# Optional extras on top of the CPU lock (which stays the default): Ray for the launcher
+# (pipeline/launch.py) and the CUDA 12 build of jaxlib for IQL on an NVIDIA GPU. Each installs
+# its own pinned lock with environment.lock as constraints, so no pinned package moves.
+$(VENV)/.installed-ray: environment-ray.lock $(STAMP)
+	$(PY) -m pip install --quiet -r environment-ray.lock -c environment.lock
+	@touch $@
+
+$(VENV)/.installed-gpu: environment-gpu.lock $(STAMP)
+	$(PY) -m pip install --quiet -r environment-gpu.lock -c environment.lock
+	@touch $@
+
+setup-ray: setup $(VENV)/.installed-ray
+
+setup-gpu: setup $(VENV)/.installed-gpu
+	$(PY) -c "import jax; d = jax.devices(); print('jax devices:', d); \
+		assert jax.default_backend() == 'gpu', 'no CUDA device visible to JAX'"
+
 unit: setup
 	$(PY) -m pytest -q
 
@@ -52,10 +75,12 @@ unit: setup
 # stored summary, and a consistency check: the committed runs re-aggregated must give the
 # stored summary. TeX is checked (and installed where possible) first; the report is built
 # for smoke and, from the committed results, for standard, whose generated inputs must
-# equal the committed ones.
+# equal the committed ones. test-launch installs the Ray extra and runs the smoke profile
+# through the launcher (below).
 test: tex unit
 	$(MAKE) reproduce PROFILE=smoke
 	$(MAKE) paper PROFILE=smoke
+	$(MAKE) test-launch
 	@if [ -f results/stored/standard/summary.json ]; then \
 		$(PY) -m pipeline.recheck --profile standard && \
 		$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json && \
@@ -65,6 +90,28 @@ test: tex unit
 		$(PY) -m pipeline.readme --check; \
 	else echo "no stored standard results yet: skipping their checks"; fi
 
+# The Ray launcher on the smoke profile, in a copy of this working tree (build/launch-test/)
+# that starts from make's smoke datasets and labels (their tasks find them fresh) and splits
+# every group into one-seed chunks. Its summary must equal make's: identical, except that an
+# IQL seed trained alone is vmapped differently from one trained beside another, which moved
+# per-seed returns by up to 0.033 on smoke (measured; hence --atol 0.05 there).
+LAUNCH_TEST := build/launch-test
+test-launch: setup-ray
+	$(PY) -m pytest -q tests/pipeline/test_launch_ray.py
+	$(MAKE) results/smoke/summary.json PROFILE=smoke
+	rm -rf $(LAUNCH_TEST) && mkdir -p $(LAUNCH_TEST)/build/grid $(LAUNCH_TEST)/data \
+		$(LAUNCH_TEST)/results/smoke
+	git ls-files -z -co --exclude-standard | grep -zv '^\.venv$$' | tar --null -T - -cf - \
+		| tar -xf - -C $(LAUNCH_TEST)
+	ln -s $(abspath $(VENV)) $(LAUNCH_TEST)/.venv
+	cp -a data/smoke $(LAUNCH_TEST)/data/
+	cp -a build/grid/smoke build/grid/smoke.mk $(LAUNCH_TEST)/build/grid/
+	cp -a results/smoke/datasets results/smoke/labels $(LAUNCH_TEST)/results/smoke/
+	cd $(LAUNCH_TEST) && $(PY) -m pipeline.launch --profile smoke --seeds-per-task 1
+	cd $(LAUNCH_TEST) && $(PY) -m pipeline.summary --profile smoke > /dev/null
+	$(PY) -m pipeline.check --profile smoke --summary $(LAUNCH_TEST)/results/smoke/summary.json \
+		--against results/smoke/summary.json --atol 0.05
+
 lint: setup
 	$(VENV)/bin/ruff check .
 
@@ -73,6 +120,11 @@ data: setup
 
 bench: setup
 	$(PY) benchmarks/env_speed.py
+
+# One IQL group of the paper profile (10 seeds x 20k steps) on this machine's JAX device and
+# SAC/DDPG rates -> benchmarks/rates.json, which make reproduce PROFILE=paper's estimate reads.
+bench-scale: setup
+	$(PY) benchmarks/paper_slice.py
 
 clean:
 	rm -rf data build .pytest_cache .ruff_cache
@@ -88,9 +140,13 @@ clean:
 GRID_MK := build/grid/$(P).mk
 $(GRID_MK): experiments.toml profiles.toml pipeline/grid.py pipeline/profiles.py
 	$(PYTHON_BASE) -m pipeline.grid makefile --profile $(P) --out $@
-ifeq ($(filter help setup unit lint clean tex,$(MAKECMDGOALS)),)
+ifeq ($(filter help setup setup-ray setup-gpu unit lint clean tex,$(MAKECMDGOALS)),)
 ifneq ($(MAKECMDGOALS),)
 include $(GRID_MK)
+# The seed-chunk stages of the Ray launcher (pipeline/launch.py), which names this file.
+ifneq ($(LAUNCH_MK),)
+-include $(LAUNCH_MK)
+endif
 endif
 endif
 
@@ -101,7 +157,12 @@ SUMMARY_SOURCES = pipeline/summary.py pipeline/aggregate.py pipeline/stats.py pi
 
 ifneq ($(filter reproduce,$(MAKECMDGOALS)),)
 $(info profile $(P): $(call prof,description))
+ifeq ($(P),paper)
+# From the rates benchmarks/paper_slice.py stored in benchmarks/rates.json (pipeline/estimate.py).
+ESTIMATE := $(shell $(PYTHON_BASE) -m pipeline.estimate --profile $(P) 1>&2)
+else
 $(info expected duration on 2 CPU cores: about $(call prof,expected_minutes) minutes)
+endif
 endif
 
 reproduce: $(R)/claims.md $(NOTEBOOK_OUTPUTS) $(GRID_EXPORTS)

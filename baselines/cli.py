@@ -1,6 +1,6 @@
 """Command line: `python -m baselines train | reference | speed`.
 
-train sac|ddpg --seeds 0-9 --steps 100000 --eval-every 10000 --out DIR [--workers 2]
+train sac|ddpg --seeds 0-9 --steps 100000 --eval-every 10000 --out DIR [--workers N]
     [--<hyper-parameter> VALUE ...]   (every field of SACConfig / DDPGConfig)
 reference zero random expert --seeds 0-9 --out DIR
 replay sac|ddpg --seed 0 --steps 5000 --experts 10 --out DIR   (a replay dataset)
@@ -29,6 +29,7 @@ from infra.cli import (
     entry_point,
     fail,
 )
+from infra.machine import usable_cores
 from infra.seeds import MAX_SEED, parse_seed_list
 
 
@@ -57,8 +58,10 @@ def build_parser() -> OneLineParser:
     for method in METHODS:
         one = methods.add_parser(method, help=f"train {method.upper()}")
         _add_task_args(one)
-        one.add_argument("--workers", type=bounded_int(1, 64, "--workers"), default=2,
-                         help="seeds run at once (default 2)")
+        one.add_argument("--workers", type=bounded_int(1, 64, "--workers"),
+                         default=min(usable_cores(), 64),
+                         help=f"seeds run at once, one process each (default: the usable "
+                              f"cores, here {min(usable_cores(), 64)})")
         one.add_argument("--out", type=Path, required=True, help="output directory")
         add_dataclass_options(one.add_argument_group(f"{method.upper()} hyper-parameters"),
                               HYPERPARAMETERS[method])

@@ -444,15 +444,53 @@ def run_stages(grid: Grid, profile: dict, g: Group) -> list[Stage]:
     return [run_stage(grid, profile, g, r) for r in range(n)]
 
 
-def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None) -> Stage:
-    """The stage that trains or evaluates group `g` (on one dataset replicate, if given)."""
+def chunk_name(seeds: Sequence[int]) -> str:
+    """Folder (below a run folder) of one seed chunk: seeds-0-4, or seeds-1_3_8 when the
+    seeds are not consecutive (never d<r>, the dataset-replicate folders)."""
+    seeds = list(seeds)
+    if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"seeds-{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"seeds-{seeds[0]}"
+    return "seeds-" + "_".join(str(s) for s in seeds)
+
+
+def seed_chunks(seeds: Sequence[int], size: int) -> list[list[int]]:
+    """`seeds` cut, in order, into chunks of at most `size`."""
+    if size < 1:
+        raise GridError("a seed chunk holds at least one seed")
+    seeds = list(seeds)
+    return [seeds[i:i + size] for i in range(0, len(seeds), size)]
+
+
+def _seed_text(seeds: Sequence[int]) -> str:
+    seeds = list(seeds)
+    if len(seeds) > 1 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ",".join(str(s) for s in seeds)
+
+
+def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
+              chunk: Sequence[int] | None = None) -> Stage:
+    """The stage that trains or evaluates group `g` (on one dataset replicate, if given)
+    into results/<profile>/runs/<name>/[d<r>/], or, given a `chunk` of its seeds, those seeds
+    into <that folder>/<chunk_name>/ (an online learner writes <chunk folder>/<learner>/, as
+    `baselines` writes <out>/<learner>/), with as many SB3 worker processes as the chunk has
+    seeds. Chunk stages are not make rules of the profile: the launcher (pipeline/launch.py)
+    writes and runs them."""
     p = profile["name"]
     b = budget(profile, g.budget)
+    if chunk is not None:
+        wanted = b.seed_list
+        if not chunk or any(s not in wanted for s in chunk):
+            raise GridError(f"group {g.name}: seed chunk {list(chunk)} is not part of its "
+                            f"seeds {b.seeds}")
+        b = Budget(b.name, _seed_text(chunk), b.steps, b.eval_every, b.datasets)
     run_dir = f"results/{p}/{g.run_dir}"
     key = g.name
     if replicate is not None:
         run_dir, key = f"{run_dir}/d{replicate}", f"{g.name}-d{replicate}"
-    runs = f"results/{p}/runs"
+    sub = "" if chunk is None else f"/{chunk_name(chunk)}"
+    run_dir += sub
+    runs = f"results/{p}/runs" if chunk is None else run_dir
     trajectory = grid.tasks[g.task]["trajectory"]
     episodes = profile["eval_episodes"]
     learner = grid.learners[g.learner]
@@ -468,25 +506,26 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None)
                f"--eval-episodes {episodes} --no-progress --out {run_dir}")
         prereqs: tuple[str, ...] = (data, _sources(learner["module"], "env"))
     elif g.kind == "online":
+        workers = "" if chunk is None else f" --workers {len(chunk)}"
         cmd = (f"$(PY) -m baselines train {g.learner} --seeds {b.seeds} --steps {b.steps} "
                f"--eval-every {b.eval_every} --eval-episodes {episodes} "
-               f"--trajectory {trajectory} --out {runs}")
+               f"--trajectory {trajectory}{workers} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
     else:
         cmd = (f"$(PY) -m baselines reference {g.learner} --seeds {b.seeds} "
                f"--eval-episodes {episodes} --trajectory {trajectory} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
-    s = stamp(p, key)
+    s = stamp(p, key) + sub
     # A run that never started (or whose stage is out of date) starts from an empty folder;
     # one interrupted in this checkout (.started present) resumes from its checkpoint.
     fresh = f"rm -rf {run_dir}"
-    if replicate is not None:  # also drop what a single-dataset run of the group left
+    if replicate is not None and chunk is None:  # also drop a single-dataset run's leftovers
         fresh += (f"; mkdir -p results/{p}/{g.run_dir}; find results/{p}/{g.run_dir} "
                   "-mindepth 1 -maxdepth 1 ! -name 'd[0-9]*' -exec rm -rf {} +")
     recipe = (f"if [ ! -f {s}.started ]; then {fresh}; mkdir -p $(dir {s}); "
               f"touch {s}.started; fi", cmd, f"rm -f {s}.started", "touch $@")
-    return Stage(key=f"run-{key}", targets=(f"{s}.done",), prerequisites=prereqs,
-                 recipe=recipe, command=cmd)
+    return Stage(key=f"run-{key}{sub.replace('/', '-')}", targets=(f"{s}.done",),
+                 prerequisites=prereqs, recipe=recipe, command=cmd)
 
 
 def command_file(profile: str, key: str) -> str:
@@ -516,12 +555,16 @@ def makefile(grid: Grid, profile: dict) -> str:
     lines.append(f"GRID_EXPORTS := {' '.join(exports)}")
     lines.append("")
     for s in all_stages:
-        sep = "&:" if len(s.targets) > 1 else ":"
-        prereqs = " ".join((*s.prerequisites, command_file(p, s.key)))
-        lines.append(f"{' '.join(s.targets)} {sep} {prereqs} | setup")
-        lines += [f"\t{line}" for line in s.recipe]
-        lines.append("")
+        lines += rule(p, s)
     return "\n".join(lines)
+
+
+def rule(profile: str, s: Stage) -> list[str]:
+    """The make rule of one stage (it depends on its command file)."""
+    sep = "&:" if len(s.targets) > 1 else ":"
+    prereqs = " ".join((*s.prerequisites, command_file(profile, s.key)))
+    return [f"{' '.join(s.targets)} {sep} {prereqs} | setup", *(f"\t{line}" for line in s.recipe),
+            ""]
 
 
 def summary_command(grid: Grid) -> str:

@@ -1,0 +1,346 @@
+"""Run a profile's dataset, label and run stages as Ray tasks, on one machine or a cluster:
+`python -m pipeline.launch --profile P [--address ADDR] [--seeds-per-task K]`.
+
+The tasks are the stages of pipeline.grid (the rules `make` runs), so they write the same
+files: datasets, labels, run folders and the untracked stamps that tell `make` a stage is
+done. Each task runs `make <its target>` (make's freshness, resume and stamps apply
+unchanged) once the tasks that make its prerequisites have finished. With --seeds-per-task
+K, a group's seeds are split into chunks of K, each trained into runs/<group>/seeds-a-b/
+(pipeline.grid.run_stage; the summary merges the chunk folders); the chunks' make rules go
+to build/grid/<P>-launch.mk. Each task declares its resources (CPUs; a GPU fraction for the
+offline learners when the cluster has GPUs) and is retried up to --max-retries times when
+its process dies, resuming from the run's checkpoint. Aggregation, notebooks, claims and the
+check stay make stages: run `make reproduce PROFILE=P` afterwards.
+
+Ray is an optional dependency (`make setup-ray`); --dry-run lists the tasks without it.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from infra.cli import InputError, OneLineParser, UsageError, entry_point
+from infra.machine import usable_cores
+from infra.paths import ROOT
+from pipeline.grid import (
+    Grid,
+    GridError,
+    Group,
+    Stage,
+    budget,
+    command_file,
+    load_grid,
+    rule,
+    run_stage,
+    run_stages,
+    seed_chunks,
+    stages,
+    stamp,
+    write_if_changed,
+    write_makefile,
+)
+from pipeline.profiles import load_profile
+
+REPLICATE_DIR = re.compile(r"d[0-9]+")  # runs/<group>/d<r>/ (pipeline.aggregate)
+KILLED = {-signal.SIGKILL, -signal.SIGTERM, 128 + signal.SIGKILL, 128 + signal.SIGTERM}
+
+
+@dataclass(frozen=True)
+class Task:
+    """One Ray task: a stage, what it needs first and what it asks the scheduler for."""
+
+    stage: Stage
+    needs: tuple[str, ...]  # keys of the tasks that make its prerequisites
+    cpus: float
+    gpus: float
+    group: str | None = None  # the group of a run stage
+    unit: str | None = None  # a chunk's whole run stage: its stamp name (group or group-d<r>)
+    unit_dir: str | None = None  # and its run folder
+    replicate: int | None = None
+
+    @property
+    def key(self) -> str:
+        return self.stage.key
+
+    @property
+    def chunked(self) -> bool:
+        return self.unit is not None
+
+
+def launch_file(profile: str) -> str:
+    """The make rules of the seed-chunk stages (included when LAUNCH_MK names it)."""
+    return f"build/grid/{profile}-launch.mk"
+
+
+def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float = 0.0,
+         max_cpus: int = 1) -> list[Task]:
+    """The tasks of `profile`, dependencies first. Offline groups ask for one CPU and
+    `gpu_per_task` GPUs, online ones one CPU per seed they train (at most `max_cpus`, the
+    largest machine's), the rest one CPU. With `seeds_per_task` > 0, offline and online
+    groups with more seeds than that are split into seed chunks."""
+    made_by: dict[str, str] = {}
+    tasks: list[Task] = []
+
+    def add(stage: Stage, cpus: float, gpus: float, **where: object) -> None:
+        needs = sorted({made_by[p] for p in stage.prerequisites if p in made_by})
+        tasks.append(Task(stage, tuple(needs), cpus, gpus, **where))  # type: ignore[arg-type]
+        for target in stage.targets:
+            made_by[target] = stage.key
+
+    runs: dict[str, tuple[Group, int | None]] = {}
+    for g in grid.groups:
+        whole = run_stages(grid, profile, g)
+        for r, s in enumerate(whole):
+            runs[s.key] = (g, None if len(whole) == 1 else r)
+    for stage in stages(grid, profile):
+        if stage.key not in runs:
+            add(stage, 1, 0)
+            continue
+        g, r = runs[stage.key]
+        seeds = budget(profile, g.budget).seed_list
+        chunks = (seed_chunks(seeds, seeds_per_task)
+                  if seeds_per_task and g.kind in ("offline", "online") else [seeds])
+        for chunk in chunks:
+            where: dict[str, object] = {"group": g.name}
+            one = stage
+            if len(chunks) > 1:
+                one = run_stage(grid, profile, g, r, chunk)
+                unit_dir = f"results/{profile['name']}/{g.run_dir}" + (
+                    "" if r is None else f"/d{r}")
+                where |= {"unit": stage.key.removeprefix("run-"), "unit_dir": unit_dir,
+                          "replicate": r}
+            if g.kind == "offline":
+                add(one, 1, gpu_per_task, **where)
+            elif g.kind == "online":
+                add(one, min(len(chunk), max_cpus), 0, **where)
+            else:
+                add(one, 1, 0, **where)
+    return tasks
+
+
+def write_launch_files(profile: str, tasks: Sequence[Task]) -> None:
+    """The profile's make rules and command files (as make writes them), plus the rules and
+    command files of the chunk stages."""
+    write_makefile(profile, ROOT / f"build/grid/{profile}.mk")
+    chunks = [t.stage for t in tasks if t.chunked]
+    lines = [f"# Generated by pipeline/launch.py: seed-chunk stages of profile {profile}. "
+             "Do not edit.", ""]
+    for s in chunks:
+        write_if_changed(ROOT / command_file(profile, s.key), s.command + "\n")
+        lines += rule(profile, s)
+    write_if_changed(ROOT / launch_file(profile), "\n".join(lines))
+
+
+def make_argv(profile: str, target: str) -> list[str]:
+    """make for one target; setup (done by whoever launched this) is not remade."""
+    return ["make", "--no-print-directory", "-o", "setup", f"PROFILE={profile}",
+            f"LAUNCH_MK={launch_file(profile)}", target]
+
+
+def up_to_date(profile: str, target: str) -> bool:
+    """Whether make considers `target` fresh (make -q)."""
+    return subprocess.run([*make_argv(profile, target)[:-1], "-q", target], cwd=ROOT,
+                          env=task_env(gpu=False), capture_output=True).returncode == 0
+
+
+def prepare_chunked_unit(profile: dict, chunk_tasks: Sequence[Task]) -> bool:
+    """Before the chunks of one run stage run: False if that stage's make stamp is fresh
+    (nothing to do); otherwise its run folder is emptied (for a dataset replicate, with what
+    a single-dataset run of the group left, as make's rule does) unless its chunks, the same
+    ones, were started or finished in this checkout, which then resume."""
+    p = profile["name"]
+    first = chunk_tasks[0]
+    whole = stamp(p, first.unit or "")
+    if up_to_date(p, f"{whole}.done"):
+        return False
+    chunk_dir = ROOT / whole
+    mine = {Path(t.stage.targets[0]).name.removesuffix(".done") for t in chunk_tasks}
+    found = ({f.name.removesuffix(".done").removesuffix(".started")
+              for f in chunk_dir.iterdir()} if chunk_dir.is_dir() else set())
+    if not found or not found <= mine:  # a run of make's, another chunking, or nothing
+        shutil.rmtree(ROOT / (first.unit_dir or ""), ignore_errors=True)
+        shutil.rmtree(chunk_dir, ignore_errors=True)
+        if first.replicate is not None:
+            group_dir = ROOT / f"results/{p}/runs/{first.group}"
+            for entry in group_dir.iterdir() if group_dir.is_dir() else ():
+                if not REPLICATE_DIR.fullmatch(entry.name):
+                    shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+    (ROOT / f"{whole}.started").unlink(missing_ok=True)
+    return True
+
+
+def finish_chunked_unit(profile: str, unit: str) -> None:
+    """Every chunk of a run stage is done: the stage's make stamp says so too."""
+    done = ROOT / f"{stamp(profile, unit)}.done"
+    done.parent.mkdir(parents=True, exist_ok=True)
+    done.touch()
+
+
+def task_env(gpu: bool) -> dict[str, str]:
+    """The environment of a task's make: no parent make's jobserver; JAX allocates GPU
+    memory as it needs it (tasks share a GPU) and stays on the CPU without a GPU."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+    env["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
+    if not gpu:
+        env["JAX_PLATFORMS"] = "cpu"
+    return env
+
+
+class StageKilled(RuntimeError):
+    """A stage's process was killed (retried by Ray)."""
+
+
+class StageFailed(RuntimeError):
+    """A stage exited with an error (not retried: it would fail again)."""
+
+
+def execute(key: str, argv: Sequence[str], log: str, gpu: bool, *needed: object) -> str:
+    """Run one stage's command (the body of a Ray task; `needed` are the results of the
+    tasks it waits for). Appends its output to `log`."""
+    path = ROOT / log
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("ab") as out:
+        out.write(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} {' '.join(argv)}\n".encode())
+        out.flush()
+        code = subprocess.run(list(argv), cwd=ROOT, env=task_env(gpu), stdout=out,
+                              stderr=subprocess.STDOUT).returncode
+    if code in KILLED:
+        raise StageKilled(f"{key}: killed (exit {code}); log {log}")
+    if code != 0:
+        raise StageFailed(f"{key}: exit {code}; log {log}")
+    return key
+
+
+def run(tasks: Sequence[Task], profile: dict, address: str | None, max_retries: int,
+        num_cpus: int | None) -> list[str]:
+    """Submit every task to Ray and wait; the keys of the failed ones."""
+    import ray
+
+    # The module's own objects, not __main__'s copies (python -m pipeline.launch): workers
+    # import them by name, and Ray matches the retried exception by class.
+    from pipeline.launch import StageKilled, execute
+
+    p = profile["name"]
+    # Workers import pipeline.launch from this checkout (on a cluster: the same path on
+    # every node, a shared file system).
+    runtime_env = {"env_vars": {"PYTHONPATH": str(ROOT)}}
+    if address:
+        ray.init(address=address, log_to_driver=False, runtime_env=runtime_env)
+    else:
+        ray.init(num_cpus=num_cpus, log_to_driver=False, include_dashboard=False,
+                 runtime_env=runtime_env)
+    remote = ray.remote(max_retries=max_retries, retry_exceptions=[StageKilled])(execute)
+    refs: dict[str, object] = {}
+    chunked: dict[str, list[Task]] = {}
+    for t in tasks:
+        if t.unit is not None:
+            chunked.setdefault(t.unit, []).append(t)
+    skip: set[str] = set()
+    for chunk_tasks in chunked.values():
+        if not prepare_chunked_unit(profile, chunk_tasks):
+            skip |= {t.key for t in chunk_tasks}
+    for t in tasks:
+        if t.key in skip:
+            continue
+        gpu = t.gpus > 0
+        refs[t.key] = remote.options(num_cpus=t.cpus, num_gpus=t.gpus).remote(
+            t.key, make_argv(p, t.stage.targets[0]), f"build/launch/{p}/{t.key}.log", gpu,
+            *[refs[k] for k in t.needs if k in refs])
+    failed = []
+    for key, ref in refs.items():
+        try:
+            ray.get(ref)
+        except Exception as error:  # noqa: BLE001 - report every failed task, one line each
+            failed.append(key)
+            cause = getattr(error, "cause", None) or error
+            print(f"error: {' '.join(str(cause).split())[:300]}", file=sys.stderr)
+    for unit, chunk_tasks in chunked.items():
+        if not any(t.key in failed for t in chunk_tasks):
+            finish_chunked_unit(p, unit)
+    ray.shutdown()
+    return failed
+
+
+def cluster_shape(address: str | None, num_cpus: int | None) -> tuple[int, float]:
+    """(CPUs of the largest node, GPUs in the cluster) without starting anything: the local
+    machine's, or the cluster's when an address is given."""
+    if not address:
+        from pipeline.estimate import visible_gpus
+
+        return (num_cpus or usable_cores()), float(visible_gpus())
+    import ray
+
+    ray.init(address=address, log_to_driver=False)
+    nodes = [n["Resources"] for n in ray.nodes() if n.get("Alive")]
+    shape = (int(max(n.get("CPU", 1) for n in nodes)), float(sum(n.get("GPU", 0) for n in nodes)))
+    ray.shutdown()
+    return shape
+
+
+@entry_point
+def main(argv: Sequence[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.launch")
+    parser.add_argument("--profile", required=True)
+    parser.add_argument("--address", help="a running Ray cluster (e.g. auto or HOST:6379); "
+                                          "default: start a local Ray instance")
+    parser.add_argument("--seeds-per-task", type=int, default=0,
+                        help="split groups into seed chunks of this size (default: 0, whole)")
+    parser.add_argument("--gpu-per-task", type=float, default=0.25,
+                        help="GPU share of an offline run when the cluster has GPUs "
+                             "(default 0.25: four groups per GPU)")
+    parser.add_argument("--max-retries", type=int, default=3,
+                        help="retries of a task whose process died (default 3)")
+    parser.add_argument("--num-cpus", type=int, default=None,
+                        help="CPUs of the local Ray instance (default: all)")
+    parser.add_argument("--dry-run", action="store_true", help="list the tasks; run nothing")
+    args = parser.parse_args(argv)
+    if args.seeds_per_task < 0 or args.max_retries < 0 or not 0 <= args.gpu_per_task <= 1:
+        raise UsageError("--seeds-per-task and --max-retries must be >= 0 and --gpu-per-task "
+                         "in [0, 1]")
+    if args.num_cpus is not None and args.num_cpus < 1:
+        raise UsageError("--num-cpus must be >= 1")
+    try:
+        profile = load_profile(args.profile)
+        grid = load_grid()
+    except (KeyError, GridError) as error:
+        raise InputError(error.args[0] if isinstance(error, KeyError) else str(error)) from None
+    if not args.dry_run:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise UsageError("Ray is not installed: make setup-ray") from None
+    max_cpus, gpus = (args.num_cpus or 1, 0.0) if args.dry_run else cluster_shape(
+        args.address, args.num_cpus)
+    try:
+        tasks = plan(grid, profile, args.seeds_per_task, args.gpu_per_task if gpus else 0.0,
+                     max_cpus)
+    except GridError as error:
+        raise InputError(str(error)) from None
+    for t in tasks:
+        print(f"{t.key:40s} cpus {t.cpus:g} gpus {t.gpus:g}"
+              + (f" after {', '.join(t.needs)}" if t.needs else ""))
+    if args.dry_run:
+        return 0
+    write_launch_files(profile["name"], tasks)
+    started = time.perf_counter()
+    failed = run(tasks, profile, args.address, args.max_retries, args.num_cpus)
+    minutes = (time.perf_counter() - started) / 60
+    if failed:
+        raise InputError(f"{len(failed)} of {len(tasks)} tasks failed ({', '.join(failed)}); "
+                         f"logs in build/launch/{profile['name']}/; rerun to resume")
+    print(f"{len(tasks)} tasks done in {minutes:.1f} min; next: make reproduce "
+          f"PROFILE={profile['name']} (summary, notebooks, claims, check)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
