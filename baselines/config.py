@@ -17,7 +17,7 @@ from typing import Any, Literal
 import numpy as np
 
 from env.seeds import BLOCK
-from env.task import ACT_DIM, TaskConfig
+from env.task import ACT_DIM, TASK_OPTIONS, TaskConfig
 from infra.cli import check_fields
 
 METHODS = ("sac", "ddpg")
@@ -184,15 +184,28 @@ class RunConfig:
                             low=1, high=BLOCK)
     max_episode_steps: int = _f(500, "episode time limit (500 in the paper)", low=1,
                                 high=100_000)
-    trajectory: Literal["square", "spline"] = _f("square", "target trajectory",
-                                                 choices=("square", "spline"))
+    trajectory: Literal["square", "spline", "authors_square"] = _f(
+        "square", "target trajectory", choices=TASK_OPTIONS["trajectory"])
+    start: Literal["random", "first"] = _f("random", "first sample of the spline",
+                                           choices=TASK_OPTIONS["start"])
+    reward: Literal["paper", "surrol"] = _f("paper", "reward formula",
+                                            choices=TASK_OPTIONS["reward"])
+    termination: Literal["centre", "surrol"] = _f("centre", "out-of-view rule",
+                                                  choices=TASK_OPTIONS["termination"])
+    expert: Literal["ibvs", "surrol"] = _f("ibvs", "scripted expert (reference policy)",
+                                           choices=TASK_OPTIONS["expert"])
+    observation: Literal["replica", "surrol"] = _f("replica", "observation layout",
+                                                   choices=TASK_OPTIONS["observation"])
+    roll: Literal["level", "surrol"] = _f("level", "automatic roll correction",
+                                          choices=TASK_OPTIONS["roll"])
     torch_threads: int = _f(1, "torch threads per process", low=1, high=256)
 
     def __post_init__(self) -> None:
         check_fields(self)
 
     def task(self) -> TaskConfig:
-        return TaskConfig(trajectory=self.trajectory, max_steps=self.max_episode_steps)
+        options = {name: getattr(self, name) for name in TASK_OPTIONS}
+        return TaskConfig(max_steps=self.max_episode_steps, **options)
 
     def eval_steps(self) -> tuple[int, ...]:
         """Step 0, every `eval_every` steps, and the last step."""

@@ -37,6 +37,9 @@ def per_observation(policy: Callable[[np.ndarray], np.ndarray]) -> Policy:
     return act
 
 
-def evaluate(policy: Policy, run_seed: int, episodes: int, task: TaskConfig) -> RolloutResult:
-    """`episodes` episodes on the held-out seeds of `run_seed` (the same at every call)."""
-    return rollout_batch(policy, evaluation_seeds(run_seed, episodes)[None], task=task)
+def evaluate(policy: Policy, run_seed: int, episodes: int, task: TaskConfig,
+             oracle: bool = False) -> RolloutResult:
+    """`episodes` episodes on the held-out seeds of `run_seed` (the same at every call);
+    `oracle`: the actions are SurRoL's oracle's (env.evaluation.rollout_batch)."""
+    return rollout_batch(policy, evaluation_seeds(run_seed, episodes)[None], task=task,
+                         oracle=oracle)

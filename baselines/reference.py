@@ -26,8 +26,9 @@ def reference_record(name: str, seed: int, episodes: int, task: TaskConfig) -> d
     if name not in REFERENCE_POLICIES:
         raise ValueError(f"unknown reference policy {name!r}; expected one of {REFERENCE_POLICIES}")
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    policy = per_observation(reference_policy(name, task, seed=seed))
-    result = evaluate(policy, seed, episodes, task)
+    single = reference_policy(name, task, seed=seed)
+    oracle = bool(getattr(single, "oracle_called", False))
+    result = evaluate(per_observation(single), seed, episodes, task, oracle=oracle)
     return eval_record(
         name, seed, 0, result.returns, result.lengths, max_steps=task.max_steps,
         wall_s=round(time.perf_counter() - wall0, 3),

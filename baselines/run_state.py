@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.config import Hyperparameters, RunConfig, default_hyperparameters, to_dict
+from env.task import TASK_OPTIONS
 from infra.jsonl import RecordError, read_json
 from infra.run import AFRESH, RunError, RunFiles, Status, check_settings, read_settings
 
@@ -91,11 +92,15 @@ def read_summary(path: Path) -> dict[str, Any]:
 
 def run_settings(method: str, seed: int, hp: Hyperparameters, run: RunConfig) -> dict[str, Any]:
     """Everything that determines a run's results, as stored with its checkpoints."""
+    # Task options at today's defaults are left out, so settings of runs stored before the
+    # options existed still match.
+    defaults = {name: values[0] for name, values in TASK_OPTIONS.items() if name != "trajectory"}
+    run_dict = {k: v for k, v in to_dict(run).items() if defaults.get(k, object()) != v}
     settings = {
         "method": method,
         "seed": int(seed),
         "hyperparameters": to_dict(hp),
-        "run": to_dict(run),
+        "run": run_dict,
     }
     return json.loads(json.dumps(settings))
 

@@ -8,6 +8,7 @@ import numpy as np
 from gymnasium.error import ResetNeeded
 
 from env import geometry as geo
+from env.silhouette import visible_centroid
 from env.task import (
     OBS_DIM,
     OBS_HIGH,
@@ -15,8 +16,13 @@ from env.task import (
     TaskConfig,
     lost_from_view,
     reward,
+    surrol_out_of_view,
+    surrol_reward,
 )
-from env.trajectories import spline_path, square_path
+from env.trajectories import authors_square_path, spline_path, square_path
+
+WZ_GAIN, WZ_DAMPING = 25.0, 0.1  # SurRoL: w_z = 25 dz exp(-0.1 ||e||), e the oracle's error
+WZ_ROLL = 0.05  # SurRoL's roll turn per step per unit w_z (0.05 × 25 = 1.25 dz)
 
 
 @dataclass
@@ -33,7 +39,9 @@ def sample_layout(seed: int, task: TaskConfig) -> EpisodeLayout:
     if task.trajectory == "square":
         path = square_path(rng, task.square, task.max_steps + 1)
     elif task.trajectory == "spline":
-        path = spline_path(rng, task.spline, task.max_steps + 1)
+        path = spline_path(rng, task.spline, task.max_steps + 1, task.start)
+    elif task.trajectory == "authors_square":
+        path = authors_square_path(rng, task.authors_square, task.max_steps + 1)
     else:
         raise ValueError(f"unknown trajectory mode {task.trajectory!r}")
     return EpisodeLayout(path=path, distractors=_place_distractors(rng, task, path))
@@ -73,6 +81,10 @@ class BatchedActiveTrack:
         self.seeds = np.zeros(num_envs, dtype=np.int64)
         self._rcm_axes: np.ndarray | None = None  # rcm_rotation(joints), cached by observe()
         self._was_reset = False
+        # SurRoL's roll command w_z (lagged a step) and the oracle's last scaled pixel error.
+        self.wz = np.zeros(num_envs)
+        self.oracle_error = np.zeros((num_envs, 2))
+        self._point = np.zeros((num_envs, 2))
 
     # --- state ----------------------------------------------------------------------------
     def reset(self, seeds: np.ndarray) -> np.ndarray:
@@ -88,6 +100,8 @@ class BatchedActiveTrack:
         self.active = np.ones(self.num_envs, dtype=bool)
         self._rcm_axes = None
         self._was_reset = True
+        self.wz = np.zeros(self.num_envs)
+        self.oracle_error = np.zeros((self.num_envs, 2))
         return self.observe()["obs"]
 
     def camera(self) -> tuple[np.ndarray, np.ndarray]:
@@ -119,13 +133,27 @@ class BatchedActiveTrack:
         cube = np.empty((self.num_envs, 3))
         cube[:, :2], cube[:, 2] = xy, self.task.cube_height
         uv, depth = geo.project(cube, eye, rotation)
-        in_view = (depth > 0) & (np.abs(uv) <= 1.0).all(-1)
-        obs = np.empty((self.num_envs, OBS_DIM), dtype=np.float32)
-        obs[:, 0:3], obs[:, 3:6], obs[:, 6] = eye, -back, theta
-        obs[:, 7:10], obs[:, 10:12], obs[:, 12], obs[:, 13:15] = cube, velocity, in_view, uv
+        if self.task.termination == "surrol":  # the centroid of the visible pixels
+            point, in_view = visible_centroid(cube, self.task.cube_side / 2, eye, rotation)
+        else:
+            point, in_view = uv, (depth > 0) & (np.abs(uv) <= 1.0).all(-1)
+        self._point = point
+        if self.task.observation == "surrol":
+            low, high = self.task.obs_bounds
+            tip, euler = geo.surrol_tip_pose(self.joints, self._rcm_axes)
+            obs = np.empty((self.num_envs, len(low)), dtype=np.float32)
+            obs[:, 0:3], obs[:, 3:6], obs[:, 6] = tip, euler, in_view
+            obs[:, 7:9], obs[:, 9] = point, self.wz
+            obs = np.minimum(np.maximum(obs, low), high)
+        else:
+            obs = np.empty((self.num_envs, OBS_DIM), dtype=np.float32)
+            obs[:, 0:3], obs[:, 3:6], obs[:, 6] = eye, -back, theta
+            obs[:, 7:10], obs[:, 10:12], obs[:, 12], obs[:, 13:15] = cube, velocity, in_view, point
+            obs = np.minimum(np.maximum(obs, OBS_LOW), OBS_HIGH)
         return {
-            "obs": np.minimum(np.maximum(obs, OBS_LOW), OBS_HIGH),
+            "obs": obs,
             "uv": uv,
+            "point": point,
             "depth": depth,
             "theta": theta,
             "eye": eye,
@@ -146,9 +174,13 @@ class BatchedActiveTrack:
         rate = task.pan_tilt_rate
         if self._rcm_axes is None:
             self._rcm_axes = geo.rcm_rotation(self.joints)
+        surrol_roll = task.roll == "surrol"
         new = geo.joints_after_turn(
-            self.joints, rate * a[:, 0], rate * a[:, 1], task.roll_gain, self._rcm_axes
+            self.joints, rate * a[:, 0], rate * a[:, 1], 0.0 if surrol_roll else task.roll_gain,
+            self._rcm_axes,
         )
+        if surrol_roll:  # our roll joint turns opposite to dz: +0.05 w_z reduces |dz|
+            new[:, 3] = geo.wrap_angle(new[:, 3] + WZ_ROLL * self.wz)
         new[:, 2] = np.minimum(
             np.maximum(new[:, 2] - task.insertion_rate * a[:, 2], geo.JOINT_LOW[2]),
             geo.JOINT_HIGH[2],
@@ -156,13 +188,25 @@ class BatchedActiveTrack:
         self.joints = np.where(self.active[:, None], new, self.joints)
         self._rcm_axes = None
 
+    def update_wz(self, active: np.ndarray, oracle: np.ndarray | None) -> None:
+        """SurRoL's w_z, computed before the motion (so it lags a step): 25 dz, damped by
+        exp(-0.1 ||e||) with e the scaled pixel error (256 (u, v)) of the last observation
+        SurRoL's oracle acted on; `oracle` [N] marks the episodes whose action it made now."""
+        if oracle is not None:
+            fresh = active & np.asarray(oracle, dtype=bool).reshape(self.num_envs)
+            self.oracle_error[fresh] = 256.0 * self._point[fresh]
+        rotation = geo.WORLD_R_RCM @ geo.rcm_rotation(self.joints)
+        damping = np.exp(-WZ_DAMPING * np.linalg.norm(self.oracle_error, axis=1))
+        self.wz = np.where(active, WZ_GAIN * geo.surrol_dz(rotation) * damping, self.wz)
+
     def step(
-        self, actions: np.ndarray
+        self, actions: np.ndarray, oracle: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Advance active episodes; returns obs, reward, terminated, truncated, info arrays.
 
         Episodes that were already finished are left untouched and report reward 0; their
-        actions are ignored, whatever they are. ResetNeeded before the first `reset`;
+        actions are ignored, whatever they are. `oracle` [N] (optional) marks actions made by
+        SurRoL's oracle, which damps w_z (`update_wz`). ResetNeeded before the first `reset`;
         ValueError for a NaN or infinite action of an active episode.
         """
         if not self._was_reset:
@@ -173,11 +217,21 @@ class BatchedActiveTrack:
             rows = np.flatnonzero(bad)[:5].tolist()
             raise ValueError(f"non-finite action (NaN or inf) for active episode(s) {rows}")
         was_active = self.active.copy()
+        task = self.task
+        if "surrol" in (task.reward, task.observation, task.roll):
+            self.update_wz(was_active, oracle)
         self.apply_action(actions)
         self.t = np.where(was_active, self.t + 1, self.t)
         state = self.observe()
-        r = reward(state["uv"], state["theta"], self.task.misorientation_weight)
-        terminated = was_active & lost_from_view(state["uv"], state["depth"], self.task.view_limit)
+        if task.reward == "surrol":
+            r = surrol_reward(state["point"], self.wz)
+        else:
+            r = reward(state["point"], state["theta"], task.misorientation_weight)
+        if task.termination == "surrol":
+            lost = (state["depth"] <= 0.0) | surrol_out_of_view(state["point"])
+        else:
+            lost = lost_from_view(state["uv"], state["depth"], task.view_limit)
+        terminated = was_active & lost
         truncated = was_active & ~terminated & (self.t >= self.task.max_steps)
         self.active = was_active & ~terminated & ~truncated
         r = np.where(was_active, r, 0.0)

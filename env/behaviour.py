@@ -71,9 +71,11 @@ class BehaviourPolicy:
         self.expert = ExpertConfig(gain=spec.gain)
         self.history: deque[np.ndarray] = deque(maxlen=spec.lag + 1)
         self.lapse_left = 0
+        self.oracle_called = False  # whether SurRoL's oracle made the last action
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         spec, rng = self.spec, self.rng
+        self.oracle_called = False
         if spec.random:
             return rng.uniform(-1.0, 1.0, 3).astype(np.float32)
         self.history.append(obs)
@@ -83,6 +85,7 @@ class BehaviourPolicy:
             self.lapse_left -= 1
             return rng.uniform(-1.0, 1.0, 3).astype(np.float32)
         action = expert_action(self.history[0], self.task, self.expert)[0]
+        self.oracle_called = self.task.expert == "surrol"
         if spec.noise > 0:
             action = action + rng.normal(0.0, spec.noise, 3)
         return np.clip(action, -1.0, 1.0).astype(np.float32)

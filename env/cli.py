@@ -1,4 +1,4 @@
-"""Command line: `python -m env collect | subset | relabel | record`.
+"""Command line: `python -m env collect | subset | relabel | record | trivial`.
 
 Every argument and output path is checked before any work: counts and seeds are bounded,
 and an output that could not be written (a read-only folder, a file where a folder is
@@ -12,7 +12,7 @@ from pathlib import Path
 
 from env.behaviour import MIXTURES
 from env.seeds import BLOCK
-from env.task import TaskConfig
+from env.task import TASK_OPTIONS, TaskConfig
 from infra.atomic import check_writable
 from infra.cli import (
     OneLineParser,
@@ -29,6 +29,19 @@ MAX_EPISODE_SEED = 2**31 - 1  # the largest seed a gymnasium episode is given
 episode_count = bounded_int(1, BLOCK, "episode count")
 
 
+def add_task_options(parser: argparse.ArgumentParser) -> None:
+    """One option per task option (env.task.TASK_OPTIONS), today's task by default."""
+    group = parser.add_argument_group("task options (env.task.TaskConfig)")
+    for name, values in TASK_OPTIONS.items():
+        group.add_argument(f"--{name}", choices=values, default=values[0],
+                           help=f"default {values[0]}")
+
+
+def task_of(args: argparse.Namespace) -> TaskConfig:
+    """The TaskConfig the task options of `args` name."""
+    return TaskConfig(**{name: getattr(args, name) for name in TASK_OPTIONS})
+
+
 def build_parser() -> OneLineParser:
     parser = OneLineParser(prog="python -m env", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
@@ -40,7 +53,7 @@ def build_parser() -> OneLineParser:
                          help=f"expert demonstrations (1-{BLOCK})")
     collect.add_argument("--unlabeled", type=episode_count, default=100,
                          help=f"unlabeled trajectories (1-{BLOCK})")
-    collect.add_argument("--trajectory", choices=["square", "spline"], default="square")
+    add_task_options(collect)
     collect.add_argument("--mixture", choices=sorted(MIXTURES), default="mixed-v1",
                          help="behaviour mixture of the unlabeled trajectories")
 
@@ -74,7 +87,13 @@ def build_parser() -> OneLineParser:
                         help="evaluation episodes per run, which the random policy's draws "
                              "depend on (default 10, as `baselines reference`)")
     record.add_argument("--image-size", type=bounded_int(16, 2048, "--image-size"), default=128)
-    record.add_argument("--trajectory", choices=["square", "spline"], default="square")
+    add_task_options(record)
+
+    trivial = sub.add_parser("trivial", help="trivial-policy statistics of every task mode "
+                                             "(env.modes) as JSON and a markdown table")
+    trivial.add_argument("--out", required=True, type=Path, help="output directory")
+    trivial.add_argument("--episodes", type=bounded_int(100, BLOCK, "--episodes"), default=100,
+                         help=f"seeded episodes per policy and mode (100-{BLOCK})")
     return parser
 
 
@@ -82,7 +101,8 @@ def build_parser() -> OneLineParser:
 @entry_point
 def main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    commands = {"collect": _collect, "subset": _subset, "relabel": _relabel, "record": _record}
+    commands = {"collect": _collect, "subset": _subset, "relabel": _relabel, "record": _record,
+                "trivial": _trivial}
     return commands[args.command](args)
 
 
@@ -93,7 +113,7 @@ def _collect(args: argparse.Namespace) -> int:
         fail(f"--out {args.out} exists and is not a directory")
     for name in ("experts.npz", "experts.json", "unlabeled.npz", "unlabeled.json"):
         check_writable(args.out / name, "--out")
-    task = TaskConfig(trajectory=args.trajectory)
+    task = task_of(args)
     paths = collect(args.out, args.seed, args.experts, args.unlabeled, task, progress=print,
                     mixture=args.mixture)
     for name, path in paths.items():
@@ -183,7 +203,7 @@ def _record(args: argparse.Namespace) -> int:
         usage(f"--eval-episode {episode} is not one of the {n_episodes} evaluation episodes "
               "(--eval-episodes)")
     check_writable(args.out, "--out")
-    task = TaskConfig(trajectory=args.trajectory)
+    task = task_of(args)
     if args.episode_seed is None:
         episode_seed = int(evaluation_seeds(run_seed, n_episodes)[episode])
         policy = evaluated_episode_policy(args.policy, task, run_seed, n_episodes, episode)
@@ -193,4 +213,16 @@ def _record(args: argparse.Namespace) -> int:
     summary = record_episode(policy, episode_seed, args.out, task=task,
                              image_size=args.image_size, name=args.policy)
     print(f"{args.out}: {summary['length']} steps, return {summary['return']:.3f}")
+    return 0
+
+
+def _trivial(args: argparse.Namespace) -> int:
+    from env.modes import write_trivial_table
+
+    if args.out.exists() and not args.out.is_dir():
+        fail(f"--out {args.out} exists and is not a directory")
+    for name in ("trivial.json", "trivial.md"):
+        check_writable(args.out / name, "--out")
+    for path in write_trivial_table(args.out, args.episodes):
+        print(path)
     return 0

@@ -19,9 +19,9 @@ from env.dataset import (
     validate,
 )
 from env.evaluation import SingleEpisode
-from env.expert import ExpertConfig, expert_action
+from env.expert import ExpertConfig, ExpertPolicy
 from env.seeds import expert_seeds, unlabeled_seeds
-from env.task import OBS_NAMES, TaskConfig
+from env.task import TaskConfig
 from infra.fileset import npz_writer, write_set
 
 DATASET_KEYS = (*TRANSITION_KEYS, "env_rewards")  # written for every episode
@@ -93,9 +93,7 @@ def collect(
     out_dir = Path(out_dir)
     start = time.perf_counter()
     expert_config = ExpertConfig()
-
-    def expert(obs: np.ndarray) -> np.ndarray:
-        return expert_action(obs, task, expert_config)[0]
+    expert = ExpertPolicy(task, expert_config)
 
     e_seeds = expert_seeds(seed, n_experts)
     experts = stack_episodes([run_episode(expert, int(s), task) for s in e_seeds], e_seeds)
@@ -115,7 +113,7 @@ def collect(
     common = {
         "seed": seed,
         "task": asdict(task),
-        "observation_names": list(OBS_NAMES),
+        "observation_names": list(task.obs_names),
         "expert": asdict(expert_config),
         "generation_seconds": round(time.perf_counter() - start, 2),
     }

@@ -60,6 +60,8 @@ class SingleEpisode:
 
     `sim` is the one-environment simulator, readable between steps (e.g. to render it).
     Actions are cast to float32 and clipped to [-1, 1] before the step, as stored in datasets.
+    A policy with a true `oracle_called` attribute after a call made that action with
+    SurRoL's oracle (env.expert.ExpertPolicy, env.behaviour.BehaviourPolicy).
     """
 
     def __init__(self, policy: Callable[[np.ndarray], np.ndarray], seed: int,
@@ -72,7 +74,8 @@ class SingleEpisode:
         while self.sim.active[0]:
             obs = self.observation
             action = np.clip(np.asarray(self.policy(obs), dtype=np.float32).reshape(3), -1.0, 1.0)
-            next_obs, reward, terminated, truncated, _ = self.sim.step(action[None])
+            oracle = np.array([bool(getattr(self.policy, "oracle_called", False))])
+            next_obs, reward, terminated, truncated, _ = self.sim.step(action[None], oracle)
             self.observation = next_obs[0]
             yield Transition(obs, action, next_obs[0], float(reward[0]), bool(terminated[0]),
                              bool(truncated[0]))
@@ -84,13 +87,15 @@ def rollout_batch(
     *,
     keep_paths: int = 0,
     task: TaskConfig | None = None,
+    oracle: bool = False,
 ) -> RolloutResult:
     """Run one episode per seed with `policy` until every episode has ended.
 
     `episode_seeds` has shape [G, E]; `policy` gets observations [G, E, obs_dim] (float32)
     and returns actions [G, E, 3]. Actions of finished episodes are ignored. With
     `keep_paths = k`, the cube's xy path and the camera's aim point on the cube plane are
-    kept for the first k episodes of each group.
+    kept for the first k episodes of each group. `oracle`: every action is SurRoL's
+    oracle's (it damps w_z; see BatchedActiveTrack.update_wz).
     """
     seeds = np.asarray(episode_seeds, dtype=np.int64)
     if seeds.ndim != 2:
@@ -98,6 +103,7 @@ def rollout_batch(
     groups, episodes = seeds.shape
     sim = BatchedActiveTrack(groups * episodes, task)
     obs = sim.reset(seeds.reshape(-1))
+    oracle_rows = np.full(groups * episodes, oracle)
     returns = np.zeros(groups * episodes)
     lengths = np.zeros(groups * episodes, dtype=np.int64)
     kept = [i * episodes + j for i in range(groups) for j in range(min(keep_paths, episodes))]
@@ -119,7 +125,7 @@ def rollout_batch(
     while sim.active.any():
         running = sim.active.copy()
         actions = np.asarray(policy(obs.reshape(groups, episodes, -1)), dtype=np.float32)
-        obs, rewards, _, _, state = sim.step(actions.reshape(groups * episodes, -1))
+        obs, rewards, _, _, state = sim.step(actions.reshape(groups * episodes, -1), oracle_rows)
         returns += np.where(running, rewards, 0.0)
         lengths += running
         record(state, running)

@@ -172,3 +172,37 @@ def joints_looking_at(points: np.ndarray, insertion: float = START_JOINTS[2]) ->
     joints = np.stack([yaw, pitch, np.full_like(yaw, insertion), np.zeros_like(yaw)], 1)
     joints[:, 3] = level_roll(yaw, pitch)
     return joints
+
+
+# --- SurRoL's own quantities (observation="surrol", reward="surrol") ----------------------
+def surrol_tip_rotation(rotation: np.ndarray) -> np.ndarray:
+    """SurRoL's tool-tip frame [B, 3, 3] (columns: image left, image up, forward) from a
+    camera rotation with columns (right, up, back), in whatever frame that one is given."""
+    return np.stack([-rotation[:, :, 0], rotation[:, :, 1], -rotation[:, :, 2]], -1)
+
+
+_TIP0 = surrol_tip_rotation(camera_rotation(np.zeros((1, 4))))[0]  # all joints at 0
+
+
+def surrol_dz(rotation: np.ndarray) -> np.ndarray:
+    """SurRoL's misorientation dz [B] (rad): the rotation about world z of the tip frame's
+    first two axes relative to the all-zero-joint camera, arctan(x / y) as SurRoL takes it."""
+    r1, r2 = _TIP0, surrol_tip_rotation(rotation)
+    x = (r1[0, 0] * r2[:, 1, 0] - r1[1, 0] * r2[:, 0, 0]
+         + r1[0, 1] * r2[:, 1, 1] - r1[1, 1] * r2[:, 0, 1])
+    y = (r1[0, 0] * r2[:, 1, 1] - r1[1, 0] * r2[:, 0, 1]
+         - r1[0, 1] * r2[:, 1, 0] + r1[1, 1] * r2[:, 0, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dz = np.arctan(x / y)
+    return np.nan_to_num(dz)
+
+
+def surrol_tip_pose(joints: np.ndarray, rcm_axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tip position [B, 3] and x-y-z Euler angles [B, 3] in the RCM frame, as SurRoL's
+    observation holds them; `rcm_axes` = rcm_rotation(joints)."""
+    position = -(joints[:, 2:3] + EYE_OFFSET) * rcm_axes[:, :, 2]
+    r = surrol_tip_rotation(rcm_axes)
+    roll = np.arctan2(r[:, 2, 1], r[:, 2, 2])
+    pitch = np.arcsin(np.clip(-r[:, 2, 0], -1.0, 1.0))
+    yaw = np.arctan2(r[:, 1, 0], r[:, 0, 0])
+    return position, np.stack([roll, pitch, yaw], -1)

@@ -10,7 +10,7 @@ from gymnasium.error import ResetNeeded
 
 from env import geometry as geo
 from env.batched import BatchedActiveTrack
-from env.task import ACT_DIM, OBS_HIGH, OBS_LOW, TaskConfig
+from env.task import ACT_DIM, TaskConfig
 
 
 class ActiveTrackEnv(gym.Env):
@@ -36,7 +36,8 @@ class ActiveTrackEnv(gym.Env):
         self.task = task
         self.render_mode = render_mode
         self.image_size = image_size
-        self.observation_space = gym.spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        low, high = task.obs_bounds
+        self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), dtype=np.float32)
         self.sim = BatchedActiveTrack(1, task)
         self._renderer: Any = None

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from env.evaluation import SingleEpisode
-from env.expert import ExpertConfig, expert_action
+from env.expert import ExpertPolicy
 from env.task import TaskConfig
 
 Policy = Callable[[np.ndarray], np.ndarray]
@@ -28,8 +28,7 @@ def reference_policy(name: str, task: TaskConfig, seed: int = 0) -> Policy:
     episode after episode (see `evaluated_episode_policy`).
     """
     if name == "expert":
-        config = ExpertConfig()
-        return lambda obs: expert_action(obs, task, config)[0]
+        return ExpertPolicy(task)
     if name == "zero":
         return lambda obs: np.zeros(3, dtype=np.float32)
     if name == "random":

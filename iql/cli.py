@@ -10,6 +10,7 @@ import dataclasses
 import sys
 from collections.abc import Sequence
 
+from env.task import TASK_OPTIONS
 from infra.cli import (
     InputError,
     OneLineParser,
@@ -43,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--variant", choices=tuple(variants()), default="iql",
                    help="iql (OTR rewards), true-reward (the environment's), bc, or another "
                         "variant of iql.registry.LEARNERS")
-    t.add_argument("--trajectory", choices=("square", "spline"), default=None,
+    t.add_argument("--trajectory", choices=TASK_OPTIONS["trajectory"], default=None,
                    help="evaluation task when the data set's sidecar records none (default: "
                         "the data set's task, else square)")
     add_dataclass_options(t.add_argument_group("run settings"), RunSettings)

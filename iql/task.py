@@ -10,10 +10,10 @@ from pathlib import Path
 from typing import Any
 
 from env.task import TaskConfig
-from env.trajectories import SplineParams, SquareParams
+from env.trajectories import AuthorsSquareParams, SplineParams, SquareParams
 from infra.fileset import sidecar_of
 
-_NESTED = {"square": SquareParams, "spline": SplineParams}
+_NESTED = {"square": SquareParams, "spline": SplineParams, "authors_square": AuthorsSquareParams}
 
 
 def _tuples(value: Any) -> Any:
@@ -36,18 +36,27 @@ def task_from_dict(d: dict, where: str = "task") -> TaskConfig:
     for key, cls in _NESTED.items():
         if key in d:
             d[key] = _build(cls, d[key], f"{where}.{key}")
-    try:
-        task = _build(TaskConfig, d, where)
-    except TypeError as error:
-        raise ValueError(f"{where}: {error}") from None
-    if task.trajectory not in ("square", "spline"):
-        raise ValueError(f"{where}: unknown trajectory {task.trajectory!r}")
-    return task
+    try:  # TaskConfig checks its options (env.task.TASK_OPTIONS); absent ones take defaults
+        return _build(TaskConfig, d, where)
+    except (TypeError, ValueError) as error:
+        message = str(error)
+        raise ValueError(message if message.startswith(where) else f"{where}: {message}") from None
+
+
+# Fields added after runs were stored; left out of `task_to_dict` at their defaults, so the
+# settings of a run on a task that does not use them are what they were before.
+LATER_FIELDS = ("authors_square", "start", "reward", "termination", "expert", "observation",
+                "roll")
 
 
 def task_to_dict(task: TaskConfig) -> dict:
-    """The task as JSON-ready data (tuples become lists)."""
-    return json.loads(json.dumps(dataclasses.asdict(task)))
+    """The task as JSON-ready data (tuples become lists), the later fields only where they
+    differ from their defaults (`task_from_dict` restores those)."""
+    full = json.loads(json.dumps(dataclasses.asdict(task)))
+    default = json.loads(json.dumps(dataclasses.asdict(TaskConfig())))
+    keep = {"authors_square"} if task.trajectory == "authors_square" else set()
+    return {k: v for k, v in full.items()
+            if k not in LATER_FIELDS or k in keep or v != default[k]}
 
 
 def _candidates(named: str, beside: Path) -> list[Path]:

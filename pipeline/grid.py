@@ -25,7 +25,19 @@ EXPERIMENTS_FILE = ROOT / "experiments.toml"
 LEARNER_KINDS = ("offline", "online", "reference")
 LABELLER_KINDS = ("otr", "constant", "env", "none")
 LABEL_STAGE_KINDS = ("otr", "constant")  # labellers that write labels-<name>.npz
-TRAJECTORIES = ("square", "spline")
+# The options a [tasks.<name>] row may set and their values: a copy of env/task.py's
+# TASK_OPTIONS (this module may not import env; tests/pipeline/test_grid.py checks they
+# agree). Every stage that runs the environment gets a row's options as --<option> <value>.
+TASK_OPTIONS: dict[str, tuple[str, ...]] = {
+    "trajectory": ("square", "spline", "authors_square"),
+    "start": ("random", "first"),
+    "reward": ("paper", "surrol"),
+    "termination": ("centre", "surrol"),
+    "expert": ("ibvs", "surrol"),
+    "observation": ("replica", "surrol"),
+    "roll": ("level", "surrol"),
+}
+TRAJECTORIES = TASK_OPTIONS["trajectory"]
 
 
 class GridError(ValueError):
@@ -61,8 +73,17 @@ class Group:
 
     @property
     def run_dir(self) -> str:
-        """Folder of the group's runs, relative to results/<profile>/."""
+        """Folder of the group's runs, relative to results/<profile>/. `baselines` writes
+        <out>/<learner>/, so an online or reference group not named after its learner gets
+        --out runs/<name> and its runs land in runs/<name>/<learner>/."""
+        if self.kind != "offline" and self.name != self.learner:
+            return f"runs/{self.name}/{self.learner}"
         return f"runs/{self.name}"
+
+    @property
+    def baselines_out(self) -> str:
+        """The --out folder of an online or reference group, relative to results/<profile>/."""
+        return "runs" if self.name == self.learner else f"runs/{self.name}"
 
 
 @dataclass(frozen=True)
@@ -126,6 +147,14 @@ def parse_grid(data: dict) -> Grid:
         _name_ok(name, f"tasks.{name}")
         if task.get("trajectory") not in TRAJECTORIES:
             raise GridError(f"tasks.{name}: trajectory must be one of {TRAJECTORIES}")
+        for key, value in task.items():
+            if key == "description":
+                continue
+            if key not in TASK_OPTIONS:
+                raise GridError(f"tasks.{name}: unknown option {key!r} (known: "
+                                f"{', '.join(TASK_OPTIONS)})")
+            if value not in TASK_OPTIONS[key]:
+                raise GridError(f"tasks.{name}: {key} must be one of {TASK_OPTIONS[key]}")
     for name, ds in datasets.items():
         _name_ok(name, f"datasets.{name}")
         if _require(ds, "task", f"datasets.{name}") not in tasks:
@@ -182,9 +211,6 @@ def parse_grid(data: dict) -> Grid:
             task = str(_require(row, "task", where))
             if task not in tasks:
                 raise GridError(f"{where}: unknown task {task!r}")
-            if name != learner:  # `baselines` writes <out>/<learner>/, the group's folder
-                raise GridError(f"{where}: an {kind} group must be named after its learner "
-                                f"({learner!r})")
         groups.append(Group(name=name, label=str(row.get("label", name)), learner=learner,
                             kind=kind, task=task, budget=str(_require(row, "budget", where)),
                             dataset=dataset, labeller=labeller))
@@ -247,6 +273,11 @@ class Stage:
     command: str  # the settings that decide freshness (written to the command file)
 
 
+def task_arguments(task: dict) -> str:
+    """The options of a task row as command-line arguments, in TASK_OPTIONS order."""
+    return " ".join(f"--{key} {task[key]}" for key in TASK_OPTIONS if key in task)
+
+
 def _sources(*packages: str) -> str:
     return " ".join(f"$(wildcard {p}/*.py)" for p in ("infra", *packages))
 
@@ -285,11 +316,11 @@ def stages(grid: Grid, profile: dict) -> list[Stage]:
     out: list[Stage] = []
     for ds in grid.used_datasets():
         d = dataset_dir(p, ds)
-        trajectory = grid.tasks[grid.datasets[ds]["task"]]["trajectory"]
+        options = task_arguments(grid.tasks[grid.datasets[ds]["task"]])
         row = grid.datasets[ds]
         cmd = (f"$(PY) -m env collect --out {d} --seed {profile['data_seed'] + row['seed_offset']}"
                f" --experts {profile['experts']} --unlabeled {profile['unlabeled']} "
-               f"--trajectory {trajectory} --mixture {row['mixture']}")
+               f"{options} --mixture {row['mixture']}")
         keep = f"results/{p}/datasets/{ds}"
         out.append(Stage(
             key=f"data-{ds}", targets=(f"{d}/experts.npz", f"{d}/unlabeled.npz"),
@@ -337,8 +368,8 @@ def run_stage(grid: Grid, profile: dict, g: Group) -> Stage:
     p = profile["name"]
     b = budget(profile, g.budget)
     run_dir = f"results/{p}/{g.run_dir}"
-    runs = f"results/{p}/runs"
-    trajectory = grid.tasks[g.task]["trajectory"]
+    runs = f"results/{p}/{g.baselines_out}"
+    options = task_arguments(grid.tasks[g.task])
     episodes = profile["eval_episodes"]
     learner = grid.learners[g.learner]
     if g.kind in ("offline", "online") and (b.steps is None or b.eval_every is None):
@@ -354,11 +385,11 @@ def run_stage(grid: Grid, profile: dict, g: Group) -> Stage:
     elif g.kind == "online":
         cmd = (f"$(PY) -m baselines train {g.learner} --seeds {b.seeds} --steps {b.steps} "
                f"--eval-every {b.eval_every} --eval-episodes {episodes} "
-               f"--trajectory {trajectory} --out {runs}")
+               f"{options} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
     else:
         cmd = (f"$(PY) -m baselines reference {g.learner} --seeds {b.seeds} "
-               f"--eval-episodes {episodes} --trajectory {trajectory} --out {runs}")
+               f"--eval-episodes {episodes} {options} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
     s = stamp(p, g.name)
     # A run that never started (or whose stage is out of date) starts from an empty folder;

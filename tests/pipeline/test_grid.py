@@ -73,8 +73,8 @@ def test_repository_grid_is_valid_and_names_every_group_once():
     (lambda d: d["labellers"]["otr1"].update(demos=0), "demos >= 1"),
     (lambda d: d["tasks"]["square"].update(trajectory="circle"), "trajectory"),
     (lambda d: d["groups"][0].update(name="a b"), "may hold only"),
-    (lambda d: next(g for g in d["groups"] if g["learner"] == "sac").update(name="sac_x"),
-     "named after its learner"),
+    (lambda d: d["tasks"]["square"].update(colour="red"), "unknown option 'colour'"),
+    (lambda d: d["tasks"]["authors"].update(reward="mine"), "reward must be one of"),
     (lambda d: d["labellers"]["constant"].pop("value"), "numeric value"),
     (lambda d: d.update(diagnostics=[{"dataset": "square-mixed-v1", "labeller": "true"}]),
      "writes no labels"),
@@ -216,3 +216,35 @@ def test_regimes_have_disjoint_seeds_and_their_own_controls():
     rows = regime_control_rows(summary, grid)
     medium = [r for r in rows if r[0] == "square-medium-v1"]
     assert [r[1] for r in medium] == ["OTR m − c m", "OTR m − bc m"]
+
+
+def test_grid_task_options_are_the_environments():
+    from env.task import TASK_OPTIONS
+    from pipeline.grid import TASK_OPTIONS as GRID_OPTIONS
+
+    assert GRID_OPTIONS == TASK_OPTIONS
+
+
+def test_task_options_reach_every_stage_that_runs_the_environment():
+    grid = load_grid()
+    text = makefile(grid, load_profile("smoke"))
+    options = ("--trajectory authors_square --reward surrol --termination surrol --expert surrol "
+               "--observation surrol --roll surrol")
+    lines = [line for line in text.splitlines() if "authors" in line and "$(PY)" in line]
+    collect = [line for line in lines if "env collect" in line]
+    online = [line for line in lines if "baselines" in line]
+    assert len(collect) == 1 and options in collect[0] and "--seed 200 " in collect[0]
+    assert len(online) == 5 and all(options in line for line in online)
+    # a task row with only a trajectory gives the same command as before the options existed
+    assert "--unlabeled 20 --trajectory square --mixture mixed-v1" in text
+
+
+def test_online_groups_not_named_after_their_learner_get_their_own_folder():
+    grid = load_grid()
+    text = makefile(grid, load_profile("smoke"))
+    sac, sac_authors = grid.group("sac"), grid.group("sac_authors")
+    assert sac.run_dir == "runs/sac" and grid.group("expert").run_dir == "runs/expert"
+    assert sac_authors.run_dir == "runs/sac_authors/sac"
+    assert "--out results/smoke/runs/sac_authors" in text
+    assert "rm -rf results/smoke/runs/sac_authors/sac;" in text
+    assert grid.group("otr10_authors").run_dir == "runs/otr10_authors"
