@@ -19,7 +19,7 @@ R := results/$(P)
 # Profile settings (profiles.toml); pipeline/profiles.py needs only the standard library.
 prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1))
 
-.PHONY: help setup test unit lint data bench clean reproduce check store recordings tex paper \
+.PHONY: help setup test unit lint data bench task-modes clean reproduce check store recordings tex paper \
 	paper-build
 
 help:
@@ -27,6 +27,7 @@ help:
 	@echo "make test    - setup, then run the test suite"
 	@echo "make data    - write expert demos and unlabeled trajectories to $(DATA_DIR)"
 	@echo "make bench   - run the speed benchmarks in benchmarks/"
+	@echo "make task-modes - trivial-policy table of every task mode -> results/task_modes/"
 	@echo "make lint    - ruff"
 	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
@@ -73,6 +74,9 @@ data: setup
 
 bench: setup
 	$(PY) benchmarks/env_speed.py
+
+task-modes: setup
+	$(PY) -m env trivial --out results/task_modes --episodes 100
 
 clean:
 	rm -rf data build .pytest_cache .ruff_cache
