@@ -32,7 +32,7 @@ def reference_record(name: str, seed: int, episodes: int, task: TaskConfig) -> d
     return eval_record(
         name, seed, 0, result.returns, result.lengths, max_steps=task.max_steps,
         wall_s=round(time.perf_counter() - wall0, 3),
-        cpu_s=round(time.process_time() - cpu0, 3), device="cpu",
+        cpu_s=round(time.process_time() - cpu0, 3), device="cpu", **result.other_scale_fields(),
     )  # fmt: skip
 
 

@@ -136,6 +136,7 @@ def _train_locked(
         record = eval_record(
             method, seed, step, result.returns, result.lengths, max_steps=task.max_steps,
             wall_s=spent["wall_s"], cpu_s=spent["cpu_s"], device="cpu",
+            **result.other_scale_fields(),
         )  # fmt: skip
         offset = session.records.size()
         state = {"step": step, "settings": settings, "records_offset": offset, "record": record}

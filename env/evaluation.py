@@ -14,7 +14,7 @@ import numpy as np
 
 from env.batched import BatchedActiveTrack
 from env.seeds import evaluation_seeds
-from env.task import TaskConfig
+from env.task import TaskConfig, reward, surrol_reward
 from infra.jsonl import jsonable
 
 SCHEMA_VERSION = 1
@@ -36,6 +36,26 @@ class RolloutResult:
     lengths: np.ndarray  # int64 [G, E]
     max_steps: int
     paths: list[list[dict[str, np.ndarray]]] = field(default_factory=list)
+    # returns [G, E] on the other reward scale, where the task makes it meaningful
+    other_returns: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def other_scale_fields(self, group: int | None = None) -> dict[str, list[float]]:
+        """`normalized_returns_<scale>` record fields of the other scale (all groups, or one)."""
+        fields = {}
+        for scale, returns in self.other_returns.items():
+            rows = returns if group is None else returns[group]
+            fields[f"normalized_returns_{scale}"] = [
+                float(r) / self.max_steps for r in np.asarray(rows).reshape(-1)]
+        return fields
+
+
+def other_scale(task: TaskConfig) -> str | None:
+    """The reward scale besides the task's own that an evaluation also reports: the paper's
+    formula on SurRoL's reward; SurRoL's on the paper's where SurRoL's roll controller makes
+    its w_z meaningful; none otherwise."""
+    if task.reward == "surrol":
+        return "paper"
+    return "surrol" if task.roll == "surrol" else None
 
     @property
     def normalized(self) -> np.ndarray:
@@ -105,6 +125,8 @@ def rollout_batch(
     obs = sim.reset(seeds.reshape(-1))
     oracle_rows = np.full(groups * episodes, oracle)
     returns = np.zeros(groups * episodes)
+    other = other_scale(sim.task)
+    other_returns = np.zeros(groups * episodes)
     lengths = np.zeros(groups * episodes, dtype=np.int64)
     kept = [i * episodes + j for i in range(groups) for j in range(min(keep_paths, episodes))]
     cube_xy: list[list[np.ndarray]] = [[] for _ in kept]
@@ -127,6 +149,11 @@ def rollout_batch(
         actions = np.asarray(policy(obs.reshape(groups, episodes, -1)), dtype=np.float32)
         obs, rewards, _, _, state = sim.step(actions.reshape(groups * episodes, -1), oracle_rows)
         returns += np.where(running, rewards, 0.0)
+        if other == "paper":
+            alt = reward(state["point"], state["theta"], sim.task.misorientation_weight)
+            other_returns += np.where(running, alt, 0.0)
+        elif other == "surrol":
+            other_returns += np.where(running, surrol_reward(state["point"], sim.wz), 0.0)
         lengths += running
         record(state, running)
 
@@ -140,6 +167,7 @@ def rollout_batch(
         lengths=lengths.reshape(groups, episodes),
         max_steps=sim.task.max_steps,
         paths=paths if kept else [],
+        other_returns={} if other is None else {other: other_returns.reshape(groups, episodes)},
     )
 
 

@@ -309,7 +309,8 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
                 method, seed, at, result.returns[i], result.lengths[i],
                 max_steps=int(getattr(result, "max_steps", 500)), variant=variant,
                 losses=losses, wall_s=spent["wall_s"], cpu_s=spent["cpu_s"],
-                device=jax.default_backend(), **extra))
+                device=jax.default_backend(), **extra,
+                **(result.other_scale_fields(i) if hasattr(result, "other_scale_fields") else {})))
         meta = {"step": at, "records_offset": session.records.size(), "records": records,
                 "time": spent}
         with clock.phase("checkpoint_s"):

@@ -25,7 +25,7 @@ import numpy as np
 from infra.atomic import atomic_open
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_jsonl
-from infra.paths import results_dir
+from infra.paths import ROOT, results_dir
 from infra.seeds import parse_seed_list
 from pipeline.grid import load_grid
 from pipeline.profiles import PROFILES_FILE, load_profile
@@ -247,6 +247,25 @@ def baseline_table(runs: Path) -> str:
     return tabular(["setting", "SAC", "DDPG"], rows, "lll")
 
 
+TASK_MODES_FILE = ROOT / "results" / "task_modes" / "trivial.json"  # `make task-modes`
+
+
+def task_modes_table(path: Path = TASK_MODES_FILE) -> str:
+    """The trivial-policy statistics of every task mode (`python -m env trivial`)."""
+    table = json.loads(Path(path).read_text())
+    rows = []
+    for name, mode in table["modes"].items():
+        own = mode["task"]["reward"]
+        other = "surrol" if own == "paper" else "paper"
+        for policy, st in mode["policies"].items():
+            rows.append([latex_escape(name), policy,
+                         f"{fmt(st[f'{own}_mean'])} $\\pm$ {fmt(st[f'{own}_std'])} ({own})",
+                         f"{fmt(st[f'{other}_mean'])} ({other})", fmt(st["full_length"], 2),
+                         f"{st['mean_length']:.0f}"])
+    return tabular(["mode", "policy", "return (own scale)", "other scale", "full length",
+                    "length"], rows, "llllll")
+
+
 def write(path: Path, text: str) -> None:
     with atomic_open(path, "w") as handle:
         handle.write(text)
@@ -306,6 +325,7 @@ def snippets(profile_name: str) -> dict[str, str]:
         "iql_settings.tex": settings_table(iql_settings(iql_run), IQL_KEYS),
         "otr_settings.tex": settings_table(otr10["config"], OTR_KEYS),
         "baseline_settings.tex": baseline_table(res / "runs"),
+        "task_modes.tex": task_modes_table(),
     }
 
 

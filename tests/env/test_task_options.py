@@ -215,3 +215,22 @@ def test_cli_task_options_are_checked(capsys):
     assert main(["collect", "--out", "x", "--reward", "mine"]) == 2
     assert main(["trivial", "--out", "x", "--episodes", "50"]) == 2
     assert "error:" in capsys.readouterr().err
+
+
+def test_evaluations_report_the_other_reward_scale():
+    from baselines.reference import reference_record
+    from env.evaluation import rollout_batch
+    from env.modes import trivial_rollout
+
+    seeds = np.arange(4) + 2_000_000
+    zero = lambda obs: np.zeros((*obs.shape[:-1], 3), dtype=np.float32)  # noqa: E731
+    result = rollout_batch(zero, seeds[None], task=AUTHORS)
+    both = trivial_rollout(AUTHORS, "zero", seeds)
+    np.testing.assert_allclose(result.returns[0], both["surrol"])
+    np.testing.assert_allclose(result.other_returns["paper"][0], both["paper"])
+    assert rollout_batch(zero, seeds[None]).other_returns == {}  # today's task: one scale
+    record = reference_record("expert", 0, 2, TaskConfig(trajectory="authors_square",
+                                                         reward="surrol", max_steps=30))
+    assert len(record["normalized_returns_paper"]) == 2
+    assert "normalized_returns_paper" not in reference_record("zero", 0, 2,
+                                                              TaskConfig(max_steps=30))
