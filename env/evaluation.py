@@ -48,6 +48,11 @@ class RolloutResult:
                 float(r) / self.max_steps for r in np.asarray(rows).reshape(-1)]
         return fields
 
+    @property
+    def normalized(self) -> np.ndarray:
+        """Return divided by the maximum attainable return (1 per step for max_steps)."""
+        return self.returns / self.max_steps
+
 
 def other_scale(task: TaskConfig) -> str | None:
     """The reward scale besides the task's own that an evaluation also reports: the paper's
@@ -56,11 +61,6 @@ def other_scale(task: TaskConfig) -> str | None:
     if task.reward == "surrol":
         return "paper"
     return "surrol" if task.roll == "surrol" else None
-
-    @property
-    def normalized(self) -> np.ndarray:
-        """Return divided by the maximum attainable return (1 per step for max_steps)."""
-        return self.returns / self.max_steps
 
 
 @dataclass
