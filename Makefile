@@ -22,8 +22,8 @@ R := results/$(P)
 # Profile settings (profiles.toml); pipeline/profiles.py needs only the standard library.
 prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1))
 
-.PHONY: help setup setup-ray setup-gpu test test-launch unit lint data bench bench-scale clean \
-	reproduce check store recordings tex paper paper-build
+.PHONY: help setup setup-ray setup-gpu test test-launch unit lint data bench bench-scale \
+	task-modes clean reproduce check store recordings tex paper paper-build
 
 help:
 	@echo "make setup   - create .venv from environment.lock and check the Vulkan renderer"
@@ -33,6 +33,7 @@ help:
 	@echo "make bench   - run the speed benchmarks in benchmarks/"
 	@echo "make bench-scale - paper-profile slice on this device -> benchmarks/rates.json"
 	@echo "make test-launch - the smoke profile through the Ray launcher vs make's summary"
+	@echo "make task-modes - trivial-policy table of every task mode -> results/task_modes/"
 	@echo "make lint    - ruff"
 	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
@@ -125,6 +126,9 @@ bench: setup
 # SAC/DDPG rates -> benchmarks/rates.json, which make reproduce PROFILE=paper's estimate reads.
 bench-scale: setup
 	$(PY) benchmarks/paper_slice.py
+
+task-modes: setup
+	$(PY) -m env trivial --out results/task_modes --episodes 100
 
 clean:
 	rm -rf data build .pytest_cache .ruff_cache

@@ -80,7 +80,8 @@ def build_parser() -> OneLineParser:
                         help="env steps the learner trains for")
     replay.add_argument("--experts", type=bounded_int(1, BLOCK, "--experts"), default=10,
                         help=f"expert demonstrations (1-{BLOCK})")
-    replay.add_argument("--trajectory", choices=("square", "spline"), default="square")
+    add_dataclass_options(replay.add_argument_group("task"), RunConfig, exclude=(
+        "steps", "eval_every", "eval_episodes", "torch_threads"))
     replay.add_argument("--out", type=Path, required=True, help="output directory")
 
     speed = sub.add_parser("speed", help="measure training env steps per second")
@@ -159,11 +160,10 @@ def _replay(args: argparse.Namespace) -> int:
     for name in ("experts.npz", "experts.json", "unlabeled.npz", "unlabeled.json"):
         check_writable(args.out / name, "--out")
     from baselines.replay import write_replay_dataset
-    from env.task import TaskConfig
 
     try:
         paths = write_replay_dataset(args.out, args.method, args.seed, args.steps,
-                                     args.experts, TaskConfig(trajectory=args.trajectory))
+                                     args.experts, _run_config(args).task())
     except ValueError as error:
         raise InputError(str(error)) from None
     for name, path in paths.items():

@@ -22,7 +22,7 @@ from baselines.config import RunConfig, default_hyperparameters, to_dict
 from baselines.sb3_runs import build_model
 from baselines.training_env import TrainingEpisodes, make_training_env
 from env.collect import expert_demonstrations, stack_episodes, write_dataset
-from env.task import TaskConfig
+from env.task import TASK_OPTIONS, TaskConfig
 
 MIN_EPISODES = 2  # fewer complete episodes than this is not a dataset
 
@@ -71,8 +71,8 @@ def replay_history(method: str, seed: int, steps: int, task: TaskConfig
     """Train `method` for `steps` env steps and return its completed episodes as flat arrays
     (with episode seeds) and a description of how they were made."""
     hp = default_hyperparameters(method)
-    run = RunConfig(steps=steps, eval_every=steps, trajectory=task.trajectory,
-                    max_episode_steps=task.max_steps)
+    run = RunConfig(steps=steps, eval_every=steps, max_episode_steps=task.max_steps,
+                    **{name: getattr(task, name) for name in TASK_OPTIONS})
     recorder = TransitionRecorder(make_training_env(task))
     model = build_model(method, hp, run, seed, env=DummyVecEnv([lambda: Monitor(recorder)]))
     model.learn(steps)

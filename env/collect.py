@@ -19,9 +19,9 @@ from env.dataset import (
     validate,
 )
 from env.evaluation import SingleEpisode
-from env.expert import ExpertConfig, expert_action
+from env.expert import ExpertConfig, ExpertPolicy
 from env.seeds import expert_seeds, unlabeled_seeds
-from env.task import OBS_NAMES, TaskConfig
+from env.task import TaskConfig
 from infra.fileset import npz_writer, write_set
 
 DATASET_KEYS = (*TRANSITION_KEYS, "env_rewards")  # written for every episode
@@ -78,11 +78,7 @@ def mixture_plan(n_unlabeled: int, mixture: str = "mixed-v1") -> list[BehaviourS
 
 def expert_demonstrations(seed: int, n_experts: int, task: TaskConfig) -> dict:
     """The scripted expert's demonstrations of dataset `seed` as flat arrays."""
-    config = ExpertConfig()
-
-    def expert(obs: np.ndarray) -> np.ndarray:
-        return expert_action(obs, task, config)[0]
-
+    expert = ExpertPolicy(task, ExpertConfig())
     e_seeds = expert_seeds(seed, n_experts)
     return stack_episodes([run_episode(expert, int(s), task) for s in e_seeds], e_seeds)
 
@@ -96,7 +92,7 @@ def write_dataset(out_dir: str | Path, seed: int, task: TaskConfig, experts: dic
     common = {
         "seed": seed,
         "task": asdict(task),
-        "observation_names": list(OBS_NAMES),
+        "observation_names": list(task.obs_names),
         "expert": asdict(ExpertConfig()),
         "generation_seconds": round(time.perf_counter() - started, 2),
     }

@@ -14,7 +14,7 @@ import numpy as np
 
 from env.batched import BatchedActiveTrack
 from env.seeds import evaluation_seeds
-from env.task import TaskConfig
+from env.task import TaskConfig, reward, surrol_reward
 from infra.jsonl import jsonable
 
 SCHEMA_VERSION = 1
@@ -36,11 +36,31 @@ class RolloutResult:
     lengths: np.ndarray  # int64 [G, E]
     max_steps: int
     paths: list[list[dict[str, np.ndarray]]] = field(default_factory=list)
+    # returns [G, E] on the other reward scale, where the task makes it meaningful
+    other_returns: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def other_scale_fields(self, group: int | None = None) -> dict[str, list[float]]:
+        """`normalized_returns_<scale>` record fields of the other scale (all groups, or one)."""
+        fields = {}
+        for scale, returns in self.other_returns.items():
+            rows = returns if group is None else returns[group]
+            fields[f"normalized_returns_{scale}"] = [
+                float(r) / self.max_steps for r in np.asarray(rows).reshape(-1)]
+        return fields
 
     @property
     def normalized(self) -> np.ndarray:
         """Return divided by the maximum attainable return (1 per step for max_steps)."""
         return self.returns / self.max_steps
+
+
+def other_scale(task: TaskConfig) -> str | None:
+    """The reward scale besides the task's own that an evaluation also reports: the paper's
+    formula on SurRoL's reward; SurRoL's on the paper's where SurRoL's roll controller makes
+    its w_z meaningful; none otherwise."""
+    if task.reward == "surrol":
+        return "paper"
+    return "surrol" if task.roll == "surrol" else None
 
 
 @dataclass
@@ -60,6 +80,8 @@ class SingleEpisode:
 
     `sim` is the one-environment simulator, readable between steps (e.g. to render it).
     Actions are cast to float32 and clipped to [-1, 1] before the step, as stored in datasets.
+    A policy with a true `oracle_called` attribute after a call made that action with
+    SurRoL's oracle (env.expert.ExpertPolicy, env.behaviour.BehaviourPolicy).
     """
 
     def __init__(self, policy: Callable[[np.ndarray], np.ndarray], seed: int,
@@ -72,7 +94,8 @@ class SingleEpisode:
         while self.sim.active[0]:
             obs = self.observation
             action = np.clip(np.asarray(self.policy(obs), dtype=np.float32).reshape(3), -1.0, 1.0)
-            next_obs, reward, terminated, truncated, _ = self.sim.step(action[None])
+            oracle = np.array([bool(getattr(self.policy, "oracle_called", False))])
+            next_obs, reward, terminated, truncated, _ = self.sim.step(action[None], oracle)
             self.observation = next_obs[0]
             yield Transition(obs, action, next_obs[0], float(reward[0]), bool(terminated[0]),
                              bool(truncated[0]))
@@ -84,13 +107,15 @@ def rollout_batch(
     *,
     keep_paths: int = 0,
     task: TaskConfig | None = None,
+    oracle: bool = False,
 ) -> RolloutResult:
     """Run one episode per seed with `policy` until every episode has ended.
 
     `episode_seeds` has shape [G, E]; `policy` gets observations [G, E, obs_dim] (float32)
     and returns actions [G, E, 3]. Actions of finished episodes are ignored. With
     `keep_paths = k`, the cube's xy path and the camera's aim point on the cube plane are
-    kept for the first k episodes of each group.
+    kept for the first k episodes of each group. `oracle`: every action is SurRoL's
+    oracle's (it damps w_z; see BatchedActiveTrack.update_wz).
     """
     seeds = np.asarray(episode_seeds, dtype=np.int64)
     if seeds.ndim != 2:
@@ -98,7 +123,10 @@ def rollout_batch(
     groups, episodes = seeds.shape
     sim = BatchedActiveTrack(groups * episodes, task)
     obs = sim.reset(seeds.reshape(-1))
+    oracle_rows = np.full(groups * episodes, oracle)
     returns = np.zeros(groups * episodes)
+    other = other_scale(sim.task)
+    other_returns = np.zeros(groups * episodes)
     lengths = np.zeros(groups * episodes, dtype=np.int64)
     kept = [i * episodes + j for i in range(groups) for j in range(min(keep_paths, episodes))]
     cube_xy: list[list[np.ndarray]] = [[] for _ in kept]
@@ -119,8 +147,13 @@ def rollout_batch(
     while sim.active.any():
         running = sim.active.copy()
         actions = np.asarray(policy(obs.reshape(groups, episodes, -1)), dtype=np.float32)
-        obs, rewards, _, _, state = sim.step(actions.reshape(groups * episodes, -1))
+        obs, rewards, _, _, state = sim.step(actions.reshape(groups * episodes, -1), oracle_rows)
         returns += np.where(running, rewards, 0.0)
+        if other == "paper":
+            alt = reward(state["point"], state["theta"], sim.task.misorientation_weight)
+            other_returns += np.where(running, alt, 0.0)
+        elif other == "surrol":
+            other_returns += np.where(running, surrol_reward(state["point"], sim.wz), 0.0)
         lengths += running
         record(state, running)
 
@@ -134,6 +167,7 @@ def rollout_batch(
         lengths=lengths.reshape(groups, episodes),
         max_steps=sim.task.max_steps,
         paths=paths if kept else [],
+        other_returns={} if other is None else {other: other_returns.reshape(groups, episodes)},
     )
 
 

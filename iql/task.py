@@ -13,6 +13,7 @@ from infra.fileset import sidecar_of
 
 __all__ = ["dataset_task", "resolve_task", "task_from_dict", "task_to_dict"]
 
+
 def _candidates(named: str, beside: Path) -> list[Path]:
     p = Path(named)
     return [p, beside.parent / p, beside.parent / p.name]

@@ -25,7 +25,19 @@ EXPERIMENTS_FILE = ROOT / "experiments.toml"
 LEARNER_KINDS = ("offline", "online", "reference")
 LABELLER_KINDS = ("otr", "constant", "env", "none")
 LABEL_STAGE_KINDS = ("otr", "constant")  # labellers that write labels-<name>.npz
-TRAJECTORIES = ("square", "spline")
+# The options a [tasks.<name>] row may set and their values: a copy of env/task.py's
+# TASK_OPTIONS (this module may not import env; tests/pipeline/test_grid.py checks they
+# agree). Every stage that runs the environment gets a row's options as --<option> <value>.
+TASK_OPTIONS: dict[str, tuple[str, ...]] = {
+    "trajectory": ("square", "spline", "authors_square"),
+    "start": ("random", "first"),
+    "reward": ("paper", "surrol"),
+    "termination": ("centre", "surrol"),
+    "expert": ("ibvs", "surrol"),
+    "observation": ("replica", "surrol"),
+    "roll": ("level", "surrol"),
+}
+TRAJECTORIES = TASK_OPTIONS["trajectory"]
 DATASET_SOURCES = ("mixture", "replay")  # env collect --mixture | baselines replay <learner>
 MAX_REPLICATES = 50  # replicate r of a dataset is collected with data_seed + seed_offset + r
 
@@ -64,8 +76,17 @@ class Group:
 
     @property
     def run_dir(self) -> str:
-        """Folder of the group's runs, relative to results/<profile>/."""
+        """Folder of the group's runs, relative to results/<profile>/. `baselines` writes
+        <out>/<learner>/, so an online or reference group not named after its learner gets
+        --out runs/<name> and its runs land in runs/<name>/<learner>/."""
+        if self.kind != "offline" and self.name != self.learner:
+            return f"runs/{self.name}/{self.learner}"
         return f"runs/{self.name}"
+
+    @property
+    def baselines_out(self) -> str:
+        """The --out folder of an online or reference group, relative to results/<profile>/."""
+        return "runs" if self.name == self.learner else f"runs/{self.name}"
 
 
 @dataclass(frozen=True)
@@ -151,6 +172,14 @@ def parse_grid(data: dict) -> Grid:
         _name_ok(name, f"tasks.{name}")
         if task.get("trajectory") not in TRAJECTORIES:
             raise GridError(f"tasks.{name}: trajectory must be one of {TRAJECTORIES}")
+        for key, value in task.items():
+            if key == "description":
+                continue
+            if key not in TASK_OPTIONS:
+                raise GridError(f"tasks.{name}: unknown option {key!r} (known: "
+                                f"{', '.join(TASK_OPTIONS)})")
+            if value not in TASK_OPTIONS[key]:
+                raise GridError(f"tasks.{name}: {key} must be one of {TASK_OPTIONS[key]}")
     for name, ds in datasets.items():
         _name_ok(name, f"datasets.{name}")
         if _require(ds, "task", f"datasets.{name}") not in tasks:
@@ -216,9 +245,6 @@ def parse_grid(data: dict) -> Grid:
             task = str(_require(row, "task", where))
             if task not in tasks:
                 raise GridError(f"{where}: unknown task {task!r}")
-            if name != learner:  # `baselines` writes <out>/<learner>/, the group's folder
-                raise GridError(f"{where}: an {kind} group must be named after its learner "
-                                f"({learner!r})")
         groups.append(Group(name=name, label=str(row.get("label", name)), learner=learner,
                             kind=kind, task=task, budget=str(_require(row, "budget", where)),
                             dataset=dataset, labeller=labeller))
@@ -284,6 +310,11 @@ class Stage:
     command: str  # the settings that decide freshness (written to the command file)
 
 
+def task_arguments(task: dict) -> str:
+    """The options of a task row as command-line arguments, in TASK_OPTIONS order."""
+    return " ".join(f"--{key} {task[key]}" for key in TASK_OPTIONS if key in task)
+
+
 def _sources(*packages: str) -> str:
     return " ".join(f"$(wildcard {p}/*.py)" for p in ("infra", *packages))
 
@@ -340,19 +371,18 @@ def data_stage(grid: Grid, profile: dict, ds: str, replicate: int) -> Stage:
     name = replicate_name(ds, replicate)
     d = dataset_dir(p, name)
     row = grid.datasets[ds]
-    trajectory = grid.tasks[row["task"]]["trajectory"]
+    options = task_arguments(grid.tasks[row["task"]])
     seed = dataset_seed(grid, profile, ds, replicate)
     if row.get("source", "mixture") == "mixture":
         cmd = (f"$(PY) -m env collect --out {d} --seed {seed} --experts {profile['experts']} "
-               f"--unlabeled {profile['unlabeled']} --trajectory {trajectory} "
-               f"--mixture {row['mixture']}")
+               f"--unlabeled {profile['unlabeled']} {options} --mixture {row['mixture']}")
         sources = _sources("env")
     else:
         if "replay_steps" not in profile:
             raise GridError(f"profile {p!r} lacks replay_steps (dataset {ds} is a replay)")
         cmd = (f"$(PY) -m baselines replay {row['learner']} --seed {seed} "
                f"--steps {profile['replay_steps']} --experts {profile['experts']} "
-               f"--trajectory {trajectory} --out {d}")
+               f"{options} --out {d}")
         sources = _sources("baselines", "env")
     keep = f"results/{p}/datasets/{name}"
     return Stage(key=f"data-{name}", targets=(f"{d}/experts.npz", f"{d}/unlabeled.npz"),
@@ -490,8 +520,8 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
         run_dir, key = f"{run_dir}/d{replicate}", f"{g.name}-d{replicate}"
     sub = "" if chunk is None else f"/{chunk_name(chunk)}"
     run_dir += sub
-    runs = f"results/{p}/runs" if chunk is None else run_dir
-    trajectory = grid.tasks[g.task]["trajectory"]
+    runs = f"results/{p}/{g.baselines_out}" if chunk is None else run_dir
+    options = task_arguments(grid.tasks[g.task])
     episodes = profile["eval_episodes"]
     learner = grid.learners[g.learner]
     if g.kind in ("offline", "online") and (b.steps is None or b.eval_every is None):
@@ -509,11 +539,11 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
         workers = "" if chunk is None else f" --workers {len(chunk)}"
         cmd = (f"$(PY) -m baselines train {g.learner} --seeds {b.seeds} --steps {b.steps} "
                f"--eval-every {b.eval_every} --eval-episodes {episodes} "
-               f"--trajectory {trajectory}{workers} --out {runs}")
+               f"{options}{workers} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
     else:
         cmd = (f"$(PY) -m baselines reference {g.learner} --seeds {b.seeds} "
-               f"--eval-episodes {episodes} --trajectory {trajectory} --out {runs}")
+               f"--eval-episodes {episodes} {options} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
     s = stamp(p, key) + sub
     # A run that never started (or whose stage is out of date) starts from an empty folder;
