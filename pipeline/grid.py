@@ -11,6 +11,7 @@ Standard library only: the Makefile runs this module with the system Python.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import tomllib
 from collections.abc import Sequence
@@ -73,6 +74,7 @@ class Group:
     budget: str
     dataset: str | None = None
     labeller: str | None = None
+    profiles: tuple[str, ...] | None = None  # the profiles that run it (None: every one)
 
     @property
     def run_dir(self) -> str:
@@ -99,6 +101,11 @@ class Grid:
     learners: dict[str, dict]
     groups: tuple[Group, ...]
     diagnostics: tuple[tuple[str, str], ...] = ()  # (dataset, labeller) labelled only
+
+    def for_profile(self, profile: str) -> Grid:
+        """The grid with only the groups that `profile` runs (a group's `profiles` row)."""
+        kept = tuple(g for g in self.groups if g.profiles is None or profile in g.profiles)
+        return dataclasses.replace(self, groups=kept)
 
     def group(self, name: str) -> Group:
         for g in self.groups:
@@ -245,9 +252,14 @@ def parse_grid(data: dict) -> Grid:
             task = str(_require(row, "task", where))
             if task not in tasks:
                 raise GridError(f"{where}: unknown task {task!r}")
+        profiles = row.get("profiles")
+        if profiles is not None and not (isinstance(profiles, list) and profiles and all(
+                isinstance(x, str) for x in profiles)):
+            raise GridError(f"{where}: profiles must be a non-empty list of profile names")
         groups.append(Group(name=name, label=str(row.get("label", name)), learner=learner,
                             kind=kind, task=task, budget=str(_require(row, "budget", where)),
-                            dataset=dataset, labeller=labeller))
+                            dataset=dataset, labeller=labeller,
+                            profiles=None if profiles is None else tuple(profiles)))
     names = [g.name for g in groups]
     if len(set(names)) != len(names):
         raise GridError(f"group names repeat: {sorted({n for n in names if names.count(n) > 1})}")
@@ -439,6 +451,7 @@ def export_stage(profile: dict, ds: str) -> Stage:
 def stages(grid: Grid, profile: dict) -> list[Stage]:
     """Every stage of `profile`, in dependency order."""
     p = profile["name"]
+    grid = grid.for_profile(p)
     _check_disjoint_seeds(grid, profile)
     out: list[Stage] = []
     pairs = grid.replicates(profile)
@@ -617,7 +630,7 @@ def write_makefile(profile_name: str, out: Path, grid_path: Path = EXPERIMENTS_F
     for s in stages(grid, profile):
         write_if_changed(ROOT / command_file(profile_name, s.key), s.command + "\n")
     write_if_changed(ROOT / command_file(profile_name, "summary"),
-                     summary_command(grid))
+                     summary_command(grid.for_profile(profile_name)))
     write_if_changed(out, text)
 
 
@@ -634,8 +647,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "makefile":
             write_makefile(args.profile, args.out)
         else:
-            grid = load_grid()
             profile = load_profile(args.profile)
+            grid = load_grid().for_profile(args.profile)
             for g in grid.groups:
                 b = budget(profile, g.budget)
                 print(f"{g.name:12s} {g.learner:8s} {g.dataset or g.task:18s} "

@@ -26,7 +26,7 @@ LABELLING_FIELDS = ("rewards", "expert_wins", "correlation", "diagnostics", "n_e
 def build_summary(profile: str, grid: Grid | None = None,
                   results: Path | None = None) -> tuple[dict, dict]:
     """(summary, timing) of every group found; groups without records are listed as missing."""
-    grid = grid or load_grid()
+    grid = (grid or load_grid()).for_profile(profile)
     res = results or results_dir(profile)
     budgets = load_profile(profile)
     groups, missing, timing = {}, [], {}

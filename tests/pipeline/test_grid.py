@@ -272,3 +272,17 @@ def test_online_groups_not_named_after_their_learner_get_their_own_folder():
     assert "--out results/smoke/runs/sac_authors" in text
     assert "rm -rf results/smoke/runs/sac_authors/sac;" in text
     assert grid.group("otr10_authors").run_dir == "runs/otr10_authors"
+
+
+def test_a_group_runs_only_in_the_profiles_it_names():
+    grid = load_grid()
+    restricted = [g.name for g in grid.groups if g.profiles is not None]
+    assert restricted  # the authors' groups run in smoke and paper only (for now)
+    standard = makefile(grid, load_profile("standard"))
+    smoke = makefile(grid, load_profile("smoke"))
+    for name in restricted:
+        assert f"runs/{name}" not in standard and f"runs/{name}" in smoke
+    data = tomllib.loads(EXPERIMENTS_FILE.read_text())
+    data["groups"][0]["profiles"] = "smoke"
+    with pytest.raises(GridError, match="profiles must be a non-empty list"):
+        parse_grid(data)
