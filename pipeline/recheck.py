@@ -4,11 +4,14 @@ summary: `python -m pipeline.recheck --profile standard`.
 The datasets (`env collect`, `env subset`) and the OTR labels (`otr label`) are
 deterministic, so rerunning their grid stages into a scratch folder (build/recheck/<profile>/)
 and comparing the dataset returns and labelling statistics with results/stored/<profile>/
-catches a real regression in env/ or otr/ in about a minute, without training anything.
+catches a real regression in env/ or otr/ in a few minutes, without training anything. Only
+replicate 0 of each collected dataset is rerun (the other replicates run the same code with
+other seeds), and replay datasets are left to the smoke profile's check (each trains SAC).
 """
 
 from __future__ import annotations
 
+import re
 import shlex
 import subprocess
 import sys
@@ -18,11 +21,23 @@ from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import ROOT, stored_dir
 from pipeline.check import Comparison, load_tolerances
-from pipeline.grid import load_grid, stages
+from pipeline.grid import Grid, load_grid, stages
 from pipeline.profiles import load_profile
 from pipeline.summary import build_summary
 
 DETERMINISTIC_STAGES = ("data-", "subset-", "label-")
+
+
+def rechecked(grid: Grid, key: str) -> bool:
+    """Whether a deterministic stage is rerun: replicate 0 of a collected (not replay) dataset."""
+    if not key.startswith(DETERMINISTIC_STAGES):
+        return False
+    name = key.split("-", 1)[1]
+    dataset = next((d for d in grid.datasets if name == d or name.startswith(f"{d}-")), None)
+    if dataset is None or grid.datasets[dataset].get("source", "mixture") != "mixture":
+        return False
+    rest = name[len(dataset):]
+    return not re.match(r"-r\d+(-|$)", rest)
 
 
 def scratch_commands(profile_name: str, scratch: str) -> list[list[str]]:
@@ -31,7 +46,7 @@ def scratch_commands(profile_name: str, scratch: str) -> list[list[str]]:
     grid, profile = load_grid(), load_profile(profile_name)
     commands = []
     for stage in stages(grid, profile):
-        if not stage.key.startswith(DETERMINISTIC_STAGES):
+        if not rechecked(grid, stage.key):
             continue
         for line in stage.recipe:
             line = (line.replace(f"data/{profile_name}/", f"{scratch}/data/")
@@ -68,7 +83,11 @@ def main(argv: Sequence[str] | None) -> int:
         if not stored.get(section):
             c.failures.append(f"the stored summary has no {section}")
             continue
-        c.same_numbers(section, ours[section], stored[section], tol["rtol"], tol["atol"])
+        kept = {k: v for k, v in stored[section].items() if k in ours[section]}
+        if not kept:
+            c.failures.append(f"nothing of {section} was regenerated")
+            continue
+        c.same_numbers(section, ours[section], kept, tol["rtol"], tol["atol"])
     if c.failures:
         print(f"recheck {args.profile}: {len(c.failures)} value(s) outside tolerance")
         for line in c.failures:
