@@ -32,17 +32,16 @@ regimes = regime_datasets(grid, summary)
 # %% [markdown]
 # ## Return distribution of each regime
 # Normalised return (return / 500) of every unlabeled trajectory, pooled over the regime's
-# dataset replicates, next to the demonstrations. The table lists every replicate.
+# dataset replicates, next to the regimes' demonstrations. The table lists every replicate.
 
 # %%
 fig, ax = plt.subplots(figsize=(7, 3.2))
-pooled = []
+pooled, experts = [], []
 for dataset in regimes:
-    values = [v for name, parts in summary["datasets"].items()
-              if name == dataset or name.startswith(f"{dataset}-r")
-              for v in parts["unlabeled"]]
-    pooled.append(values)
-experts = [v for parts in summary["datasets"].values() for v in parts["experts"]]
+    parts = [p for name, p in summary["datasets"].items()
+             if name == dataset or name.startswith(f"{dataset}-r")]
+    pooled.append([v for p in parts for v in p["unlabeled"]])
+    experts += [v for p in parts for v in p["experts"]]
 ax.boxplot([*pooled, experts], whis=(5, 95), showfliers=False)
 for i, values in enumerate([*pooled, experts], 1):
     jitter = np.random.default_rng(i).uniform(-0.15, 0.15, len(values))
