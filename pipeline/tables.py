@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
+
 from pipeline.aggregate import final_units, group_score
 from pipeline.grid import Grid
 from pipeline.stats import difference_ci
@@ -166,8 +168,6 @@ DATASET_HEADER = ["dataset", "part", "episodes", "mean", "median", "10–90 %",
 
 def dataset_rows(summary: dict) -> list[tuple]:
     """Return distribution of every dataset replicate's parts (normalised returns)."""
-    import numpy as np
-
     rows = []
     for name, parts in summary["datasets"].items():
         expert = float(np.mean(parts["experts"])) if "experts" in parts else None
