@@ -169,10 +169,21 @@ $(info expected duration on 2 CPU cores: about $(call prof,expected_minutes) min
 endif
 endif
 
-reproduce: $(R)/claims.md $(NOTEBOOK_OUTPUTS) $(GRID_EXPORTS)
+# A curves-only profile (profiles.toml `curves_only`) stops at its summary and its learning
+# curves read against another profile's budgets (pipeline/curves.py).
+ifneq ($(filter reproduce,$(MAKECMDGOALS)),)
+CURVES_ONLY := $(call prof,curves_only,false)
+endif
+ifeq ($(CURVES_ONLY),True)
+REPRODUCE_OUTPUTS = $(R)/tables/curves.md
+else
+REPRODUCE_OUTPUTS = $(R)/claims.md $(NOTEBOOK_OUTPUTS) $(GRID_EXPORTS)
+endif
+
+reproduce: $(REPRODUCE_OUTPUTS)
 	@echo
 	@echo "figures: $(R)/figures/   tables: $(R)/tables/   notebooks: $(R)/notebooks/"
-	@cat $(R)/claims.md
+	@cat $(if $(filter True,$(CURVES_ONLY)),$(R)/tables/curves.md,$(R)/claims.md)
 	@if [ -f results/stored/$(P)/summary.json ]; then $(PY) -m pipeline.check --profile $(P); \
 	else echo "no stored results for profile $(P): nothing to check against"; fi
 
@@ -181,6 +192,9 @@ $(R)/summary.json: $(GRID_RUN_STAMPS) $(GRID_SUMMARY_CMD) $(SUMMARY_SOURCES)
 
 $(R)/claims.md: $(R)/summary.json paper/claims.toml pipeline/claims.py pipeline/stats.py
 	$(PY) -m pipeline.claims --profile $(P) > /dev/null
+
+$(R)/tables/curves.md: $(R)/summary.json pipeline/curves.py pipeline/stats.py profiles.toml
+	$(PY) -m pipeline.curves --profile $(P)
 
 $(R)/notebooks/%.ipynb: notebooks/%.py $(R)/summary.json pipeline/report.py
 	$(PY) -m pipeline.notebooks $< --profile $(P)

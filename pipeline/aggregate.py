@@ -135,12 +135,26 @@ def final_units(group: dict) -> tuple[np.ndarray, list[int], str]:
             "training seeds")
 
 
-def group_score(groups: dict, value: float, difference: bool = False) -> float | None:
-    """The D4RL-style normalised score (0 = the zero-action group, 100 = the expert group) of
-    a return, or of a difference of returns; None without both reference groups."""
-    if "zero" not in groups or "expert" not in groups:
+def reference_group(groups: dict, learner: str, task: str | None) -> dict | None:
+    """The reference group of `learner` (zero, expert) on `task`: the group of that learner
+    whose summary names the task, or, for task None, the group named after the learner."""
+    if task is None:
+        return groups.get(learner)
+    for g in groups.values():
+        if g.get("learner") == learner and g.get("task") == task:
+            return g
+    return None
+
+
+def group_score(groups: dict, value: float, difference: bool = False,
+                task: str | None = None) -> float | None:
+    """The D4RL-style normalised score (0 = the zero-action group, 100 = the expert group,
+    both on `task`, whose reward the value must be on) of a return, or of a difference of
+    returns; None without both reference groups."""
+    zero_g, expert_g = (reference_group(groups, name, task) for name in ("zero", "expert"))
+    if zero_g is None or expert_g is None:
         return None
-    zero, expert = groups["zero"]["final"]["mean"], groups["expert"]["final"]["mean"]
+    zero, expert = zero_g["final"]["mean"], expert_g["final"]["mean"]
     score = (normalised_score(value, 0.0, expert - zero) if difference
              else normalised_score(value, zero, expert))
     return None if np.isnan(score) else float(score)

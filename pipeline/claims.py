@@ -19,8 +19,7 @@ from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import ROOT, results_dir
-from pipeline.aggregate import final_units
-from pipeline.aggregate import group_score as _score
+from pipeline.aggregate import final_units, group_score
 from pipeline.stats import difference_ci, t_interval
 
 CLAIMS_FILE = ROOT / "paper" / "claims.toml"
@@ -36,11 +35,19 @@ def _finals(group: dict) -> np.ndarray:
 def _diff(groups: dict, a: str, b: str) -> tuple[float, float, float, str]:
     """a − b over the groups' independent units (dataset seeds for replicated groups);
     ValueError if one group's units are datasets and the other's training seeds."""
+    task_a, task_b = groups[a].get("task"), groups[b].get("task")
+    if task_a != task_b:
+        raise ValueError(f"{a} (task {task_a}) and {b} (task {task_b}) are not on one scale")
     (xa, ia, over_a), (xb, ib, over_b) = final_units(groups[a]), final_units(groups[b])
     if over_a != over_b:
         raise ValueError(f"{a} ({over_a}) and {b} ({over_b}) are not on one scale")
     d, low, high, method = difference_ci(xa, xb, ia, ib)
     return d, low, high, f"{method} over {over_a}"
+
+
+def _score(groups: dict, value: float, difference: bool = False, *, of: str) -> float | None:
+    """The normalised score of a return (or a difference) on the task of group `of`."""
+    return group_score(groups, value, difference, task=groups[of].get("task"))
 
 
 def _verdict(inside: bool, outside: bool, low: float, high: float) -> str:
@@ -69,7 +76,7 @@ def rule_survives(claim: dict, groups: dict, _: dict) -> dict:
     return {"ours": float(full.mean()), "ci_low": low, "ci_high": high,
             "verdict": _verdict(inside, outside, low, high), "note": "; ".join(notes),
             "interval": _interval(claim["group"], g),
-            "score": _score(groups, g["final"]["mean"])}
+            "score": _score(groups, g["final"]["mean"], of=claim["group"])}
 
 
 def rule_band(claim: dict, groups: dict, _: dict) -> dict:
@@ -81,7 +88,8 @@ def rule_band(claim: dict, groups: dict, _: dict) -> dict:
     inside, outside = lo_band <= low and high <= hi_band, high < lo_band or low > hi_band
     return {"ours": float(values.mean()), "ci_low": low, "ci_high": high,
             "verdict": _verdict(inside, outside, low, high),
-            "interval": _interval(claim["group"], g), "score": _score(groups, values.mean())}
+            "interval": _interval(claim["group"], g),
+            "score": _score(groups, values.mean(), of=claim["group"])}
 
 
 def plateau_gain(group: dict, window: float) -> tuple[float, float, float]:
@@ -114,11 +122,13 @@ def rule_greater(claim: dict, groups: dict, settings: dict) -> dict:
             verdict = UNSURE
     return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict,
             "note": "; ".join(notes), "interval": method,
-            "score": _score(groups, d, difference=True)}
+            "score": _score(groups, d, difference=True, of=claim["a"])}
 
 
 def rule_marginal(claim: dict, groups: dict, _: dict) -> dict:
     d, low, high, method = _diff(groups, claim["a"], claim["b"])
+    for scale in (claim["scale_low"], claim["scale_high"]):
+        _diff(groups, claim["a"], scale)  # the margin must be on the same scale
     gap = groups[claim["scale_high"]]["final"]["mean"] - groups[claim["scale_low"]]["final"]["mean"]
     m = claim["fraction"] * gap
     note = (f"margin {m:.3f} = {claim['fraction']} × ({claim['scale_high']} − "
@@ -131,7 +141,7 @@ def rule_marginal(claim: dict, groups: dict, _: dict) -> dict:
         outside = high < -m or low > m or high < 0
         verdict = _verdict(inside, outside, low, high)
     return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict, "note": note,
-            "interval": method, "score": _score(groups, d, difference=True)}
+            "interval": method, "score": _score(groups, d, difference=True, of=claim["a"])}
 
 
 def first_reach(group: dict, level: float) -> np.ndarray:
@@ -155,7 +165,12 @@ def rule_early(claim: dict, groups: dict, _: dict) -> dict:
     low, high = t_interval(reach)
     notes = [f"estimate: first step reaching {level:.3f} (= {claim['fraction']} × "
              f"{claim['reference']}) as a fraction of the {g['final_step']:,}-step budget"]
-    for online in ("sac", "ddpg"):
+    if g.get("task") != groups[claim["reference"]].get("task"):
+        raise ValueError(f"{claim['group']} and {claim['reference']} are not on one scale "
+                         "(different tasks)")
+    online_groups = [n for n, o in groups.items()
+                     if o.get("kind") == "online" and o.get("task") == g.get("task")]
+    for online in online_groups:
         if online in groups:
             r = first_reach(groups[online], level)
             steps = groups[online]["final_step"]

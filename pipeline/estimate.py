@@ -72,8 +72,8 @@ class Workload:
 def workload(profile_name: str, iql: Rates, sb3: Rates) -> Workload:
     """The run stages of `profile_name` (experiments.toml, profiles.toml) at these rates;
     reference policies (seconds) and datasets and labels (about a minute) are left out."""
-    grid = load_grid().for_profile(profile_name)
     profile = load_profile(profile_name)
+    grid = load_grid().for_profile(profile)
     episodes = int(profile["eval_episodes"])
     train, evals, seed_s = [], [], []
     for g in grid.groups:

@@ -102,10 +102,23 @@ class Grid:
     groups: tuple[Group, ...]
     diagnostics: tuple[tuple[str, str], ...] = ()  # (dataset, labeller) labelled only
 
-    def for_profile(self, profile: str) -> Grid:
-        """The grid with only the groups that `profile` runs (a group's `profiles` row)."""
-        kept = tuple(g for g in self.groups if g.profiles is None or profile in g.profiles)
-        return dataclasses.replace(self, groups=kept)
+    def for_profile(self, profile: str | dict) -> Grid:
+        """The grid with only the groups that `profile` (a name, or a loaded profile) runs: a
+        group's `profiles` row, and the profile's own `groups` list where it has one."""
+        if isinstance(profile, str):
+            profile = load_profile(profile)
+        name, listed = profile["name"], profile.get("groups")
+        kept = tuple(g for g in self.groups if g.profiles is None or name in g.profiles)
+        if listed is None:
+            return dataclasses.replace(self, groups=kept)
+        if not (isinstance(listed, list) and listed and all(isinstance(x, str) for x in listed)):
+            raise GridError(f"profile {name!r}: groups must be a non-empty list of group names")
+        runnable = {g.name for g in kept}
+        unknown = [x for x in listed if x not in runnable]
+        if unknown:
+            raise GridError(f"profile {name!r} lists groups it cannot run: {', '.join(unknown)} "
+                            "(not in experiments.toml, or excluded by their profiles row)")
+        return dataclasses.replace(self, groups=tuple(g for g in kept if g.name in listed))
 
     def group(self, name: str) -> Group:
         for g in self.groups:
@@ -451,7 +464,7 @@ def export_stage(profile: dict, ds: str) -> Stage:
 def stages(grid: Grid, profile: dict) -> list[Stage]:
     """Every stage of `profile`, in dependency order."""
     p = profile["name"]
-    grid = grid.for_profile(p)
+    grid = grid.for_profile(profile)
     _check_disjoint_seeds(grid, profile)
     out: list[Stage] = []
     pairs = grid.replicates(profile)
@@ -630,7 +643,7 @@ def write_makefile(profile_name: str, out: Path, grid_path: Path = EXPERIMENTS_F
     for s in stages(grid, profile):
         write_if_changed(ROOT / command_file(profile_name, s.key), s.command + "\n")
     write_if_changed(ROOT / command_file(profile_name, "summary"),
-                     summary_command(grid.for_profile(profile_name)))
+                     summary_command(grid.for_profile(profile)))
     write_if_changed(out, text)
 
 
@@ -648,7 +661,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             write_makefile(args.profile, args.out)
         else:
             profile = load_profile(args.profile)
-            grid = load_grid().for_profile(args.profile)
+            grid = load_grid().for_profile(profile)
             for g in grid.groups:
                 b = budget(profile, g.budget)
                 print(f"{g.name:12s} {g.learner:8s} {g.dataset or g.task:18s} "

@@ -97,7 +97,7 @@ def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float
             made_by[target] = stage.key
 
     runs: dict[str, tuple[Group, int | None]] = {}
-    for g in grid.for_profile(profile["name"]).groups:
+    for g in grid.for_profile(profile).groups:
         whole = run_stages(grid, profile, g)
         for r, s in enumerate(whole):
             runs[s.key] = (g, None if len(whole) == 1 else r)

@@ -189,17 +189,21 @@ def profiles_table(path: Path = PROFILES_FILE) -> str:
     rows = []
 
     def budget(p: dict, name: str) -> str:
-        b = p["budgets"][name]
-        return f"{b['seeds']} $\\times$ {fmt_int(b['steps'])}"
+        """seeds x steps (x dataset replicates), every eval_every; -- where p lacks it."""
+        b = p["budgets"].get(name)
+        if b is None:
+            return "--"
+        text = f"{b['seeds']} $\\times$ {fmt_int(b['steps'])}"
+        if b.get("datasets", 1) > 1:
+            text += f" $\\times$ {b['datasets']} data"
+        return text + f" / {fmt_int(b['eval_every'])}"
 
     for name, p in profiles.items():
-        rows.append([name, str(p["unlabeled"]), budget(p, "headline"),
-                     fmt_int(p["budgets"]["headline"]["eval_every"]), budget(p, "control"),
-                     budget(p, "online"), str(p["eval_episodes"]),
+        rows.append([name, str(p["unlabeled"]), budget(p, "headline"), budget(p, "control"),
+                     budget(p, "regime"), budget(p, "online"), str(p["eval_episodes"]),
                      f"$\\approx${fmt_int(p['expected_minutes'])}"])
-    header = ["profile", "unlabeled", "OTR+IQL seeds $\\times$ grad.\\ steps", "eval.\\ every",
-              "BC, IQL-true seeds $\\times$ grad.\\ steps",
-              "SAC, DDPG seeds $\\times$ env.\\ steps", "episodes", "minutes"]
+    header = ["profile", "unlabeled", "OTR+IQL (headline)", "controls", "regimes",
+              "SAC, DDPG (env.\\ steps)", "episodes", "minutes"]
     return tabular(header, rows, "lllllllr")
 
 

@@ -21,12 +21,14 @@ def load_profile(name: str, path: Path = PROFILES_FILE) -> dict:
 
 
 def main(argv: list[str]) -> int:
-    """`python -m pipeline.profiles PROFILE KEY` prints one setting (for the Makefile)."""
-    if len(argv) != 2:
-        print("usage: python -m pipeline.profiles PROFILE KEY", file=sys.stderr)
+    """`python -m pipeline.profiles PROFILE KEY [DEFAULT]` prints one setting (for the
+    Makefile); DEFAULT is printed when the profile lacks KEY."""
+    if len(argv) not in (2, 3):
+        print("usage: python -m pipeline.profiles PROFILE KEY [DEFAULT]", file=sys.stderr)
         return 2
     try:
-        print(load_profile(argv[0])[argv[1]])
+        profile = load_profile(argv[0])
+        print(profile[argv[1]] if len(argv) == 2 else profile.get(argv[1], argv[2]))
     except KeyError as error:
         print(f"error: {error.args[0]}", file=sys.stderr)
         return 1

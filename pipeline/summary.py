@@ -26,9 +26,9 @@ LABELLING_FIELDS = ("rewards", "expert_wins", "correlation", "diagnostics", "n_e
 def build_summary(profile: str, grid: Grid | None = None,
                   results: Path | None = None) -> tuple[dict, dict]:
     """(summary, timing) of every group found; groups without records are listed as missing."""
-    grid = (grid or load_grid()).for_profile(profile)
-    res = results or results_dir(profile)
     budgets = load_profile(profile)
+    grid = (grid or load_grid()).for_profile(budgets)
+    res = results or results_dir(profile)
     groups, missing, timing = {}, [], {}
     for g in grid.groups:
         directory = res / g.run_dir

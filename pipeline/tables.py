@@ -12,8 +12,13 @@ from pipeline.grid import Grid
 from pipeline.stats import difference_ci
 
 # The paper's numbers for the groups it reports (Table 2), as printed there.
-PAPER_NUMBERS = {"otr10": "0.81 ± 0.08 (250k steps)", "sac": "0.79 ± 0.08 (100k, cited)",
-                 "ddpg": "0.67 ± 0.08 (100k, cited; 0.76 in text)"}
+# They are on SurRoL's reward scale, which only the authors' task shares; the rows of our
+# own task show them for orientation, marked as such.
+PAPER_NUMBERS = {"otr10_authors": "0.81 ± 0.08 (250k steps)",
+                 "sac_authors": "0.79 ± 0.08 (100k, cited)",
+                 "ddpg_authors": "0.67 ± 0.08 (100k, cited; 0.76 in text)",
+                 "otr10": "0.81 (SurRoL's scale)", "sac": "0.79 (SurRoL's scale)",
+                 "ddpg": "0.67 (SurRoL's scale)"}
 COMPARISON_HEADER = ["method", "seeds", "gradient steps", "env. steps", "mean ± std",
                      "IQM [95 % CI]", "score", "500-step episodes", "paper"]
 
@@ -22,18 +27,19 @@ def _cell(value: float | None, digits: int = 3, missing: str = "–") -> str:
     return missing if value is None else f"{value:.{digits}f}"
 
 
-def _score(summary: dict, value: float) -> str:
-    """D4RL-style normalised score (0 = zero action, 100 = expert)."""
-    return _cell(group_score(summary["groups"], value), 1)
+def _score(summary: dict, value: float, task: str) -> str:
+    """D4RL-style normalised score (0 = zero action, 100 = expert, both on `task`)."""
+    return _cell(group_score(summary["groups"], value, task=task), 1)
 
 
-def comparison_rows(summary: dict, grid: Grid) -> list[tuple]:
-    """One row per group with results, in the grid's order. Offline learners count gradient
-    steps, online learners environment steps; reference policies neither."""
+def comparison_rows(summary: dict, grid: Grid, task: str = "square") -> list[tuple]:
+    """One row per group on `task` with results, in the grid's order (one task per table:
+    tasks differ in their reward). Offline learners count gradient steps, online learners
+    environment steps; reference policies neither."""
     rows = []
     for g in grid.groups:
         s = summary["groups"].get(g.name)
-        if s is None:
+        if s is None or g.task != task:
             continue
         f = s["final"]
         step = f"{s['final_step']:,}"
@@ -42,7 +48,7 @@ def comparison_rows(summary: dict, grid: Grid) -> list[tuple]:
         rows.append((g.label, f["n"], grad, env, f"{f['mean']:.3f} ± {f['std']:.3f}",
                      f"{f['iqm']:.3f} [{_cell(f['iqm_ci_low'], missing='n/a')}, "
                      f"{_cell(f['iqm_ci_high'], missing='n/a')}]",
-                     _score(summary, f["mean"]), f"{s['final_full_length']:.2f}",
+                     _score(summary, f["mean"], task), f"{s['final_full_length']:.2f}",
                      PAPER_NUMBERS.get(g.name, "–")))
     return rows
 
@@ -79,7 +85,8 @@ def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]
     groups' independent units (aggregate.final_units: dataset seeds for groups trained on
     several dataset replicates, else training seeds; paired t where the two share their
     units, Welch otherwise) and its score difference. A control whose units differ from the
-    method's (one dataset against several) is left out: the two are not on one scale."""
+    method's (one dataset against several), or whose task differs, is left out: the two are
+    not on one scale."""
     groups = summary["groups"]
     rows = []
     if method not in groups:
@@ -91,10 +98,10 @@ def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]
             continue
         b = groups[control]
         xb, ids_b, over_b = final_units(b)
-        if over_b != over:
+        if over_b != over or b.get("task") != a.get("task"):
             continue
         d, low, high, how = difference_ci(xa, xb, ids_a, ids_b)
-        score = group_score(groups, d, difference=True)
+        score = group_score(groups, d, difference=True, task=a.get("task"))
         rows.append((f"{a['label']} − {b['label']}", f"{len(ids_a)} vs {len(ids_b)} {over}",
                      f"{d:+.3f} [{_cell(low if math.isfinite(low) else None)}, "
                      f"{_cell(high if math.isfinite(high) else None)}]", how,

@@ -62,6 +62,7 @@ def test_every_claim_of_the_file_has_a_test_here():
               "early_high_performance"}
     tested |= {f"{c}_{r}" for c in ("otr_beats_constant", "otr_beats_bc", "otr_near_true")
                for r in REGIMES}
+    tested |= set(AUTHORS)
     assert set(CLAIMS) == tested
 
 
@@ -197,3 +198,72 @@ def test_one_dataset_against_several_is_inconclusive(refs):
                     constant=group(spread(0.5, n=3)))
     result = judge(CLAIMS["otr_beats_constant_mixed"], groups)
     assert result["verdict"] == UNSURE and "not on one scale" in result["note"]
+
+
+# The authors' task: each claim is its square-task counterpart on the groups <name>_authors.
+AUTHORS = {"reaches_500_steps_authors": "reaches_500_steps", "otr_score_authors": "otr_score",
+           "demos_marginal_authors": "demos_marginal", "otr_vs_sac_authors": "otr_vs_sac",
+           "sac_vs_ddpg_authors": "sac_vs_ddpg",
+           "early_high_performance_authors": "early_high_performance",
+           "otr_beats_constant_authors": None, "otr_beats_bc_authors": None}
+
+
+def on_authors(groups, task="authors"):
+    """The groups renamed <name>_authors, each on the authors' task."""
+    return {f"{k}_authors": {**v, "task": task} for k, v in groups.items()}
+
+
+def test_authors_claims_read_only_the_authors_groups():
+    for claim_id in AUTHORS:
+        names = [CLAIMS[claim_id].get(k) for k in ("group", "a", "b", "reference")]
+        assert all(n.endswith("_authors") for n in names if n), claim_id
+
+
+def test_authors_claims_judge_like_their_square_counterparts(refs):
+    sac, ddpg = group(spread(0.85, n=5)), group(spread(0.70, n=5))
+    cases = {**trivial(refs), "good": group(spread(0.93), full=1.0),
+             "at the paper's score": group(spread(0.81))}
+    for claim_id, square in AUTHORS.items():
+        if square is None:
+            continue
+        for name, g in cases.items():
+            groups = {**refs, "otr10": g, "otr1": g, "sac": sac, "ddpg": ddpg}
+            expected = verdict(square, groups)
+            assert verdict(claim_id, on_authors(groups)) == expected, (claim_id, name)
+            # (a BC-level curve may sit in the paper's band; demos_marginal compares OTR
+            # with itself here; sac_vs_ddpg does not read OTR)
+            exempt = square in ("demos_marginal", "sac_vs_ddpg") or (
+                square == "otr_score" and name == "flat at BC level")
+            if name in trivial(refs) and not exempt:
+                assert expected != HOLDS, (claim_id, name)
+
+
+def test_authors_otr_must_beat_constant_and_bc(refs):
+    constant, bc = group(spread(0.70, n=5)), group(spread(0.60, n=5))
+    for claim_id in ("otr_beats_constant_authors", "otr_beats_bc_authors"):
+        control = group(spread(0.70 if "constant" in claim_id else 0.60, n=5))
+        copy = on_authors({**refs, "constant": constant, "bc": bc, "otr10": control})
+        assert verdict(claim_id, copy) != HOLDS
+        zero_like = on_authors({**refs, "constant": constant, "bc": bc,
+                                "otr10": group(refs["zero"]["final_per_seed"][:5])})
+        assert verdict(claim_id, zero_like) == FAILS
+        better = on_authors({**refs, "constant": constant, "bc": bc,
+                             "otr10": group(spread(0.85, n=5))})
+        assert verdict(claim_id, better) == HOLDS
+
+
+def test_groups_on_different_tasks_are_never_compared(refs):
+    groups = {**on_authors(refs), "otr10_authors": {**group(spread(0.93)), "task": "square"},
+              "sac_authors": {**group(spread(0.5, n=5)), "task": "authors"}}
+    result = judge(CLAIMS["otr_vs_sac_authors"], groups)
+    assert result["verdict"] == UNSURE and "not on one scale" in result["note"]
+    # The score of an authors' group uses the authors' zero-action and expert references.
+    refs_square = {k: {**v, "task": "square", "learner": k} for k, v in refs.items()}
+    zero_a = {**group(spread(0.70), steps=[0]), "task": "authors", "learner": "zero"}
+    expert_a = {**group(spread(0.97), steps=[0]), "task": "authors", "learner": "expert"}
+    otr = {**group(spread(0.835)), "task": "authors"}
+    mixed = {**refs_square, "zero_authors": zero_a, "expert_authors": expert_a,
+             "otr10_authors": otr}
+    score = judge(CLAIMS["otr_score_authors"], mixed)["score"]
+    zero, expert = zero_a["final"]["mean"], expert_a["final"]["mean"]
+    assert score == pytest.approx(100 * (otr["final"]["mean"] - zero) / (expert - zero))

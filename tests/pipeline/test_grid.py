@@ -275,14 +275,39 @@ def test_online_groups_not_named_after_their_learner_get_their_own_folder():
 
 
 def test_a_group_runs_only_in_the_profiles_it_names():
-    grid = load_grid()
-    restricted = [g.name for g in grid.groups if g.profiles is not None]
-    assert restricted  # the authors' groups run in smoke and paper only (for now)
+    data = grid_data()
+    name = data["groups"][-1]["name"]
+    data["groups"][-1]["profiles"] = ["smoke", "paper"]
+    grid = parse_grid(data)
     standard = makefile(grid, load_profile("standard"))
     smoke = makefile(grid, load_profile("smoke"))
-    for name in restricted:
-        assert f"runs/{name}" not in standard and f"runs/{name}" in smoke
+    assert f"runs/{name}/" not in standard and f"runs/{name}/" in smoke
     data = tomllib.loads(EXPERIMENTS_FILE.read_text())
     data["groups"][0]["profiles"] = "smoke"
     with pytest.raises(GridError, match="profiles must be a non-empty list"):
         parse_grid(data)
+
+
+def test_a_profile_groups_list_limits_its_stages():
+    grid = load_grid()
+    extended = load_profile("extended")
+    kept = [g.name for g in grid.for_profile(extended).groups]
+    assert kept == [g.name for g in grid.groups if g.name in extended["groups"]]
+    rules = makefile(grid, extended)
+    assert "runs/otr10_low" in rules and "runs/otr10/" not in rules
+    assert "square-medium-v1" not in rules  # no group of the profile uses it: not collected
+    for listed, message in ((["nonesuch"], "cannot run: nonesuch"), ([], "non-empty list"),
+                            ("otr10", "non-empty list")):
+        with pytest.raises(GridError, match=message):
+            grid.for_profile({**extended, "groups": listed})
+
+
+def test_the_extended_profile_reaches_past_every_standard_budget():
+    grid = load_grid()
+    extended, standard = load_profile("extended"), load_profile("standard")
+    assert extended["curves_against"] == "standard" and extended["curves_only"] is True
+    for g in grid.for_profile(extended).groups:
+        if g.kind in ("offline", "online"):
+            long, short = budget(extended, g.budget), budget(standard, g.budget)
+            assert long.steps >= 2 * short.steps
+            assert short.steps % long.eval_every == 0  # the curve is read at the standard budget

@@ -1,0 +1,237 @@
+"""Learning curves past a profile's budget: where each group peaks, and what stopping at the
+shorter profile's budget costs.
+
+`python -m pipeline.curves --profile extended` reads results/<profile>/summary.json and,
+for the profile named by its `curves_against` row (the standard profile), that profile's
+budgets and its stored summary (results/stored/<against>/summary.json). It writes
+results/<profile>/tables/curves.{md,tex,json} and results/<profile>/figures/curves.{png,pdf}.
+
+Each curve's units are those of the group's final score (pipeline.aggregate.final_units):
+dataset replicates where a group has several (each replicate's mean over its training seeds),
+else training seeds. A change along a curve (the last evaluation minus the one at the shorter
+budget) is paired over those units, with a t interval; fewer than two units, or an interval
+that holds 0, reads "no change shown".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+
+import numpy as np
+
+from infra.atomic import atomic_open, save_json
+from infra.cli import InputError, OneLineParser, entry_point
+from infra.paths import results_dir, stored_dir
+from pipeline.grid import GridError, budget, load_grid
+from pipeline.profiles import load_profile
+from pipeline.stats import t_interval
+
+TABLE_HEADER = ["method", "units", "budget (std.)", "at std. budget", "peak (step)", "last",
+                "last − at std. budget", "along the curve", "std. profile final"]
+
+
+@dataclasses.dataclass(frozen=True)
+class CurveRow:
+    """One group's curve read against the shorter profile's budget (normalised returns)."""
+
+    group: str
+    label: str
+    kind: str  # offline (gradient steps) or online (environment steps)
+    units: str  # what a curve's independent units are
+    n: int
+    short_steps: int  # the shorter profile's budget for this group
+    last_step: int
+    at_short: tuple[float, float, float]  # mean, CI low, CI high
+    peak: tuple[float, int]  # the mean curve's maximum and its step
+    last: tuple[float, float, float]
+    change: tuple[float, float, float]  # last - at_short, paired over units
+    verdict: str
+    short_final: tuple[float, float, float] | None  # the shorter profile's stored final
+
+
+def unit_curves(group: dict) -> tuple[np.ndarray, str]:
+    """[unit, step] normalised returns of a group summary: each dataset replicate's mean over
+    its training seeds where the group has several replicates, else each training seed."""
+    curves = np.asarray(group["curve_per_seed"], dtype=np.float64)
+    if "replicates" not in group:
+        return curves, "training seeds"
+    reps = np.asarray(group["replicates"])
+    return np.stack([curves[reps == r].mean(0) for r in sorted(set(group["replicates"]))]), \
+        "dataset seeds"
+
+
+def _mean_ci(values: np.ndarray) -> tuple[float, float, float]:
+    low, high = t_interval(values)
+    return float(np.mean(values)), low, high
+
+
+def verdict(change: tuple[float, float, float]) -> str:
+    """What a paired change along the curve shows: a rise, a decline, or nothing."""
+    _, low, high = change
+    if math.isnan(low) or low <= 0.0 <= high:
+        return "no change shown"
+    return "rises" if low > 0.0 else "declines"
+
+
+def curve_row(name: str, label: str, kind: str, group: dict, short_steps: int,
+              short_final: dict | None) -> CurveRow:
+    """Read one group's curve at `short_steps` (which must be one of its evaluation steps)."""
+    steps = list(group["curve"]["steps"])
+    if short_steps not in steps:
+        raise InputError(f"group {name}: the shorter budget {short_steps} is not one of its "
+                         f"evaluation steps {steps}")
+    if steps[-1] <= short_steps:
+        raise InputError(f"group {name}: its curve ends at {steps[-1]}, not past the shorter "
+                         f"budget {short_steps}")
+    curves, units = unit_curves(group)
+    j = steps.index(short_steps)
+    mean_curve = curves.mean(0)
+    change = _mean_ci(curves[:, -1] - curves[:, j])
+    final = None
+    if short_final is not None:
+        f = short_final["final"]
+        final = (f["mean"], math.nan if f["mean_ci_low"] is None else f["mean_ci_low"],
+                 math.nan if f["mean_ci_high"] is None else f["mean_ci_high"])
+    return CurveRow(name, label, kind, units, curves.shape[0], short_steps, steps[-1],
+                    _mean_ci(curves[:, j]), (float(mean_curve.max()),
+                                             int(steps[int(mean_curve.argmax())])),
+                    _mean_ci(curves[:, -1]), change, verdict(change), final)
+
+
+def curve_rows(summary: dict, short_profile: dict, short_summary: dict | None,
+               grid=None) -> list[CurveRow]:
+    """One row per trained group of `summary` (reference policies have no curve), in the
+    grid's order, read against `short_profile`'s budget of the same name."""
+    grid = grid or load_grid()
+    rows = []
+    for g in grid.groups:
+        s = summary["groups"].get(g.name)
+        if s is None or g.kind not in ("offline", "online"):
+            continue
+        try:
+            steps = budget(short_profile, g.budget).steps
+        except GridError as error:
+            raise InputError(str(error)) from None
+        other = None if short_summary is None else short_summary["groups"].get(g.name)
+        rows.append(curve_row(g.name, g.label, g.kind, s, int(steps), other))
+    if not rows:
+        raise InputError("the summary holds no trained group with a learning curve")
+    return rows
+
+
+def _interval(v: tuple[float, float, float]) -> str:
+    mean, low, high = v
+    if math.isnan(low):
+        return f"{mean:.3f} [n/a]"
+    return f"{mean:.3f} [{low:.3f}, {high:.3f}]"
+
+
+def row_record(row: CurveRow) -> dict:
+    """A row as JSON: every bound that does not exist (fewer than two units) is None."""
+    def clean(v):
+        if isinstance(v, float):
+            return None if math.isnan(v) else v
+        if isinstance(v, tuple):
+            return [clean(x) for x in v]
+        return v
+
+    return {k: clean(v) for k, v in dataclasses.asdict(row).items()}
+
+
+def table_cells(row: CurveRow) -> list[str]:
+    axis = "grad." if row.kind == "offline" else "env."
+    return [row.label, f"{row.n} {row.units}", f"{row.short_steps:,} {axis}",
+            _interval(row.at_short), f"{row.peak[0]:.3f} ({row.peak[1]:,})",
+            f"{_interval(row.last)} at {row.last_step:,}", _interval(row.change), row.verdict,
+            "–" if row.short_final is None else _interval(row.short_final)]
+
+
+def caption(profile: str, against: str) -> str:
+    return (f"Learning curves of profile {profile} read at profile {against}'s budget. "
+            "Normalised return, mean [95 % t CI] over the units named per row (dataset seeds: "
+            "each dataset replicate's mean over its training seeds). The change from the "
+            "shorter budget to the last evaluation is paired over those units; 'no change "
+            "shown' means its interval holds 0 (or fewer than two units). The last column is "
+            f"the {against} profile's own final score, from runs whose schedules (IQL's "
+            "cosine-decayed actor rate) end at the shorter budget.")
+
+
+def _draw(rows: list[CurveRow], summary: dict, grid, profile: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pipeline.report import save_figure
+
+    panels: dict[str, list[CurveRow]] = {}
+    for row in rows:
+        g = grid.group(row.group)
+        panels.setdefault(g.dataset or "online", []).append(row)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.3), squeeze=False)
+    for ax, (panel, members) in zip(axes[0], panels.items(), strict=True):
+        for i, row in enumerate(members):
+            s = summary["groups"][row.group]
+            curves, _ = unit_curves(s)
+            steps = s["curve"]["steps"]
+            for unit in curves:
+                ax.plot(steps, unit, color=f"C{i}", lw=0.6, alpha=0.45)
+            ax.plot(steps, curves.mean(0), color=f"C{i}", lw=1.8, label=row.label)
+        ax.axvline(members[0].short_steps, color="k", ls="--", lw=0.8)
+        ax.set_title(panel)
+        ax.set_xlabel("gradient steps" if members[0].kind == "offline" else "environment steps")
+        ax.set_ylabel("normalised return")
+        ax.legend(fontsize=6, loc="lower right")
+    fig.suptitle("Thin lines: units (dataset or training seeds); thick: their mean; dashed: "
+                 "the standard budget", fontsize=8)
+    save_figure(fig, profile, "curves")
+    plt.close(fig)
+
+
+@entry_point
+def main(argv: list[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.curves")
+    parser.add_argument("--profile", required=True)
+    parser.add_argument("--against", help="the shorter profile (default: the profile's "
+                        "curves_against row)")
+    parser.add_argument("--no-figure", action="store_true", help="write the tables only")
+    args = parser.parse_args(argv)
+    try:
+        profile = load_profile(args.profile)
+        against = args.against or profile.get("curves_against")
+        if not against:
+            raise InputError(f"profile {args.profile!r} names no curves_against profile "
+                             "(give --against)")
+        short = load_profile(against)
+    except KeyError as error:
+        raise InputError(error.args[0]) from None
+    path = results_dir(args.profile) / "summary.json"
+    if not path.is_file():
+        raise InputError(f"{path} does not exist (run make reproduce PROFILE={args.profile})")
+    summary = json.loads(path.read_text())
+    stored = stored_dir(against) / "summary.json"
+    short_summary = json.loads(stored.read_text()) if stored.is_file() else None
+    grid = load_grid().for_profile(profile)
+    rows = curve_rows(summary, short, short_summary, grid)
+    from pipeline.report import save_table
+
+    if not args.no_figure:
+        _draw(rows, summary, grid, args.profile)
+    tables = results_dir(args.profile) / "tables"
+    save_json(tables / "curves.json", {"profile": args.profile, "against": against,
+                                       "caption": caption(args.profile, against),
+                                       "rows": [row_record(r) for r in rows]})
+    save_table(TABLE_HEADER, [table_cells(r) for r in rows], args.profile, "curves")
+    md = tables / "curves.md"
+    text = md.read_text() + "\n" + caption(args.profile, against) + "\n"
+    with atomic_open(md, "w") as handle:
+        handle.write(text)
+    print(text, end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
