@@ -1,7 +1,7 @@
 # %% [markdown]
 # # 06 · Comparison table
-# Final normalised return (return / 500) of every method under one evaluation protocol,
-# with the paper's numbers beside ours. Gradient steps (offline) and environment steps
+# Final normalised return (return / 500) of every method on our task under one evaluation
+# protocol, with the paper's numbers (on SurRoL's reward scale) beside ours. Gradient steps (offline) and environment steps
 # (online) are separate columns.
 
 # %% tags=["parameters"]
@@ -19,6 +19,18 @@ summary = json.loads((results_dir(profile) / "summary.json").read_text())
 rows = comparison_rows(summary, load_grid())
 save_table(COMPARISON_HEADER, rows, profile, "comparison")
 rows
+
+# %% [markdown]
+# ## The authors' task, on SurRoL's reward scale
+# The same methods on the authors' configuration (their square, SurRoL's reward, termination,
+# oracle and observation): the scale of the paper's Table 2, so its numbers stand beside
+# ours here. Scores use this task's own zero-action and oracle groups. Fewer seeds than on
+# our task (the profile's `authors` budgets).
+
+# %%
+authors_rows = comparison_rows(summary, load_grid(), task="authors")
+save_table(COMPARISON_HEADER, authors_rows, profile, "comparison_authors")
+authors_rows
 
 # %% [markdown]
 # ## What the OTR labels add over the controls
