@@ -76,7 +76,8 @@ unit: setup
 # stored summary, and a consistency check: the committed runs re-aggregated must give the
 # stored summary. TeX is checked (and installed where possible) first; the report is built
 # for smoke and, from the committed results, for standard, whose generated inputs must
-# equal the committed ones. test-launch installs the Ray extra and runs the smoke profile
+# equal the committed ones; the committed extended runs must give the stored extended
+# summary and curves table. test-launch installs the Ray extra and runs the smoke profile
 # through the launcher (below).
 test: tex unit
 	$(MAKE) reproduce PROFILE=smoke
@@ -90,6 +91,11 @@ test: tex unit
 		$(MAKE) paper-build PROFILE=standard && \
 		$(PY) -m pipeline.readme --check; \
 	else echo "no stored standard results yet: skipping their checks"; fi
+	@if [ -f results/stored/extended/summary.json ]; then \
+		$(PY) -m pipeline.summary --profile extended --out build/extended-summary.json && \
+		$(PY) -m pipeline.check --profile extended --summary build/extended-summary.json && \
+		$(PY) -m pipeline.curves --profile extended --check; \
+	else echo "no stored extended results: skipping their checks"; fi
 
 # The Ray launcher on the smoke profile, in a copy of this working tree (build/launch-test/)
 # that starts from make's smoke datasets and labels (their tasks find them fresh) and splits

@@ -61,14 +61,16 @@ rows
 # ## OTR + IQL next to the online baselines
 # Offline learners are plotted against gradient steps, online learners against environment
 # steps (one gradient step per environment step in SB3's setting here): the two axes are
-# not the same budget, so they are kept apart.
+# not the same budget, so they are kept apart. Only the groups of our task trained on the
+# one headline dataset: the authors' task has another reward scale (notebook 06), and the
+# regime groups' runs are dataset replicates (notebook 07).
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
 panels = (("offline", "gradient steps", axes[0]), ("online", "environment steps", axes[1]))
 for kind, xlabel, ax in panels:
     for g in summary["groups"].values():
-        if g.get("kind") != kind:
+        if g.get("kind") != kind or g.get("task") != "square" or "replicates" in g:
             continue
         c = g["curve"]
         steps_k, mean_k = np.array(c["steps"]), np.array(c["mean"])

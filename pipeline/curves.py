@@ -122,6 +122,36 @@ def curve_rows(summary: dict, short_profile: dict, short_summary: dict | None,
     return rows
 
 
+DIFFERENCE_HEADER = ["dataset", "difference", "units", "at std. budget", "last"]
+CONTROL_ORDER = {"constant": 0, "none": 1, "env": 2}  # labeller kinds of the controls
+
+
+def difference_rows(summary: dict, rows: list[CurveRow], grid) -> list[dict]:
+    """Each OTR group minus each control trained on the same dataset (constant reward, BC,
+    true reward), at the shorter budget and at the last evaluation, paired over the shared
+    units (dataset replicates)."""
+    by_name = {r.group: r for r in rows}
+    out = []
+    for dataset in dict.fromkeys(g.dataset for g in grid.groups if g.name in by_name
+                                 and g.dataset):
+        on_it = [g for g in grid.groups if g.dataset == dataset and g.name in by_name]
+        kind = {g.name: grid.labellers[g.labeller]["kind"] for g in on_it}
+        controls = sorted((g for g in on_it if kind[g.name] in CONTROL_ORDER),
+                          key=lambda g: CONTROL_ORDER[kind[g.name]])
+        for a in (g for g in on_it if kind[g.name] == "otr"):
+            ua, what = unit_curves(summary["groups"][a.name])
+            j = list(summary["groups"][a.name]["curve"]["steps"]).index(by_name[a.name].short_steps)
+            for b in controls:
+                ub, _ = unit_curves(summary["groups"][b.name])
+                if ub.shape != ua.shape:
+                    continue  # not the same units: not paired
+                d = ua - ub
+                out.append({"dataset": dataset, "a": a.name, "b": b.name,
+                            "label": f"{a.label} − {b.label}", "units": f"{d.shape[0]} {what}",
+                            "at_short": _mean_ci(d[:, j]), "last": _mean_ci(d[:, -1])})
+    return out
+
+
 def _interval(v: tuple[float, float, float]) -> str:
     mean, low, high = v
     if math.isnan(low):
@@ -129,16 +159,18 @@ def _interval(v: tuple[float, float, float]) -> str:
     return f"{mean:.3f} [{low:.3f}, {high:.3f}]"
 
 
-def row_record(row: CurveRow) -> dict:
-    """A row as JSON: every bound that does not exist (fewer than two units) is None."""
-    def clean(v):
-        if isinstance(v, float):
-            return None if math.isnan(v) else v
-        if isinstance(v, tuple):
-            return [clean(x) for x in v]
-        return v
+def row_record_value(v: object) -> object:
+    """A value as JSON: every bound that does not exist (fewer than two units) is None."""
+    if isinstance(v, float):
+        return None if math.isnan(v) else v
+    if isinstance(v, tuple | list):
+        return [row_record_value(x) for x in v]
+    return v
 
-    return {k: clean(v) for k, v in dataclasses.asdict(row).items()}
+
+def row_record(row: CurveRow) -> dict:
+    """A row as JSON (see `row_record_value`)."""
+    return {k: row_record_value(v) for k, v in dataclasses.asdict(row).items()}
 
 
 def table_cells(row: CurveRow) -> list[str]:
@@ -198,6 +230,8 @@ def main(argv: list[str] | None) -> int:
     parser.add_argument("--against", help="the shorter profile (default: the profile's "
                         "curves_against row)")
     parser.add_argument("--no-figure", action="store_true", help="write the tables only")
+    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if the "
+                        "stored curves.md or curves.json differs from what would be written")
     args = parser.parse_args(argv)
     try:
         profile = load_profile(args.profile)
@@ -218,16 +252,41 @@ def main(argv: list[str] | None) -> int:
     rows = curve_rows(summary, short, short_summary, grid)
     from pipeline.report import save_table
 
+    tables = results_dir(args.profile) / "tables"
+    record = {"profile": args.profile, "against": against,
+              "caption": caption(args.profile, against), "rows": [row_record(r) for r in rows]}
+    differences = difference_rows(summary, rows, grid)
+    record["differences"] = [{**d, "at_short": row_record_value(d["at_short"]),
+                              "last": row_record_value(d["last"])} for d in differences]
+    diff_cells = [[d["dataset"], d["label"], d["units"], _interval(d["at_short"]),
+                   _interval(d["last"])] for d in differences]
+    text = "\n".join(["| " + " | ".join(TABLE_HEADER) + " |", "|" + "---|" * len(TABLE_HEADER),
+                      *("| " + " | ".join(table_cells(r)) + " |" for r in rows), "",
+                      caption(args.profile, against), "",
+                      "| " + " | ".join(DIFFERENCE_HEADER) + " |",
+                      "|" + "---|" * len(DIFFERENCE_HEADER),
+                      *("| " + " | ".join(c) + " |" for c in diff_cells), "",
+                      "OTR + IQL minus each control trained on the same dataset replicates, at "
+                      f"the {against} budget and at the last evaluation (mean [95 % paired t "
+                      "CI over the units])."]) + "\n"
+    if args.check:
+        stale = [name for name, ok in (
+            ("curves.md", (tables / "curves.md").is_file()
+             and (tables / "curves.md").read_text() == text),
+            ("curves.json", (tables / "curves.json").is_file()
+             and json.loads((tables / "curves.json").read_text()) == json.loads(
+                 json.dumps(record)))) if not ok]
+        if stale:
+            raise InputError(f"{tables} is out of date: {', '.join(stale)} (run python -m "
+                             f"pipeline.curves --profile {args.profile})")
+        print(f"{tables}: curves.md and curves.json match the summary")
+        return 0
     if not args.no_figure:
         _draw(rows, summary, grid, args.profile)
-    tables = results_dir(args.profile) / "tables"
-    save_json(tables / "curves.json", {"profile": args.profile, "against": against,
-                                       "caption": caption(args.profile, against),
-                                       "rows": [row_record(r) for r in rows]})
+    save_json(tables / "curves.json", record)
     save_table(TABLE_HEADER, [table_cells(r) for r in rows], args.profile, "curves")
-    md = tables / "curves.md"
-    text = md.read_text() + "\n" + caption(args.profile, against) + "\n"
-    with atomic_open(md, "w") as handle:
+    save_table(DIFFERENCE_HEADER, diff_cells, args.profile, "curves_differences")
+    with atomic_open(tables / "curves.md", "w") as handle:  # the table with its caption
         handle.write(text)
     print(text, end="")
     return 0

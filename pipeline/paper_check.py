@@ -31,9 +31,11 @@ def strip_comments(tex: str) -> str:
 
 
 def named_files(tex: str, results: Path) -> list[Path]:
-    """The figure, table and generated files that `tex` includes, under `results`."""
+    """The figure, table and generated files that `tex` includes, under `results` (a figure
+    named by a path with a folder, e.g. another profile's, is relative to the repository)."""
     tex = strip_comments(tex)
-    files = [results / "figures" / name for name in _FIGURE.findall(tex)]
+    files = [ROOT / name if "/" in name else results / "figures" / name
+             for name in _FIGURE.findall(tex)]
     files += [results / "tables" / f"{name}.tex" for name in _TABLE.findall(tex)]
     files += [results / "paper" / name for name in _GENERATED.findall(tex)]
     return files

@@ -252,6 +252,29 @@ def baseline_table(runs: Path) -> str:
 
 
 TASK_MODES_FILE = ROOT / "results" / "task_modes" / "trivial.json"  # `make task-modes`
+CURVES_FILE = ROOT / "results" / "extended" / "tables" / "curves.json"  # PROFILE=extended
+
+
+def curves_values(path: Path = CURVES_FILE) -> list[str]:
+    """Per group of the extended profile's curves (pipeline/curves.py), read at the standard
+    budget: \\val{curves-<group>}{atstd|last|laststep|change|peak|peakstep|verdict|n}; none
+    when the extended profile has not been run."""
+    if not path.is_file():
+        return []
+    lines = []
+    for row in json.loads(path.read_text())["rows"]:
+        key = f"curves-{row['group']}"
+        change = row["change"]
+        ci = "" if change[1] is None else " " + fmt_ci(change[1], change[2])
+        lines += [entry(key, "atstd", fmt(row["at_short"][0])),
+                  entry(key, "last", fmt(row["last"][0])),
+                  entry(key, "laststep", fmt_int(row["last_step"])),
+                  entry(key, "change", f"{change[0]:+.3f}{ci}"),
+                  entry(key, "peak", fmt(row["peak"][0])),
+                  entry(key, "peakstep", fmt_int(row["peak"][1])),
+                  entry(key, "verdict", row["verdict"]),
+                  entry(key, "n", str(row["n"]))]
+    return lines
 
 
 def task_modes_table(path: Path = TASK_MODES_FILE) -> str:
@@ -321,6 +344,7 @@ def snippets(profile_name: str) -> dict[str, str]:
     values += profile_values(load_profile(profile_name))
     values.append(entry("iql", "transitions", fmt_int(iql_run["n_transitions"])))
     values += iql_speed_values(run, load_profile("paper"))
+    values += curves_values()
 
     return {
         "values.tex": "\n".join(values) + "\n",

@@ -120,3 +120,22 @@ def test_cli_writes_the_table_and_its_json(tmp_path, monkeypatch, capsys):
     md = (tmp_path / "extended" / "tables" / "curves.md").read_text()
     assert "over the units" in md and "OTR + IQL (10 demos), low data" in md
     assert (tmp_path / "extended" / "tables" / "curves.tex").is_file()
+    assert curves.main(["--profile", "extended", "--check"]) == 0
+    (tmp_path / "extended" / "tables" / "curves.md").write_text("stale\n")
+    assert curves.main(["--profile", "extended", "--check"]) == 1
+    assert "out of date: curves.md" in capsys.readouterr().err
+
+
+def test_differences_pair_otr_with_the_controls_on_its_dataset(tmp_path):
+    grid = load_grid().for_profile("extended")
+    otr = _group(tmp_path, "otr10_low", [(0.1, 0.8, 0.8, 0.8), (0.1, 0.7, 0.7, 0.7)])
+    const = _group(tmp_path, "constant_low", [(0.1, 0.6, 0.7, 0.75), (0.1, 0.5, 0.6, 0.65)])
+    other = _group(tmp_path, "constant_mixed", [(0.1, 0.1, 0.1, 0.1)] * 2)
+    summary = {"groups": {"otr10_low": otr, "constant_low": const, "constant_mixed": other}}
+    short = {"name": "short", "budgets": {"regime": {"seeds": "0", "steps": 1000}}}
+    rows = curves.curve_rows(summary, short, None, grid)
+    diffs = curves.difference_rows(summary, rows, grid)
+    assert [(d["a"], d["b"]) for d in diffs] == [("otr10_low", "constant_low")]
+    assert diffs[0]["at_short"][0] == pytest.approx(0.2)
+    assert diffs[0]["last"][0] == pytest.approx(0.05)
+    assert diffs[0]["units"] == "2 dataset seeds"

@@ -55,9 +55,11 @@ def test_named_files_ignores_comments(tmp_path):
 
 
 def test_every_file_the_report_includes_is_produced_by_a_stage():
-    """Each figure/table the report names is saved by a notebook; each generated input is
-    written by pipeline/paper_inputs.py."""
-    notebooks = "\n".join(p.read_text() for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.py"))
+    """Each figure/table the report names is saved by a notebook (or, for the extended
+    profile's curves, by pipeline/curves.py); each generated input is written by
+    pipeline/paper_inputs.py."""
+    sources = [*(ROOT / "notebooks").glob("[0-9][0-9]_*.py"), ROOT / "pipeline" / "curves.py"]
+    notebooks = "\n".join(p.read_text() for p in sources)
     figures = set(re.findall(r'save_figure\(.*?profile,\s*"(\w+)"', notebooks, re.S))
     tables = set(re.findall(r'save_table\(.*?profile,\s*"(\w+)"', notebooks, re.S))
     assert len(figures) >= 8 and len(tables) >= 6
