@@ -1,8 +1,8 @@
 # %% [markdown]
 # # 06 · Comparison table
 # Final normalised return (return / 500) of every method on our task under one evaluation
-# protocol, with the paper's numbers (on SurRoL's reward scale) beside ours. Gradient steps (offline) and environment steps
-# (online) are separate columns.
+# protocol, with the paper's numbers (on SurRoL's reward scale) beside ours. Gradient steps
+# (offline) and environment steps (online) are separate columns.
 
 # %% tags=["parameters"]
 profile = "smoke"
