@@ -25,7 +25,7 @@ import numpy as np
 from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import results_dir, stored_dir
-from pipeline.grid import GridError, budget, load_grid
+from pipeline.grid import Grid, GridError, budget, load_grid
 from pipeline.profiles import load_profile
 from pipeline.stats import t_interval
 
@@ -102,7 +102,7 @@ def curve_row(name: str, label: str, kind: str, group: dict, short_steps: int,
 
 
 def curve_rows(summary: dict, short_profile: dict, short_summary: dict | None,
-               grid=None) -> list[CurveRow]:
+               grid: Grid | None = None) -> list[CurveRow]:
     """One row per trained group of `summary` (reference policies have no curve), in the
     grid's order, read against `short_profile`'s budget of the same name."""
     grid = grid or load_grid()
@@ -126,7 +126,7 @@ DIFFERENCE_HEADER = ["dataset", "difference", "units", "at std. budget", "last"]
 CONTROL_ORDER = {"constant": 0, "none": 1, "env": 2}  # labeller kinds of the controls
 
 
-def difference_rows(summary: dict, rows: list[CurveRow], grid) -> list[dict]:
+def difference_rows(summary: dict, rows: list[CurveRow], grid: Grid) -> list[dict]:
     """Each OTR group minus each control trained on the same dataset (constant reward, BC,
     true reward), at the shorter budget and at the last evaluation, paired over the shared
     units (dataset replicates)."""
@@ -143,8 +143,10 @@ def difference_rows(summary: dict, rows: list[CurveRow], grid) -> list[dict]:
             j = list(summary["groups"][a.name]["curve"]["steps"]).index(by_name[a.name].short_steps)
             for b in controls:
                 ub, _ = unit_curves(summary["groups"][b.name])
-                if ub.shape != ua.shape:
-                    continue  # not the same units: not paired
+                sa, sb = summary["groups"][a.name], summary["groups"][b.name]
+                if (ub.shape != ua.shape or sa["curve"]["steps"] != sb["curve"]["steps"]
+                        or sa.get("replicates") != sb.get("replicates")):
+                    continue  # not the same units and evaluations: not paired
                 d = ua - ub
                 out.append({"dataset": dataset, "a": a.name, "b": b.name,
                             "label": f"{a.label} − {b.label}", "units": f"{d.shape[0]} {what}",
@@ -191,7 +193,7 @@ def caption(profile: str, against: str) -> str:
             "cosine-decayed actor rate) end at the shorter budget.")
 
 
-def _draw(rows: list[CurveRow], summary: dict, grid, profile: str) -> None:
+def _draw(rows: list[CurveRow], summary: dict, grid: Grid, profile: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
