@@ -19,8 +19,9 @@ export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 P := $(PROFILE)
 D := data/$(P)
 R := results/$(P)
-# Profile settings (profiles.toml); pipeline/profiles.py needs only the standard library.
-prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1))
+# Profile settings (profiles.toml): $(call prof,KEY[,DEFAULT]); pipeline/profiles.py needs
+# only the standard library.
+prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1) $(2))
 
 .PHONY: help setup setup-ray setup-gpu test test-launch unit lint data bench bench-scale \
 	task-modes clean reproduce check store recordings tex paper paper-build
