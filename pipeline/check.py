@@ -6,6 +6,9 @@ Tolerances come from results/tolerances.toml. What is compared:
 * deterministic groups (reference policies) and the dataset returns: every number, tightly
   (except the bounds of bootstrap and t intervals, derived from per-seed values that are);
 * OTR labelling: every number of the stored labelling summary, within the OTR tolerance;
+* replay datasets (made by training an online learner, so not repeatable across machines):
+  their demonstrations exactly, their unlabeled returns by the mean, within the training
+  allowance; their labels only by presence;
 * training groups: the final mean, IQM and full-length fraction, and the mean normalised
   return and mean episode length (over 500) at every evaluation step, each within
   ci_factor x the pooled t-based 95 % half-width of the two runs' means + atol.
@@ -18,6 +21,7 @@ one (they are not expected to repeat across machines); their spread enters the a
 from __future__ import annotations
 
 import math
+import re
 import sys
 import tomllib
 from collections.abc import Sequence
@@ -27,6 +31,7 @@ from scipy import stats
 from infra.cli import InputError, OneLineParser, UsageError, entry_point
 from infra.jsonl import non_finite_fields, read_json
 from infra.paths import ROOT, results_dir, stored_dir
+from pipeline.grid import Grid, load_grid
 from pipeline.stats import t_interval
 
 TOLERANCES = ROOT / "results" / "tolerances.toml"
@@ -141,8 +146,38 @@ def _without_intervals(group: dict) -> dict:
     return out
 
 
-def compare(ours: dict, stored: dict, tolerances: dict) -> list[str]:
-    """Human-readable failures; empty when everything is within tolerance."""
+REPLICATE_SUFFIX = re.compile(r"-r\d+$")
+
+
+def trained_datasets(names: Sequence[str], grid: Grid) -> set[str]:
+    """The dataset replicates among `names` whose unlabeled part an online learner's training
+    made (`source = "replay"`): like a trained group, they need not repeat across machines."""
+    return {n for n in names if grid.datasets.get(REPLICATE_SUFFIX.sub("", n), {}).get(
+        "source", "mixture") == "replay"}
+
+
+def compare_trained_dataset(c: Comparison, name: str, a: dict, b: dict, det: dict,
+                            train: dict) -> None:
+    """A replay dataset: its demonstrations exactly (the scripted expert made them), its
+    unlabeled returns by their mean, within the training allowance."""
+    if "experts" in b:
+        c.same_numbers(f"datasets.{name}.experts", a.get("experts"), b["experts"], det["rtol"],
+                       det["atol"])
+    if "unlabeled" in b:
+        if not a.get("unlabeled"):
+            c.failures.append(f"datasets.{name}.unlabeled: missing from the regenerated results")
+            return
+        hw = _pooled(half_width(a["unlabeled"]), half_width(b["unlabeled"]))
+        c.within(f"datasets.{name} unlabeled mean return", sum(a["unlabeled"]) / len(
+            a["unlabeled"]), sum(b["unlabeled"]) / len(b["unlabeled"]),
+            train["ci_factor"] * hw + train["atol"])
+
+
+def compare(ours: dict, stored: dict, tolerances: dict,
+            trained: set[str] | frozenset[str] = frozenset()) -> list[str]:
+    """Human-readable failures; empty when everything is within tolerance. `trained` names
+    the dataset replicates made by training (trained_datasets): their labels are not
+    compared number by number and their unlabeled returns only by their mean."""
     c = Comparison()
     for label, summary in (("regenerated", ours), ("stored", stored)):
         bad = non_finite_fields(summary)
@@ -175,12 +210,26 @@ def compare(ours: dict, stored: dict, tolerances: dict) -> list[str]:
                            det["atol"])
         else:
             compare_training(c, name, a, b, train)
-    c.same_numbers("labelling", ours["labelling"], stored["labelling"], otr["rtol"], otr["atol"])
-    for key, b in stored["labelling"].items():
+    def exact(section: dict) -> dict:
+        return {k: v for k, v in section.items() if k.split("/", 1)[0] not in trained}
+
+    c.same_numbers("labelling", exact(ours["labelling"]), exact(stored["labelling"]),
+                   otr["rtol"], otr["atol"])
+    for key in sorted(set(stored["labelling"]) - set(exact(stored["labelling"]))):
+        if key not in ours["labelling"]:
+            c.failures.append(f"labelling.{key}: missing from the regenerated results")
+    for key, b in exact(stored["labelling"]).items():
         a = ours["labelling"].get(key, {})
         if "expert_wins" in b and a.get("expert_wins") != b["expert_wins"]:
             c.failures.append(f"labelling {key}: winning experts differ")
-    c.same_numbers("datasets", ours["datasets"], stored["datasets"], det["rtol"], det["atol"])
+    c.same_numbers("datasets", exact(ours["datasets"]), exact(stored["datasets"]),
+                   det["rtol"], det["atol"])
+    for name in sorted(set(stored["datasets"]) - set(exact(stored["datasets"]))):
+        if name not in ours["datasets"]:
+            c.failures.append(f"datasets.{name}: missing from the regenerated results")
+        else:
+            compare_trained_dataset(c, name, ours["datasets"][name], stored["datasets"][name],
+                                    det, train)
     if not c.compared and not c.failures:
         c.failures.append("nothing was compared: the stored summary holds no results")
     return c.failures
@@ -273,7 +322,8 @@ def main(argv: Sequence[str] | None) -> int:
         print(f"{ours_path} equals {stored_path}: identical except offline groups' per-seed "
               f"returns, largest |difference| {worst:.4f} ({where}; allowed {args.atol})")
         return 0
-    failures = compare(ours, stored, load_tolerances())
+    names = [*stored.get("datasets", {}), *ours.get("datasets", {})]
+    failures = compare(ours, stored, load_tolerances(), trained_datasets(names, load_grid()))
     if failures:
         print(f"check {args.profile}: {len(failures)} value(s) outside tolerance")
         for line in failures:

@@ -110,3 +110,38 @@ def test_stored_standard_check_fails_on_a_shift_of_the_smallest_claimed_gap():
     failures = compare(ours, stored, tolerances())
     assert any("otr10 final mean" in f for f in failures)
     assert compare(copy.deepcopy(stored), stored, tolerances()) == []
+
+
+def test_replay_datasets_are_compared_like_training(summary):
+    """A replay dataset (SAC's training history) need not repeat across machines: its
+    demonstrations must, its unlabeled mean return within the training allowance, its labels
+    by presence only; a mixture dataset stays exact."""
+    from pipeline.check import trained_datasets
+    from pipeline.grid import load_grid
+
+    rng = np.random.default_rng(0)
+    unlabeled = (0.5 + 0.1 * rng.standard_normal(12)).tolist()
+    stored = copy.deepcopy(summary)
+    stored["datasets"]["square-replay-v1-r1"] = {"experts": [0.95], "unlabeled": unlabeled}
+    stored["labelling"]["square-replay-v1-r1/otr10"] = {"rewards": {"mean": 4.6}}
+    trained = trained_datasets(list(stored["datasets"]), load_grid())
+    assert trained == {"square-replay-v1-r1"}
+    ours = copy.deepcopy(stored)
+    ours["datasets"]["square-replay-v1-r1"]["unlabeled"] = [u + 0.01 for u in unlabeled[:11]]
+    ours["labelling"]["square-replay-v1-r1/otr10"] = {"rewards": {"mean": 4.5}}
+    assert compare(ours, stored, tolerances(), trained) == []
+    assert compare(ours, stored, tolerances()) != []  # treated as deterministic: fails
+    far = copy.deepcopy(ours)
+    far["datasets"]["square-replay-v1-r1"]["unlabeled"] = [u + 0.3 for u in unlabeled]
+    assert any("unlabeled mean return" in f for f in compare(far, stored, tolerances(), trained))
+    moved = copy.deepcopy(ours)
+    moved["datasets"]["square-replay-v1-r1"]["experts"] = [0.94]
+    assert any("replay-v1-r1.experts[0]" in f for f in compare(moved, stored, tolerances(),
+                                                                trained))
+    gone = copy.deepcopy(ours)
+    del gone["labelling"]["square-replay-v1-r1/otr10"]
+    assert any("missing" in f for f in compare(gone, stored, tolerances(), trained))
+    mixture = copy.deepcopy(ours)
+    mixture["datasets"]["square-mixed-v1"]["experts"] = [0.95, 0.93]
+    assert any("square-mixed-v1.experts[1]" in f for f in compare(mixture, stored,
+                                                                   tolerances(), trained))
