@@ -28,6 +28,7 @@ from infra.paths import results_dir, stored_dir
 from pipeline.grid import Grid, GridError, budget, load_grid
 from pipeline.profiles import load_profile
 from pipeline.stats import t_interval
+from pipeline.tables import CONTROL_ORDER
 
 TABLE_HEADER = ["method", "units", "budget (std.)", "at std. budget", "peak (step)", "last",
                 "last − at std. budget", "along the curve", "std. profile final"]
@@ -123,7 +124,6 @@ def curve_rows(summary: dict, short_profile: dict, short_summary: dict | None,
 
 
 DIFFERENCE_HEADER = ["dataset", "difference", "units", "at std. budget", "last"]
-CONTROL_ORDER = {"constant": 0, "none": 1, "env": 2}  # labeller kinds of the controls
 
 
 def difference_rows(summary: dict, rows: list[CurveRow], grid: Grid) -> list[dict]:
@@ -252,7 +252,7 @@ def main(argv: list[str] | None) -> int:
     short_summary = json.loads(stored.read_text()) if stored.is_file() else None
     grid = load_grid().for_profile(profile)
     rows = curve_rows(summary, short, short_summary, grid)
-    from pipeline.report import save_table
+    from pipeline.report import markdown_table, save_table
 
     tables = results_dir(args.profile) / "tables"
     record = {"profile": args.profile, "against": against,
@@ -262,12 +262,9 @@ def main(argv: list[str] | None) -> int:
                               "last": row_record_value(d["last"])} for d in differences]
     diff_cells = [[d["dataset"], d["label"], d["units"], _interval(d["at_short"]),
                    _interval(d["last"])] for d in differences]
-    text = "\n".join(["| " + " | ".join(TABLE_HEADER) + " |", "|" + "---|" * len(TABLE_HEADER),
-                      *("| " + " | ".join(table_cells(r)) + " |" for r in rows), "",
+    text = "\n".join([*markdown_table(TABLE_HEADER, [table_cells(r) for r in rows]), "",
                       caption(args.profile, against), "",
-                      "| " + " | ".join(DIFFERENCE_HEADER) + " |",
-                      "|" + "---|" * len(DIFFERENCE_HEADER),
-                      *("| " + " | ".join(c) + " |" for c in diff_cells), "",
+                      *markdown_table(DIFFERENCE_HEADER, diff_cells), "",
                       "OTR + IQL minus each control trained on the same dataset replicates, at "
                       f"the {against} budget and at the last evaluation (mean [95 % paired t "
                       "CI over the units])."]) + "\n"

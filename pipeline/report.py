@@ -34,14 +34,19 @@ def latex_escape(text: str) -> str:
     return text
 
 
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:
+    """The lines of a Markdown table."""
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
+            *("| " + " | ".join(str(c) for c in row) + " |" for row in rows)]
+
+
 def save_table(
     header: Sequence[str], rows: Sequence[Sequence[object]], profile: str, name: str
 ) -> list[Path]:
     """Save a table as results/<profile>/tables/<name>.{md,tex} (booktabs tabular)."""
     out = results_dir(profile) / "tables"
     cells = [[str(c) for c in row] for row in rows]
-    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    md += ["| " + " | ".join(row) + " |" for row in cells]
+    md = markdown_table(header, cells)
     tex = [r"\begin{tabular}{" + "l" * len(header) + "}", r"\toprule",
            " & ".join(latex_escape(h) for h in header) + r" \\", r"\midrule"]
     tex += [" & ".join(latex_escape(c) for c in row) + r" \\" for row in cells]

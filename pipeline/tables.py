@@ -109,6 +109,9 @@ def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]
     return rows
 
 
+CONTROL_ORDER = {"constant": 0, "none": 1, "env": 2}  # labeller kinds of the controls, in order
+
+
 def regime_control_rows(summary: dict, grid: Grid) -> list[tuple]:
     """For every dataset regime: each OTR group minus each control trained on the same
     dataset (constant reward, BC, true reward), as `control_rows`."""
@@ -116,9 +119,8 @@ def regime_control_rows(summary: dict, grid: Grid) -> list[tuple]:
     for dataset in grid.used_datasets():
         on_it = [g for g in grid.groups if g.dataset == dataset]
         kind = {g.name: grid.labellers[g.labeller]["kind"] for g in on_it}  # type: ignore[index]
-        order = {"constant": 0, "none": 1, "env": 2}
-        controls = sorted((g.name for g in on_it if kind[g.name] in order),
-                          key=lambda n: order[kind[n]])
+        controls = sorted((g.name for g in on_it if kind[g.name] in CONTROL_ORDER),
+                          key=lambda n: CONTROL_ORDER[kind[n]])
         for g in on_it:
             if kind[g.name] == "otr":
                 rows += [(dataset, *row) for row in control_rows(summary, g.name, controls)]
