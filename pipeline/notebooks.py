@@ -25,17 +25,39 @@ def execute(source: Path, profile: str) -> Path:
     out = results_dir(profile) / "notebooks" / f"{source.stem}.ipynb"
     out.parent.mkdir(parents=True, exist_ok=True)
     # The scratch folder sits beside the output, so the final rename never crosses filesystems.
-    with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{source.stem}.") as tmp:
+    # Kernel sockets go in a short folder of their own (a Unix socket path has ~100 bytes).
+    with (tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{source.stem}.") as tmp,
+          tempfile.TemporaryDirectory(prefix="nbkernel-") as sockets):
         raw = Path(tmp) / f"{source.stem}.ipynb"
         jupytext.write(notebook, raw)
         executed = Path(tmp) / "executed.ipynb"
         papermill.execute_notebook(
             str(raw), str(executed), parameters={"profile": profile}, cwd=str(ROOT),
             kernel_name="python3", progress_bar=False, request_save_on_cell_execute=False,
+            kernel_manager_class=_ipc_kernel_manager(sockets),
         )
         _strip_volatile(executed)
         executed.replace(out)
     return out
+
+
+def _ipc_kernel_manager(socket_dir: str) -> type:
+    """A kernel manager on Unix sockets in `socket_dir` (one folder per notebook). Over TCP,
+    two notebooks started at once (make -j2) can pick the same free port and one kernel dies
+    at start; IPC sockets in a shared default folder would collide the same way."""
+    from jupyter_client import AsyncKernelManager
+    from traitlets import default
+
+    class IpcKernelManager(AsyncKernelManager):
+        @default("transport")
+        def _transport_default(self) -> str:
+            return "ipc"
+
+        @default("ip")
+        def _ip_default(self) -> str:
+            return str(Path(socket_dir) / "kernel")
+
+    return IpcKernelManager
 
 
 def _strip_volatile(path: Path) -> None:

@@ -132,7 +132,9 @@ def test_command_files_change_only_with_their_own_settings(tmp_path, monkeypatch
     cmd = tmp_path / "build/grid/smoke/run-otr10.cmd"
     before = cmd.stat().st_mtime_ns
     # Editing another profile leaves smoke's command files untouched.
-    profiles.write_text(original.replace("expected_minutes = 85", "expected_minutes = 86"))
+    edited = original.replace("expected_minutes = 47", "expected_minutes = 48")
+    assert edited != original, "the extended profile's expected_minutes line moved"
+    profiles.write_text(edited)
     write_makefile("smoke", tmp_path / "smoke.mk", profiles_path=profiles)
     assert cmd.stat().st_mtime_ns == before
     # Editing smoke's headline budget rewrites the headline run's command file.
