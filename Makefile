@@ -24,7 +24,7 @@ R := results/$(P)
 prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1) $(2))
 
 .PHONY: help setup setup-ray setup-gpu test test-launch unit lint data bench bench-scale \
-	task-modes clean reproduce check store recordings tex paper paper-build
+	task-modes clean reproduce reproduce-inputs reproduce-outputs check store recordings tex paper paper-build
 
 help:
 	@echo "make setup   - create .venv from environment.lock and check the Vulkan renderer"
@@ -149,7 +149,8 @@ clean:
 # interrupted in this checkout resumes from its checkpoint.
 
 GRID_MK := build/grid/$(P).mk
-$(GRID_MK): experiments.toml profiles.toml pipeline/grid.py pipeline/profiles.py
+$(GRID_MK): experiments.toml profiles.toml pipeline/grid.py pipeline/profiles.py \
+	$(wildcard $(R)/timing.json)
 	$(PYTHON_BASE) -m pipeline.grid makefile --profile $(P) --out $@
 ifeq ($(filter help setup setup-ray setup-gpu unit lint clean tex,$(MAKECMDGOALS)),)
 ifneq ($(MAKECMDGOALS),)
@@ -178,21 +179,32 @@ endif
 
 # A curves-only profile (profiles.toml `curves_only`) stops at its summary and its learning
 # curves read against another profile's budgets (pipeline/curves.py).
-ifneq ($(filter reproduce,$(MAKECMDGOALS)),)
+ifneq ($(filter reproduce reproduce-inputs reproduce-outputs,$(MAKECMDGOALS)),)
 CURVES_ONLY := $(call prof,curves_only,false)
 endif
 ifeq ($(CURVES_ONLY),True)
+REPRODUCE_INPUTS = $(GRID_RUN_INPUTS)
 REPRODUCE_OUTPUTS = $(R)/tables/curves.md
 else
+REPRODUCE_INPUTS = $(GRID_RUN_INPUTS) $(GRID_EXPORTS)
 REPRODUCE_OUTPUTS = $(R)/claims.md $(NOTEBOOK_OUTPUTS) $(GRID_EXPORTS)
 endif
 
-reproduce: $(REPRODUCE_OUTPUTS)
+# Two passes of make: first every input of the runs (datasets, labels) and the Minari
+# exports, then the runs, longest first (GRID_RUN_STAMPS, pipeline/grid.py), and what
+# follows them. In one pass make would reach a run whose label was still being made only
+# after starting every other ready stage, so the longest runs started last.
+reproduce: | setup
+	$(MAKE) --no-print-directory reproduce-inputs
+	$(MAKE) --no-print-directory reproduce-outputs
 	@echo
 	@echo "figures: $(R)/figures/   tables: $(R)/tables/   notebooks: $(R)/notebooks/"
 	@cat $(if $(filter True,$(CURVES_ONLY)),$(R)/tables/curves.md,$(R)/claims.md)
 	@if [ -f results/stored/$(P)/summary.json ]; then $(PY) -m pipeline.check --profile $(P); \
 	else echo "no stored results for profile $(P): nothing to check against"; fi
+
+reproduce-inputs: $(REPRODUCE_INPUTS)
+reproduce-outputs: $(REPRODUCE_OUTPUTS)
 
 $(R)/summary.json: $(GRID_RUN_STAMPS) $(GRID_SUMMARY_CMD) $(SUMMARY_SOURCES)
 	$(PY) -m pipeline.summary --profile $(P)

@@ -17,6 +17,7 @@ from pipeline.grid import (
     load_grid,
     makefile,
     parse_grid,
+    run_costs,
     stages,
     write_makefile,
 )
@@ -192,6 +193,49 @@ def test_recheck_commands_write_only_into_the_scratch_folder():
     assert "data/standard/" not in text.replace("build/recheck/standard/data/", "")
     assert "results/standard/" not in text.replace("build/recheck/standard/results/", "")
     assert "otr label" in text and "env collect" in text and "iql" not in text
+
+
+def _make_list(text, name):
+    line = next(x for x in text.splitlines() if x.startswith(f"{name} := "))
+    return line.split(" := ", 1)[1].split()
+
+
+def test_runs_are_listed_longest_first_after_their_inputs():
+    grid = load_grid()
+    profile = load_profile("standard")
+    order = _make_list(makefile(grid, profile), "GRID_RUN_STAMPS")
+    # Without measured times: seed-steps, the 10-seed headline groups first, references last.
+    assert order[:2] == ["build/stamps/standard/otr10.done", "build/stamps/standard/otr1.done"]
+    assert order[-1] == "build/stamps/standard/expert_authors.done"
+    # Measured times (timing.json) win once every run stage has one: offline seeds share one
+    # process (its wall time), online seeds run one after another (their sum).
+    costs = run_costs(grid, profile)
+    walls = {g.name: {str(s): 1.0 for s in budget(profile, g.budget).seed_list}
+             for g in grid.for_profile(profile).groups
+             if budget(profile, g.budget).datasets == 1 or g.kind != "offline"}
+    for g in grid.for_profile(profile).groups:
+        b = budget(profile, g.budget)
+        if g.kind == "offline" and b.datasets > 1:
+            walls[g.name] = {f"d{r}/{s}": 1.0 for r in range(b.datasets) for s in b.seed_list}
+    walls["bc"] = {s: 5000.0 for s in walls["bc"]}
+    walls["sac"] = {s: 1500.0 for s in walls["sac"]}  # 3 seeds: 4500 s in all
+    timed = run_costs(grid, profile, {"wall_s_per_seed": walls})
+    assert timed["run-bc"] == 5000.0 and timed["run-sac"] == 4500.0
+    assert timed.keys() == costs.keys()
+    order = _make_list(makefile(grid, profile, {"wall_s_per_seed": walls}), "GRID_RUN_STAMPS")
+    assert order[:2] == ["build/stamps/standard/bc.done", "build/stamps/standard/sac.done"]
+    # A stage without a measured time (here: one seed missing) falls back to seed-steps.
+    del walls["bc"]["0"]
+    assert run_costs(grid, profile, {"wall_s_per_seed": walls}) == costs
+    # The inputs are the files the runs read, every one made by a data or label stage.
+    text = makefile(grid, profile)
+    inputs = _make_list(text, "GRID_RUN_INPUTS")
+    assert "data/standard/square-mixed-v1/labels-otr10.npz" in inputs
+    assert "data/standard/square-low-v1-r2/unlabeled.npz" in inputs
+    made = {t for line in text.splitlines() if " | setup" in line
+            for t in line.replace(" &:", " :").split(" : ", 1)[0].split()}
+    assert all(f.startswith("data/standard/") and f in made for f in inputs)
+    assert not any(f.endswith(".done") or "wildcard" in f for f in inputs)
 
 
 def test_constant_and_ablation_labellers_have_stages():

@@ -39,11 +39,11 @@ def test_chunk_stages_train_their_seeds_into_subfolders():
     assert iql.command.endswith("--out results/standard/runs/otr10/seeds-5-9")
     assert iql.targets == ("build/stamps/standard/otr10/seeds-5-9.done",)
     assert iql.key == "run-otr10-seeds-5-9"
-    sac = run_stage(grid, profile, grid.group("sac"), chunk=[1, 3])
-    assert "--seeds 1,3 " in sac.command and "--workers 2 " in sac.command
-    assert sac.command.endswith("--out results/standard/runs/sac/seeds-1_3")
+    sac = run_stage(grid, profile, grid.group("sac"), chunk=[0, 2])
+    assert "--seeds 0,2 " in sac.command and "--workers 2 " in sac.command
+    assert sac.command.endswith("--out results/standard/runs/sac/seeds-0_2")
     with pytest.raises(GridError, match="not part of its seeds"):
-        run_stage(grid, profile, grid.group("sac"), chunk=[5])  # standard trains SAC on 0-4
+        run_stage(grid, profile, grid.group("sac"), chunk=[3])  # standard trains SAC on 0-2
     # the whole group's stage is make's rule, unchanged by chunking
     whole = run_stage(grid, profile, grid.group("otr10"))
     assert whole.command.endswith("--out results/standard/runs/otr10")
