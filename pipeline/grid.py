@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from infra.paths import ROOT
+from infra.paths import ROOT, results_dir
 from infra.seeds import parse_seed_list
 from pipeline.profiles import PROFILES_FILE, load_profile
 
@@ -611,15 +611,15 @@ def run_costs(grid: Grid, profile: dict, timing: dict | None = None) -> dict[str
     estimated: dict[str, float] = {}
     for g in grid.groups:
         b = budget(profile, g.budget)
-        n = b.datasets if g.kind == "offline" else 1
-        for r in range(n):
-            key = f"run-{g.name}" if n == 1 else f"run-{g.name}-d{r}"
-            estimated[key] = float(len(b.seed_list) * (b.steps or 0))
-            times = walls.get(g.name, {})
-            wanted = [str(seed) if n == 1 else f"d{r}/{seed}" for seed in b.seed_list]
+        group_stages = run_stages(grid, profile, g)
+        times = walls.get(g.name, {})
+        for r, s in enumerate(group_stages):
+            estimated[s.key] = float(len(b.seed_list) * (b.steps or 0))
+            prefix = "" if len(group_stages) == 1 else f"d{r}/"
+            wanted = [f"{prefix}{seed}" for seed in b.seed_list]
             if all(k in times for k in wanted):
                 values = [float(times[k]) for k in wanted]
-                measured[key] = max(values) if g.kind == "offline" else sum(values)
+                measured[s.key] = max(values) if g.kind == "offline" else sum(values)
     return measured if measured.keys() == estimated.keys() else estimated
 
 
@@ -674,7 +674,7 @@ def write_makefile(profile_name: str, out: Path, grid_path: Path = EXPERIMENTS_F
     for key in ("data_seed", "experts", "unlabeled", "eval_episodes"):
         if key not in profile:
             raise GridError(f"profile {profile_name!r} lacks {key!r}")
-    timing_file = ROOT / "results" / profile_name / "timing.json"
+    timing_file = results_dir(profile_name) / "timing.json"
     timing = None
     if timing_file.is_file():
         try:
