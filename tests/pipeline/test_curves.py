@@ -76,14 +76,14 @@ def test_the_budget_must_be_an_evaluation_step_inside_the_curve(tmp_path):
 
 def test_rows_follow_the_grid_and_skip_reference_groups(tmp_path):
     grid = load_grid()
-    otr = _group(tmp_path, "otr10_mixed", [(0.1, 0.9, 0.85, 0.8)] * 2)
+    otr = _group(tmp_path, "otr10_low", [(0.1, 0.9, 0.85, 0.8)] * 2)
     zero = _group(tmp_path, "zero", [(0.4, 0.4, 0.4, 0.4)] * 2, replicates=False)
-    summary = {"groups": {"zero": zero, "otr10_mixed": otr}}
+    summary = {"groups": {"zero": zero, "otr10_low": otr}}
     short = {"name": "short", "budgets": {"regime": {"seeds": "0", "steps": 1000}}}
-    stored = {"groups": {"otr10_mixed": {"final": {"mean": 0.9, "mean_ci_low": 0.88,
+    stored = {"groups": {"otr10_low": {"final": {"mean": 0.9, "mean_ci_low": 0.88,
                                                    "mean_ci_high": 0.92}}}}
     rows = curves.curve_rows(summary, short, stored, grid)
-    assert [r.group for r in rows] == ["otr10_mixed"]
+    assert [r.group for r in rows] == ["otr10_low"]
     assert rows[0].short_final == (0.9, 0.88, 0.92)
     cells = curves.table_cells(rows[0])
     assert len(cells) == len(curves.TABLE_HEADER) and cells[2] == "1,000 grad."
@@ -132,7 +132,8 @@ def test_differences_pair_otr_with_the_controls_on_its_dataset(tmp_path):
     const = _group(tmp_path, "constant_low", [(0.1, 0.6, 0.7, 0.75), (0.1, 0.5, 0.6, 0.65)])
     other = _group(tmp_path, "constant_mixed", [(0.1, 0.1, 0.1, 0.1)] * 2)
     summary = {"groups": {"otr10_low": otr, "constant_low": const, "constant_mixed": other}}
-    short = {"name": "short", "budgets": {"regime": {"seeds": "0", "steps": 1000}}}
+    short = {"name": "short", "budgets": {"regime": {"seeds": "0", "steps": 1000},
+                                          "regime_mixed": {"seeds": "0", "steps": 1000}}}
     rows = curves.curve_rows(summary, short, None, grid)
     diffs = curves.difference_rows(summary, rows, grid)
     assert [(d["a"], d["b"]) for d in diffs] == [("otr10_low", "constant_low")]

@@ -236,6 +236,12 @@ def test_runs_are_listed_longest_first_after_their_inputs():
             for t in line.replace(" &:", " :").split(" : ", 1)[0].split()}
     assert all(f.startswith("data/standard/") and f in made for f in inputs)
     assert not any(f.endswith(".done") or "wildcard" in f for f in inputs)
+    # The replay datasets (an online learner trains for each) come first, then the rest.
+    replays = ["data/standard/square-replay-v1/unlabeled.npz",
+               "data/standard/square-replay-v1-r1/unlabeled.npz",
+               "data/standard/square-replay-v1-r2/unlabeled.npz"]
+    assert set(inputs[:3]) == set(replays) and not any("replay" in f for f in inputs[3:]
+                                                    if "labels" not in f)
 
 
 def test_constant_and_ablation_labellers_have_stages():
