@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 from stable_baselines3 import DDPG, SAC
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -61,14 +62,21 @@ def build_model(method: str, hp: Hyperparameters, run: RunConfig, seed: int,
     Also limits torch to `run.torch_threads` threads (process-wide).
     """
     torch.set_num_threads(run.torch_threads)
-    return ALGORITHMS[method](
+    return silenced(ALGORITHMS[method](
         "MlpPolicy",
         env if env is not None else make_vec_env(run.task()),
         seed=seed,
         device="cpu",
         verbose=0,
         **hp.sb3_kwargs(run.steps),
-    )
+    ))
+
+
+def silenced(model: OffPolicyAlgorithm) -> OffPolicyAlgorithm:
+    """`model` with a logger that writes nothing: without one, every `learn` call makes an
+    empty SB3-<time> folder in the temporary directory."""
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 def _progress_line(record: dict, total: int) -> str:
@@ -119,6 +127,7 @@ def _train_locked(
     if status == "partial":
         where = paths.checkpoints
         model, state = checkpoint.load(where, ALGORITHMS[method])
+        silenced(model)
         if model.num_timesteps != state["step"]:
             raise RunError(f"checkpoint {where} is at step {state['step']} but its model at "
                            f"{model.num_timesteps}; {AFRESH}")

@@ -97,3 +97,20 @@ def test_runs_without_a_settings_file_are_checked_against_their_state(tmp_path, 
     train_run("sac", 0, tiny_run, tmp_path, hp, progress=quiet)
     paths.settings.unlink()
     assert check_runs("sac", [0], tiny_run, tmp_path, hp) == {0: "done"}
+
+
+def test_training_and_resuming_write_nothing_to_the_temporary_directory(
+        tmp_path, tiny_hp, tiny_run, monkeypatch):
+    import tempfile
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    out = tmp_path / "run"
+    with pytest.raises(Interrupted):
+        train_run("ddpg", 0, tiny_run, out, tiny_hp["ddpg"], progress=quiet,
+                  on_checkpoint=interrupt_at(40))
+    train_run("ddpg", 0, tiny_run, out, tiny_hp["ddpg"], progress=quiet)
+    # (torch may put its own compile cache there: torchinductor_<user>)
+    assert [p.name for p in scratch.iterdir() if p.name.startswith("SB3-")] == []
