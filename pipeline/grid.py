@@ -602,12 +602,13 @@ def write_if_changed(path: Path, text: str) -> None:
 
 def run_costs(grid: Grid, profile: dict, timing: dict | None = None) -> dict[str, float]:
     """Expected cost of each run stage (by stage key), for ordering them longest first.
-    With a measured time for every run stage (`timing`: a timing.json of this profile) it
-    is seconds: offline seeds train vectorised in one process (its wall time), online and
-    reference seeds one after another (their sum). Otherwise it is seed-steps (a reference
-    run costs 0)."""
+    With a measured time for every run stage at its budget's steps (`timing`: a timing.json
+    of this profile) it is seconds: offline seeds train vectorised in one process (its wall
+    time), online and reference seeds one after another (their sum). Otherwise it is
+    seed-steps (a reference run costs 0)."""
     grid = grid.for_profile(profile)
     walls = (timing or {}).get("wall_s_per_seed", {})
+    timed_steps = (timing or {}).get("steps", {})
     measured: dict[str, float] = {}
     estimated: dict[str, float] = {}
     for g in grid.groups:
@@ -618,7 +619,8 @@ def run_costs(grid: Grid, profile: dict, timing: dict | None = None) -> dict[str
             estimated[s.key] = float(len(b.seed_list) * (b.steps or 0))
             prefix = "" if len(group_stages) == 1 else f"d{r}/"
             wanted = [f"{prefix}{seed}" for seed in b.seed_list]
-            if all(k in times for k in wanted):
+            same_steps = b.steps is None or timed_steps.get(g.name) == b.steps
+            if same_steps and all(k in times for k in wanted):
                 values = [float(times[k]) for k in wanted]
                 measured[s.key] = max(values) if g.kind == "offline" else sum(values)
     return measured if measured.keys() == estimated.keys() else estimated

@@ -184,27 +184,30 @@ def claims_table(claims: Sequence[dict]) -> str:
 
 
 def profiles_table(path: Path = PROFILES_FILE) -> str:
+    """Every budget of profiles.toml (a row each, in first-seen order) by profile (a column
+    each): seeds x steps (x dataset replicates) / evaluation cadence; -- where a profile
+    lacks it."""
     with path.open("rb") as handle:
         profiles = tomllib.load(handle)
-    rows = []
 
-    def budget(p: dict, name: str) -> str:
-        """seeds x steps (x dataset replicates), every eval_every; -- where p lacks it."""
-        b = p["budgets"].get(name)
+    def cell(b: dict | None) -> str:
         if b is None:
             return "--"
+        if "steps" not in b:
+            return f"{b['seeds']}"
         text = f"{b['seeds']} $\\times$ {fmt_int(b['steps'])}"
         if b.get("datasets", 1) > 1:
             text += f" $\\times$ {b['datasets']} data"
         return text + f" / {fmt_int(b['eval_every'])}"
 
-    for name, p in profiles.items():
-        rows.append([name, str(p["unlabeled"]), budget(p, "headline"), budget(p, "control"),
-                     budget(p, "regime"), budget(p, "online"), str(p["eval_episodes"]),
-                     f"$\\approx${fmt_int(p['expected_minutes'])}"])
-    header = ["profile", "unlabeled", "OTR+IQL (headline)", "controls", "regimes",
-              "SAC, DDPG (env.\\ steps)", "episodes", "minutes"]
-    return tabular(header, rows, "lllllllr")
+    names = list(dict.fromkeys(n for p in profiles.values() for n in p["budgets"]))
+    rows = [[f"\\texttt{{{latex_escape(n)}}}", *(cell(p["budgets"].get(n))
+                                                for p in profiles.values())] for n in names]
+    rows.append(["unlabeled episodes", *(str(p["unlabeled"]) for p in profiles.values())])
+    rows.append(["evaluation episodes", *(str(p["eval_episodes"]) for p in profiles.values())])
+    rows.append(["expected minutes", *(f"$\\approx${fmt_int(p['expected_minutes'])}"
+                                       for p in profiles.values())])
+    return tabular(["budget", *profiles], rows, "l" * (len(profiles) + 1))
 
 
 def _value_text(v: object) -> str:

@@ -29,7 +29,7 @@ def build_summary(profile: str, grid: Grid | None = None,
     budgets = load_profile(profile)
     grid = (grid or load_grid()).for_profile(budgets)
     res = results or results_dir(profile)
-    groups, missing, timing = {}, [], {}
+    groups, missing, timing, timed_steps = {}, [], {}, {}
     for g in grid.groups:
         directory = res / g.run_dir
         if not directory.is_dir() or not any(directory.rglob("*.jsonl")):
@@ -41,6 +41,7 @@ def build_summary(profile: str, grid: Grid | None = None,
                           "task": g.task, **group_summary(loaded)}
         timing[g.name] = {(f"d{rep}/{seed}" if loaded.replicates else str(seed)): wall
                           for (rep, seed), wall in sorted(loaded.wall_s.items())}
+        timed_steps[g.name] = groups[g.name]["final_step"]
     labelling = {}
     for (dataset, labeller), n in grid.replicates(budgets).items():
         for r in range(n):
@@ -63,7 +64,7 @@ def build_summary(profile: str, grid: Grid | None = None,
                 datasets[name], lengths[name] = parts, sizes
     summary = {"profile": profile, "groups": groups, "missing": missing,
                "labelling": labelling, "datasets": datasets, "dataset_lengths": lengths}
-    return summary, {"profile": profile, "wall_s_per_seed": timing}
+    return summary, {"profile": profile, "wall_s_per_seed": timing, "steps": timed_steps}
 
 
 @entry_point

@@ -174,6 +174,7 @@ def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(t
     assert set(summary["groups"]) == {"otr10", "cql_tiny"}
     assert summary["groups"]["cql_tiny"]["label"] == "CQL-test on tiny"
     assert "cql_tiny" in timing["wall_s_per_seed"]
+    assert timing["steps"]["cql_tiny"] == summary["groups"]["cql_tiny"]["final_step"]
     with TOLERANCES.open("rb") as handle:
         tolerances = tomllib.load(handle)
     assert compare(summary, copy.deepcopy(summary), tolerances) == []
@@ -219,14 +220,19 @@ def test_runs_are_listed_longest_first_after_their_inputs():
             walls[g.name] = {f"d{r}/{s}": 1.0 for r in range(b.datasets) for s in b.seed_list}
     walls["bc"] = {s: 5000.0 for s in walls["bc"]}
     walls["sac"] = {s: 1500.0 for s in walls["sac"]}  # 3 seeds: 4500 s in all
-    timed = run_costs(grid, profile, {"wall_s_per_seed": walls})
+    steps = {g.name: budget(profile, g.budget).steps for g in grid.for_profile(profile).groups}
+    timing = {"wall_s_per_seed": walls, "steps": steps}
+    timed = run_costs(grid, profile, timing)
     assert timed["run-bc"] == 5000.0 and timed["run-sac"] == 4500.0
     assert timed.keys() == costs.keys()
-    order = _make_list(makefile(grid, profile, {"wall_s_per_seed": walls}), "GRID_RUN_STAMPS")
+    order = _make_list(makefile(grid, profile, timing), "GRID_RUN_STAMPS")
     assert order[:2] == ["build/stamps/standard/bc.done", "build/stamps/standard/sac.done"]
+    # Times measured at another budget's steps, or without their steps, are not used.
+    assert run_costs(grid, profile, {**timing, "steps": {**steps, "bc": 20000}}) == costs
+    assert run_costs(grid, profile, {"wall_s_per_seed": walls}) == costs
     # A stage without a measured time (here: one seed missing) falls back to seed-steps.
     del walls["bc"]["0"]
-    assert run_costs(grid, profile, {"wall_s_per_seed": walls}) == costs
+    assert run_costs(grid, profile, timing) == costs
     # The inputs are the files the runs read, every one made by a data or label stage.
     text = makefile(grid, profile)
     inputs = _make_list(text, "GRID_RUN_INPUTS")
