@@ -614,13 +614,13 @@ def run_costs(grid: Grid, profile: dict, timing: dict | None = None) -> dict[str
     for g in grid.groups:
         b = budget(profile, g.budget)
         group_stages = run_stages(grid, profile, g)
-        times = walls.get(g.name, {})
+        # times measured at another budget's steps say nothing about this one
+        times = walls.get(g.name, {}) if b.steps in (None, timed_steps.get(g.name)) else {}
         for r, s in enumerate(group_stages):
             estimated[s.key] = float(len(b.seed_list) * (b.steps or 0))
             prefix = "" if len(group_stages) == 1 else f"d{r}/"
             wanted = [f"{prefix}{seed}" for seed in b.seed_list]
-            same_steps = b.steps is None or timed_steps.get(g.name) == b.steps
-            if same_steps and all(k in times for k in wanted):
+            if all(k in times for k in wanted):
                 values = [float(times[k]) for k in wanted]
                 measured[s.key] = max(values) if g.kind == "offline" else sum(values)
     return measured if measured.keys() == estimated.keys() else estimated

@@ -194,7 +194,7 @@ def profiles_table(path: Path = PROFILES_FILE) -> str:
         if b is None:
             return "--"
         if "steps" not in b:
-            return f"{b['seeds']}"
+            return str(b["seeds"])
         text = f"{b['seeds']} $\\times$ {fmt_int(b['steps'])}"
         if b.get("datasets", 1) > 1:
             text += f" $\\times$ {b['datasets']} data"
