@@ -23,21 +23,25 @@ R := results/$(P)
 # only the standard library.
 prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1) $(2))
 
-.PHONY: help setup setup-ray setup-gpu test test-launch unit lint data bench bench-scale \
-	task-modes clean reproduce reproduce-inputs reproduce-outputs check store recordings tex paper paper-build
+.PHONY: help setup setup-ray setup-gpu test test-full test-stored test-launch unit unit-fast lint data bench bench-scale \
+	task-modes clean reproduce reproduce-inputs reproduce-outputs check status store recordings tex paper paper-build
 
 help:
 	@echo "make setup   - create .venv from environment.lock and check the Vulkan renderer"
 	@echo "make setup-ray / setup-gpu - add the Ray extra / the CUDA build of JAX (own locks)"
-	@echo "make test    - setup, then run the test suite"
+	@echo "make test    - the checks for every change (about 10 min on 2 cores): fast unit tests,"
+	@echo "               the tiny profile end to end, the launcher on a few stages, stored results"
+	@echo "make test-full - every unit test, the smoke profile end to end with its report, the"
+	@echo "               launcher on all of smoke, stored results (before changing stored results)"
 	@echo "make data    - write expert demos and unlabeled trajectories to $(DATA_DIR)"
 	@echo "make bench   - run the speed benchmarks in benchmarks/"
 	@echo "make bench-scale - paper-profile slice on this device -> benchmarks/rates.json"
-	@echo "make test-launch - the smoke profile through the Ray launcher vs make's summary"
+	@echo "make test-launch [LAUNCH_PROFILE=tiny LAUNCH_GROUPS=otr10,sac,zero] - the launcher vs make"
 	@echo "make task-modes - trivial-policy table of every task mode -> results/task_modes/"
 	@echo "make lint    - ruff"
 	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
+	@echo "make status [PROFILE=...] - run stages done, partial and to run; the time left"
 	@echo "make store [PROFILE=...]  - accept results/PROFILE as the stored reference (standard: also the README's claims block)"
 	@echo "make recordings [PROFILE=...] - rerun .rrd files of the expert and of OTR+IQL"
 	@echo "make paper [PROFILE=...] - the LaTeX report from results/PROFILE -> results/PROFILE/paper/report.pdf"
@@ -70,22 +74,41 @@ setup-gpu: setup $(VENV)/.installed-gpu
 		assert jax.default_backend() == 'gpu', 'no CUDA device visible to JAX'"
 
 unit: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest $(UNIT_ARGS)
 
-# Unit tests, then the smoke profile end to end and its check; then, for standard, its
-# deterministic stages (datasets, OTR labels) regenerated for real and checked against the
-# stored summary, and a consistency check: the committed runs re-aggregated must give the
-# stored summary. TeX is checked (and installed where possible) first; the report is built
-# for smoke and, from the committed results, for standard, whose generated inputs must
-# equal the committed ones; the committed extended runs must give the stored extended
-# summary and curves table. test-launch installs the Ray extra and runs the smoke profile
-# through the launcher (below).
-test: tex unit
-	$(MAKE) reproduce PROFILE=smoke
-	$(MAKE) paper PROFILE=smoke
+# make test: the checks for every change, about 10 minutes on a clean clone of a 2-core
+# machine (README "Tests"). Unit tests without the slow ones, two at a time; the tiny
+# profile end to end (every kind of stage once, checked against results/stored/tiny/); the
+# Ray launcher on a few of its stages against make's results; and the committed results
+# (test-stored). make test-full: every unit test, every group of the grid (the smoke
+# profile) end to end with its report, the whole smoke profile through the launcher, and
+# test-stored; run it before changing stored results, the grid or the pipeline's stages.
+UNIT_ARGS = -q -n 2 -p no:cacheprovider
+test: tex unit-fast
+	$(MAKE) -j2 reproduce PROFILE=tiny
 	$(MAKE) test-launch
+	$(MAKE) test-stored RECHECK="--datasets square-mixed-v1 --labellers otr10,otr1"
+
+test-full: tex unit
+	$(MAKE) -j2 reproduce PROFILE=smoke
+	$(MAKE) paper PROFILE=smoke
+	$(MAKE) test-launch LAUNCH_PROFILE=smoke LAUNCH_GROUPS=
+	$(MAKE) test-stored
+
+unit-fast: setup
+	$(PY) -m pytest $(UNIT_ARGS) -m "not slow"
+
+# The committed results: for standard, its deterministic stages (datasets, OTR labels;
+# make test: the headline dataset and its two OTR labels, since the tiny profile checks
+# every dataset and labeller kind at small sizes) regenerated for real and checked against
+# the stored summary; a consistency check (the
+# committed runs re-aggregated must give the stored summary, and the stored verdicts must
+# follow from it); the report built from them, whose generated inputs must equal the
+# committed ones. The committed extended runs must give the stored extended summary and
+# curves table.
+test-stored: tex
 	@if [ -f results/stored/standard/summary.json ]; then \
-		$(PY) -m pipeline.recheck --profile standard && \
+		$(PY) -m pipeline.recheck --profile standard $(RECHECK) && \
 		$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json && \
 		$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json && \
 		$(PY) -m pipeline.paper_inputs --profile standard --check && \
@@ -98,27 +121,35 @@ test: tex unit
 		$(PY) -m pipeline.curves --profile extended --check; \
 	else echo "no stored extended results: skipping their checks"; fi
 
-# The Ray launcher on the smoke profile, in a copy of this working tree (build/launch-test/)
-# that starts from make's smoke datasets and labels (their tasks find them fresh) and splits
-# every group into one-seed chunks. Its summary must equal make's: identical, except that an
-# IQL seed trained alone is vmapped differently from one trained beside another, which moved
-# per-seed returns by up to 0.033 on smoke (measured; hence --atol 0.05 there).
+# The Ray launcher on LAUNCH_PROFILE (default tiny; LAUNCH_GROUPS: the groups it runs, with
+# the stages that make their inputs; empty: every group), in a copy of this working tree
+# (build/launch-test/) that starts from make's datasets and labels (their tasks find them
+# fresh) and splits every group into one-seed chunks. Its summary must equal make's:
+# identical, except that an IQL seed trained alone is vmapped differently from one trained
+# beside another, which moved per-seed returns by up to 0.033 on smoke (measured; hence
+# --atol 0.05 there).
 LAUNCH_TEST := build/launch-test
+LAUNCH_PROFILE ?= tiny
+LAUNCH_GROUPS ?= otr10,sac,zero
+LAUNCH_ONLY = $(if $(LAUNCH_GROUPS),--groups $(LAUNCH_GROUPS))
 test-launch: setup-ray
-	$(PY) -m pytest -q tests/pipeline/test_launch_ray.py
-	$(MAKE) results/smoke/summary.json PROFILE=smoke
+	$(PY) -m pytest -q -p no:cacheprovider tests/pipeline/test_launch_ray.py
+	$(MAKE) results/$(LAUNCH_PROFILE)/summary.json PROFILE=$(LAUNCH_PROFILE)
 	rm -rf $(LAUNCH_TEST) && mkdir -p $(LAUNCH_TEST)/build/grid $(LAUNCH_TEST)/data \
-		$(LAUNCH_TEST)/results/smoke
+		$(LAUNCH_TEST)/results/$(LAUNCH_PROFILE)
 	git ls-files -z -co --exclude-standard | grep -zv '^\.venv$$' | tar --null -T - -cf - \
 		| tar -xf - -C $(LAUNCH_TEST)
 	ln -s $(abspath $(VENV)) $(LAUNCH_TEST)/.venv
-	cp -a data/smoke $(LAUNCH_TEST)/data/
-	cp -a build/grid/smoke build/grid/smoke.mk $(LAUNCH_TEST)/build/grid/
-	cp -a results/smoke/datasets results/smoke/labels $(LAUNCH_TEST)/results/smoke/
-	cd $(LAUNCH_TEST) && $(PY) -m pipeline.launch --profile smoke --seeds-per-task 1
-	cd $(LAUNCH_TEST) && $(PY) -m pipeline.summary --profile smoke > /dev/null
-	$(PY) -m pipeline.check --profile smoke --summary $(LAUNCH_TEST)/results/smoke/summary.json \
-		--against results/smoke/summary.json --atol 0.05
+	cp -a data/$(LAUNCH_PROFILE) $(LAUNCH_TEST)/data/
+	cp -a build/grid/$(LAUNCH_PROFILE) build/grid/$(LAUNCH_PROFILE).mk $(LAUNCH_TEST)/build/grid/
+	cp -a results/$(LAUNCH_PROFILE)/datasets results/$(LAUNCH_PROFILE)/labels \
+		$(LAUNCH_TEST)/results/$(LAUNCH_PROFILE)/
+	cd $(LAUNCH_TEST) && $(PY) -m pipeline.launch --profile $(LAUNCH_PROFILE) \
+		--seeds-per-task 1 $(LAUNCH_ONLY)
+	cd $(LAUNCH_TEST) && $(PY) -m pipeline.summary --profile $(LAUNCH_PROFILE) > /dev/null
+	$(PY) -m pipeline.check --profile $(LAUNCH_PROFILE) \
+		--summary $(LAUNCH_TEST)/results/$(LAUNCH_PROFILE)/summary.json \
+		--against results/$(LAUNCH_PROFILE)/summary.json --atol 0.05 $(LAUNCH_ONLY)
 
 lint: setup
 	$(VENV)/bin/ruff check .
@@ -152,7 +183,7 @@ GRID_MK := build/grid/$(P).mk
 $(GRID_MK): experiments.toml profiles.toml pipeline/grid.py pipeline/profiles.py \
 	$(wildcard $(R)/timing.json)
 	$(PYTHON_BASE) -m pipeline.grid makefile --profile $(P) --out $@
-ifeq ($(filter help setup setup-ray setup-gpu unit lint clean tex,$(MAKECMDGOALS)),)
+ifeq ($(filter help setup setup-ray setup-gpu unit unit-fast lint clean tex,$(MAKECMDGOALS)),)
 ifneq ($(MAKECMDGOALS),)
 include $(GRID_MK)
 # The seed-chunk stages of the Ray launcher (pipeline/launch.py), which names this file.
@@ -220,6 +251,11 @@ $(R)/notebooks/%.ipynb: notebooks/%.py $(R)/summary.json pipeline/report.py
 
 check: setup
 	$(PY) -m pipeline.check --profile $(P)
+
+# Which run stages of a profile are done, partial or to run (from the records on disk, so a
+# fresh clone of committed runs counts them), and the time left at the measured rates.
+status: setup
+	$(PY) -m pipeline.status --profile $(P)
 
 store: setup
 	mkdir -p results/stored/$(P) && cp $(R)/summary.json results/stored/$(P)/summary.json

@@ -23,6 +23,7 @@ from infra.atomic import check_writable
 from infra.cli import (
     InputError,
     OneLineParser,
+    UsageError,
     add_dataclass_options,
     bounded_int,
     dataclass_from_args,
@@ -63,6 +64,9 @@ def build_parser() -> OneLineParser:
                          help=f"seeds run at once, one process each (default: the usable "
                               f"cores, here {min(usable_cores(), 64)})")
         one.add_argument("--out", type=Path, required=True, help="output directory")
+        one.add_argument("--stop-at", type=bounded_int(1, 10**9, "--stop-at"), default=None,
+                         help="stop after the evaluation at this env step (an evaluation "
+                              "step before --steps); the runs stay partial and resume there")
         add_dataclass_options(one.add_argument_group(f"{method.upper()} hyper-parameters"),
                               HYPERPARAMETERS[method])
 
@@ -105,6 +109,9 @@ def _train(args: argparse.Namespace) -> int:
     _check_out_dir(args.out)
     run = _run_config(args)
     hp = dataclass_from_args(HYPERPARAMETERS[args.method], args)
+    if args.stop_at is not None and args.stop_at not in run.eval_steps():
+        raise UsageError(f"--stop-at {args.stop_at} is not an evaluation step of --steps "
+                         f"{run.steps} --eval-every {run.eval_every}")
     status = check_runs(args.method, args.seeds, run, args.out, hp)
     from baselines.sb3_runs import WorkerFailed, train_seeds
 
@@ -116,12 +123,17 @@ def _train(args: argparse.Namespace) -> int:
         flush=True,
     )
     try:
-        results = train_seeds(args.method, args.seeds, run, args.out, args.workers, hp)
+        results = train_seeds(args.method, args.seeds, run, args.out, args.workers, hp,
+                              stop_at=args.stop_at)
     except KeyboardInterrupt:
         print(f"error: interrupted; rerun the same command to resume {args.out}", file=sys.stderr)
         return 130
     failed = {s: r for s, r in results.items() if isinstance(r, Exception)}
-    done = [r for r in results.values() if not isinstance(r, Exception)]
+    stopped = [r for r in results.values() if isinstance(r, dict) and "stopped_at" in r]
+    done = [r for r in results.values() if not isinstance(r, Exception) and r not in stopped]
+    if stopped:
+        print(f"{args.method}: {len(stopped)} seeds stopped at step {args.stop_at} of "
+              f"{run.steps} (resumable: run again without --stop-at, or with a later one)")
     if done:
         finals = np.array([r["final_normalized_mean"] for r in done])
         hours = sum(r["wall_s"] for r in done) / 3600

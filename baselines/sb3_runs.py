@@ -31,7 +31,14 @@ from baselines import checkpoint
 from baselines.config import Hyperparameters, RunConfig, default_hyperparameters
 from baselines.config import sb3_machine_info as machine_info
 from baselines.evaluation import evaluate, sb3_policy
-from baselines.run_state import RunPaths, method_lock, read_summary, run_settings, run_status
+from baselines.run_state import (
+    RunPaths,
+    method_lock,
+    read_state,
+    read_summary,
+    run_settings,
+    run_status,
+)
 from baselines.training_env import make_vec_env
 from env.evaluation import eval_record
 from infra.atomic import save_json
@@ -96,24 +103,30 @@ def train_run(
     hp: Hyperparameters | None = None,
     progress: Progress = report,
     on_checkpoint: Callable[[int], None] | None = None,
+    stop_at: int | None = None,
 ) -> dict[str, Any]:
     """Train one seed to `run.steps` env steps (resuming if it can) and return its summary.
 
-    `on_checkpoint(step)` is called after each committed checkpoint (tests use it to
-    interrupt a run).
+    With `stop_at` (an evaluation step) training stops after that evaluation's checkpoint
+    and the run stays partial, to be resumed later; the return value is then
+    `{"method", "seed", "stopped_at"}`. `on_checkpoint(step)` is called after each
+    committed checkpoint (tests use it to interrupt a run).
     """
+    if stop_at is not None and stop_at not in run.eval_steps():
+        raise ValueError(f"stop_at {stop_at} is not an evaluation step")
     hp = hp or default_hyperparameters(method)
     paths = RunPaths.of(out, method, seed)
     settings = run_settings(method, seed, hp, run)
     run_status(paths, settings)  # refuse other settings before creating anything
     with writer_lock(paths.lock):
         return _train_locked(method, seed, run, out, hp, paths, settings, progress,
-                             on_checkpoint)
+                             on_checkpoint, run.steps if stop_at is None else stop_at)
 
 
 def _train_locked(
     method: str, seed: int, run: RunConfig, out: Path, hp: Hyperparameters, paths: RunPaths,
     settings: dict[str, Any], progress: Progress, on_checkpoint: Callable[[int], None] | None,
+    stop_at: int,
 ) -> dict[str, Any]:  # fmt: skip
     status = run_status(paths, settings)  # again, now that no one else can change it
     if status == "done":
@@ -121,6 +134,11 @@ def _train_locked(
         checkpoint.drop_training_state(paths.checkpoints)
         return read_summary(paths.summary)
 
+    state = read_state(paths.checkpoints) if status == "partial" else None
+    if state is not None and stop_at < run.steps and state["step"] >= stop_at:
+        progress(f"{method} seed {seed}: at step {state['step']}, nothing to train before "
+                 f"{stop_at}")
+        return {"method": method, "seed": seed, "stopped_at": int(state["step"])}
     torch.set_num_threads(run.torch_threads)
     task = run.task()
     session = Run(paths.files(), settings)
@@ -165,11 +183,17 @@ def _train_locked(
     for step in run.eval_steps():
         if step <= model.num_timesteps:
             continue
+        if step > stop_at:
+            break
         with clock.phase("train_s"):
             model.learn(step - model.num_timesteps, reset_num_timesteps=False)
         if model.num_timesteps != step:
             raise RuntimeError(f"SB3 stopped at step {model.num_timesteps}, expected {step}")
         evaluate_and_commit(step)
+    if model.num_timesteps < run.steps:
+        progress(f"{method} seed {seed}: stopped at step {model.num_timesteps} of {run.steps} "
+                 f"(resumable)")
+        return {"method": method, "seed": seed, "stopped_at": int(model.num_timesteps)}
     return _finish(paths, settings, run, clock, out)
 
 
@@ -231,12 +255,13 @@ def tie_to_parent(parent_pid: int, poll_s: float = 1.0) -> None:
 
 def _train_process(
     method: str, seed: int, run: RunConfig, out: Path, hp: Hyperparameters | None,
-    progress: Progress, parent_pid: int,
+    progress: Progress, parent_pid: int, stop_at: int | None = None,
 ) -> None:  # fmt: skip
-    """Body of one seed's process: exit status 0 done, 1 failed, 130 interrupted."""
+    """Body of one seed's process: exit status 0 done (or stopped at `stop_at`), 1 failed,
+    130 interrupted."""
     tie_to_parent(parent_pid)
     try:
-        train_run(method, seed, run, out, hp, progress)
+        train_run(method, seed, run, out, hp, progress, stop_at=stop_at)
     except KeyboardInterrupt:
         raise SystemExit(130) from None
     except (RunError, OSError) as error:
@@ -260,10 +285,13 @@ def train_seeds(
     workers: int = 2,
     hp: Hyperparameters | None = None,
     progress: Progress = report,
+    stop_at: int | None = None,
 ) -> dict[int, dict[str, Any] | Exception]:
-    """Train every seed, each in its own process, `workers` at a time (in-process if 1).
+    """Train every seed, each in its own process, `workers` at a time (in-process if 1),
+    to `run.steps` or, with `stop_at`, to that evaluation step (see `train_run`).
 
-    Returns each seed's summary, or the exception that ended it (WorkerFailed for a process
+    Returns each seed's summary (`{"stopped_at": step, ...}` for a run left partial), or the
+    exception that ended it (WorkerFailed for a process
     that printed its own error). Holds OUT/<method>/.lock throughout: a second command on the
     same output is refused (RunInUse). Interrupting the parent (SIGINT or SIGTERM) stops
     every running seed, and so does killing it (the workers are tied to its lifetime); each
@@ -271,18 +299,19 @@ def train_seeds(
     picklable when `workers > 1`.
     """
     with writer_lock(method_lock(out, method)):
-        return _train_seeds_locked(method, seeds, run, out, workers, hp, progress)
+        return _train_seeds_locked(method, seeds, run, out, workers, hp, progress, stop_at)
 
 
 def _train_seeds_locked(
     method: str, seeds: Sequence[int], run: RunConfig, out: Path, workers: int,
-    hp: Hyperparameters | None, progress: Progress,
+    hp: Hyperparameters | None, progress: Progress, stop_at: int | None = None,
 ) -> dict[int, dict[str, Any] | Exception]:  # fmt: skip
     results: dict[int, dict[str, Any] | Exception] = {}
     if workers <= 1 or len(seeds) <= 1:
         for seed in seeds:
             try:
-                results[seed] = train_run(method, seed, run, out, hp, progress)
+                results[seed] = train_run(method, seed, run, out, hp, progress,
+                                          stop_at=stop_at)
             except Exception as error:
                 results[seed] = error
         return results
@@ -296,7 +325,7 @@ def _train_seeds_locked(
                 seed = pending.pop(0)
                 process = context.Process(
                     target=_train_process,
-                    args=(method, seed, run, out, hp, progress, os.getpid()),
+                    args=(method, seed, run, out, hp, progress, os.getpid(), stop_at),
                     name=f"{method}-seed{seed}",
                 )  # fmt: skip
                 process.start()
@@ -304,8 +333,11 @@ def _train_seeds_locked(
             for sentinel in wait(list(running)):
                 seed, process = running.pop(sentinel)
                 process.join()
-                if process.exitcode == 0:
-                    results[seed] = read_summary(RunPaths.of(out, method, seed).summary)
+                summary = RunPaths.of(out, method, seed).summary
+                if process.exitcode == 0 and stop_at is not None and not summary.exists():
+                    results[seed] = {"method": method, "seed": seed, "stopped_at": stop_at}
+                elif process.exitcode == 0:
+                    results[seed] = read_summary(summary)
                 elif process.exitcode == 1:
                     results[seed] = WorkerFailed(f"process exited with status {process.exitcode}")
                 else:

@@ -22,7 +22,7 @@ from infra.cli import (
     seed_int,
 )
 from infra.seeds import parse_seed_list
-from iql.config import IQLConfig, RunSettings
+from iql.config import MAX_STEPS, IQLConfig, RunSettings
 from iql.registry import LEARNERS, data_variant, learner_spec, variants
 
 
@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
             add_dataclass_options(group, spec.config, exclude=tuple(seen))
         seen |= fields
     t.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    t.add_argument("--stop-at", type=bounded_int(1, MAX_STEPS, "--stop-at"), default=None,
+                   help="stop after the evaluation at this step (an evaluation step before "
+                        "--steps); the run stays partial and resumes from there")
     r = sub.add_parser("record", help="rerun recordings of a run's kept policies "
                                       "(first, middle and last evaluation by default)")
     r.add_argument("--run", required=True, help="a run folder written by `train`")
@@ -89,6 +92,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     seeds = parse_seeds(args.seeds)
     hp, run = configs_from_args(args)
+    if args.stop_at is not None and args.stop_at not in run.eval_steps():
+        raise UsageError(f"--stop-at {args.stop_at} is not an evaluation step of --steps "
+                         f"{run.steps} --eval-every {run.eval_every}")
     scale = getattr(hp, "reward_scale", IQLConfig().reward_scale)  # unused by bc
     try:
         data = data_mod.load_dataset(args.dataset, data_variant(args.variant), scale)
@@ -105,8 +111,10 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(f"run in {args.out} is already complete", file=sys.stderr)
     summary = train_mod.train(args.variant, hp, run, data, seeds, args.out, backend, task=task,
                               dataset_path=args.dataset, progress=not args.no_progress,
-                              settings=settings)
-    print(f"final mean normalised return over {len(seeds)} seeds at step "
+                              settings=settings, stop_at=args.stop_at)
+    where = ("final" if summary["final_step"] >= run.steps
+             else f"stopped at {summary['final_step']} of {run.steps} steps (resumable);")
+    print(f"{where} mean normalised return over {len(seeds)} seeds at step "
           f"{summary['final_step']}: {summary['mean_final_normalized_return']:.4f}")
     return 0
 

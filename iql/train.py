@@ -214,6 +214,7 @@ def train(
     progress: bool = True,
     settings: dict | None = None,
     overlap_eval: bool | None = None,
+    stop_at: int | None = None,
 ) -> dict:
     """Train the learner of `variant` (iql.registry) for every seed in one vmapped program,
     evaluating at `run.eval_steps()` on `task`; see `train_learner`. `settings`, when the
@@ -223,7 +224,7 @@ def train(
         settings = run_settings(variant, hp, run, seeds, data, dataset_path, task)
     return train_learner(fit, run, data, seeds, out, backend, settings, task=task,
                          method=method_name(variant), variant=variant, progress=progress,
-                         overlap_eval=overlap_eval)
+                         overlap_eval=overlap_eval, stop_at=stop_at)
 
 
 def train_learner(
@@ -240,9 +241,12 @@ def train_learner(
     variant: str | None = None,
     progress: bool = True,
     overlap_eval: bool | None = None,
+    stop_at: int | None = None,
 ) -> dict:
     """Train `fit` for every seed, evaluating at `run.eval_steps()` (beside training when
-    `overlap_eval`, by default on an accelerator: `overlap_default`).
+    `overlap_eval`, by default on an accelerator: `overlap_default`). With `stop_at` (an
+    evaluation step) training stops after that evaluation's checkpoint: the run stays
+    partial, and a later call resumes it from there (a run already past it is left as it is).
 
     Writes OUT/settings.json, OUT/results.jsonl (one record per seed and evaluation step),
     OUT/checkpoint.npz (after every evaluation), OUT/provenance.json, OUT/paths/step_<k>.npz
@@ -254,17 +258,21 @@ def train_learner(
     """
     seeds = [int(s) for s in seeds]
     out = Path(out)
+    if stop_at is not None and stop_at not in run.eval_steps():
+        raise ValueError(f"stop_at {stop_at} is not an evaluation step")
     run_status(out, settings)  # refuse a foreign folder before creating anything
     out.mkdir(parents=True, exist_ok=True)
     files = RunFiles.in_folder(out, RECORDS_FILE)
     with writer_lock(files.lock):
         status = run_status(out, settings)  # again, now that no one else can change it
         session = Run(files, settings)
-        if status == "done":
-            return summarize(session.records.read(), seeds)
+        if status == "done" or (status == "partial" and stop_at is not None
+                                and _checkpoint_meta(out / CHECKPOINT_FILE)["step"] >= stop_at):
+            return summarize(session.records.read(), seeds)  # nothing to train: untouched
         return _train_locked(fit, run, data, seeds, session, backend, status, task,
                              method or fit.name, variant or fit.name, progress,
-                             overlap_default() if overlap_eval is None else overlap_eval)
+                             overlap_default() if overlap_eval is None else overlap_eval,
+                             run.steps if stop_at is None else stop_at)
 
 
 def overlap_default() -> bool:
@@ -276,7 +284,8 @@ def overlap_default() -> bool:
 
 def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seeds: list[int],
                   session: Run, backend: EvalBackend, status: Status, task: TaskConfig | None,
-                  method: str, variant: str, progress: bool, overlap: bool) -> dict:
+                  method: str, variant: str, progress: bool, overlap: bool,
+                  stop_at: int) -> dict:
     out = session.files.root
     ckpt_path = out / CHECKPOINT_FILE
     states = fit.init(seeds, data.obs_dim, data.act_dim)
@@ -356,6 +365,8 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
         for target in run.eval_steps():
             if target <= step:
                 continue
+            if target > stop_at:
+                break
             metrics = None
             while step < target:
                 n = min(run.updates_per_call, target - step)

@@ -262,6 +262,17 @@ def compare_same_runs(ours: dict, other: dict, tolerances: dict, atol: float) ->
     return c.failures
 
 
+def only_groups(summary: dict, names: Sequence[str], where: object) -> dict:
+    """`summary` with only the groups `names` (each must be there) and no `missing` list."""
+    groups = summary.get("groups", {})
+    absent = [n for n in names if n not in groups]
+    if absent or not names:
+        raise InputError(f"{where}: no group {', '.join(absent)}" if absent
+                         else "--groups names no group")
+    kept = {k: v for k, v in summary.items() if k != "missing"}
+    return {**kept, "groups": {n: groups[n] for n in names}}
+
+
 def max_offline_difference(ours: dict, other: dict) -> tuple[float, str]:
     """The largest |difference| of a per-seed mean normalised return of an offline group, and
     where it is."""
@@ -302,13 +313,21 @@ def main(argv: Sequence[str] | None) -> int:
     parser.add_argument("--against", help="another summary of the same runs (e.g. make's, "
                                           "beside the launcher's): identical, offline groups "
                                           "within --atol and the training tolerance")
+    parser.add_argument("--groups", help="with --against: compare only these groups "
+                                         "(comma-separated), the datasets and the labels")
     parser.add_argument("--atol", type=float, default=0.0,
                         help="with --against: allowed |difference| of an offline group's "
                              "per-seed returns (default 0)")
     args = parser.parse_args(argv)
     ours_path = args.summary or results_dir(args.profile) / "summary.json"
     stored_path = args.against or stored_dir(args.profile) / "summary.json"
+    if args.groups is not None and not args.against:
+        raise UsageError("--groups goes with --against")
     ours, stored = read_json(ours_path), read_json(stored_path)
+    if args.groups is not None:
+        names = [g for g in args.groups.split(",") if g]
+        ours, stored = (only_groups(ours, names, ours_path),
+                        only_groups(stored, names, stored_path))
     if args.against:
         if not (args.atol >= 0 and math.isfinite(args.atol)):
             raise UsageError("--atol must be a finite number >= 0")

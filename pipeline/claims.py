@@ -20,7 +20,7 @@ from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import ROOT, results_dir
 from pipeline.aggregate import final_units, group_score
-from pipeline.stats import difference_ci, t_interval
+from pipeline.stats import binomial_interval, difference_ci, t_interval
 
 CLAIMS_FILE = ROOT / "paper" / "claims.toml"
 HOLDS, FAILS, UNSURE = "holds", "does not hold", "inconclusive"
@@ -61,11 +61,23 @@ def _interval(name: str, group: dict) -> str:
     return f"t over {len(ids)} {over} of {name}"
 
 
+def full_length_count(group: dict) -> tuple[int, int]:
+    """(episodes that ran the full 500 steps, episodes) at the final evaluation, over every
+    seed (and dataset replicate) of `group`."""
+    fractions = np.asarray(group["final_full_length_per_seed"], dtype=np.float64)
+    episodes = int(group.get("episodes_per_evaluation", 0))
+    return int(round(float(fractions.sum()) * episodes)), episodes * fractions.size
+
+
 def rule_survives(claim: dict, groups: dict, _: dict) -> dict:
     g = groups[claim["group"]]
-    full = np.asarray(g["final_full_length_per_seed"], dtype=np.float64)
-    low, high = t_interval(full)
-    notes, above, below = ["estimate: final full-length fraction"], True, False
+    full, episodes = full_length_count(g)
+    if episodes == 0:
+        raise ValueError(f"{claim['group']} records no episodes per evaluation")
+    low, high = binomial_interval(full, episodes)
+    notes = [f"estimate: final full-length fraction ({full}/{episodes} episodes; "
+             "Clopper-Pearson over episodes)"]
+    above, below = True, False
     for control in claim["controls"]:
         d, dl, dh, method = _diff(groups, claim["group"], control)
         notes.append(f"return − {control}: {d:+.3f} [{dl:+.3f}, {dh:+.3f}] ({method})")
@@ -73,9 +85,9 @@ def rule_survives(claim: dict, groups: dict, _: dict) -> dict:
         below |= dh < 0
     inside = low >= claim["threshold"] and above
     outside = high < claim["threshold"] or below
-    return {"ours": float(full.mean()), "ci_low": low, "ci_high": high,
+    return {"ours": full / episodes, "ci_low": low, "ci_high": high,
             "verdict": _verdict(inside, outside, low, high), "note": "; ".join(notes),
-            "interval": _interval(claim["group"], g),
+            "interval": f"Clopper-Pearson over {episodes} final episodes of {claim['group']}",
             "score": _score(groups, g["final"]["mean"], of=claim["group"])}
 
 
@@ -109,16 +121,22 @@ def rule_greater(claim: dict, groups: dict, settings: dict) -> dict:
     notes = []
     for name in claim.get("plateau", []):
         g = groups[name]
+        # More training of a still-climbing group can overturn only the verdict it is
+        # behind in: a climbing `a` a "does not hold", a climbing `b` a "holds".
+        # (a group that is neither blocks both.)
+        blocks = {claim["a"]: FAILS, claim["b"]: HOLDS}.get(name)
         if len(g["curve"]["steps"]) < 2:
             notes.append(f"{name}: one evaluation, no plateau test")
-            verdict = UNSURE
-            continue
-        gain, gl, gh = plateau_gain(g, settings["plateau_window"])
-        flat = not math.isnan(gh) and gh < settings["plateau_gain"]
-        notes.append(f"{name} gain over the last {settings['plateau_window']:.0%} of "
-                     f"{g['final_step']:,} steps: {gain:+.3f} [{gl:+.3f}, {gh:+.3f}]"
-                     f"{'' if flat else ' (no plateau yet)'}")
-        if not flat:
+            flat = False
+        else:
+            gain, gl, gh = plateau_gain(g, settings["plateau_window"])
+            flat = not math.isnan(gh) and gh < settings["plateau_gain"]
+            notes.append(f"{name} gain over the last {settings['plateau_window']:.0%} of "
+                         f"{g['final_step']:,} steps: {gain:+.3f} [{gl:+.3f}, {gh:+.3f}]"
+                         f"{'' if flat else ' (no plateau yet)'}")
+        if not flat and (blocks is None or verdict == blocks):
+            if verdict != UNSURE:
+                notes.append(f"{name} still climbing: '{verdict}' could be overturned")
             verdict = UNSURE
     return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict,
             "note": "; ".join(notes), "interval": method,
@@ -227,10 +245,13 @@ def claims_markdown(results: list[dict], profile: str) -> str:
     lines = [
         f"# Claims of the paper vs this reproduction (profile `{profile}`)",
         "",
-        "Ours: the rule's estimate with a 95 % interval (t-based; paired where two groups share",
-        "their units, Welch otherwise). The units are training seeds for groups trained on one",
-        "dataset (no dataset variance in the interval) and dataset seeds for the regime groups,",
-        "each trained on independently generated datasets. Score: the D4RL-style",
+        "Ours: the rule's estimate with a 95 % interval: t-based for returns and differences",
+        "(paired where two groups share their units, Welch otherwise), Clopper-Pearson over",
+        "the final evaluation episodes for a full-length fraction. The units are training",
+        "seeds for groups trained on one dataset (no dataset variance in the interval) and",
+        "dataset seeds for the regime groups, each trained on independently generated",
+        "datasets. A still-climbing group (plateau test) blocks only the verdict that more",
+        "of its training could overturn. Score: the D4RL-style",
         "normalised score of a return or a difference of returns (0 = zero action, 100 =",
         "expert, both on the claim's task and reward). Claims marked \"Authors' task\" are on",
         "SurRoL's reward scale (the paper's); groups of different tasks are never compared.",
@@ -265,8 +286,20 @@ def load_claims(path: Path = CLAIMS_FILE) -> tuple[list[dict], dict]:
         missing = [k for k in ("id", "text", "paper", *RULES[c["kind"]][1]) if k not in c]
         if missing:
             raise InputError(f"{path}: claim {c.get('id', '?')!r} lacks {missing}")
+        profiles = c.get("profiles")
+        if profiles is not None and not (isinstance(profiles, list) and profiles and all(
+                isinstance(p, str) for p in profiles)):
+            raise InputError(f"{path}: claim {c['id']!r}: profiles must be a non-empty list "
+                             "of profile names")
     settings = {k: data.get(k, v) for k, v in DEFAULTS.items()}
     return [one for c in claims for one in expand_regimes(c)], settings
+
+
+def claims_of(claims: list[dict], profile: str) -> list[dict]:
+    """The claims that judge `profile`: those naming it in `profiles` if any claim does,
+    otherwise those that name no profile."""
+    own = [c for c in claims if profile in c.get("profiles", ())]
+    return own or [c for c in claims if "profiles" not in c]
 
 
 def expand_regimes(claim: dict) -> list[dict]:
@@ -301,7 +334,8 @@ def main(argv: list[str] | None) -> int:
     if "groups" not in summary:
         raise InputError(f"{results_dir(args.profile) / 'summary.json'} has no groups")
     claims, settings = load_claims()
-    results = [judge(claim, summary["groups"], settings) for claim in claims]
+    results = [judge(claim, summary["groups"], settings)
+               for claim in claims_of(claims, args.profile)]
     save_json(results_dir(args.profile) / "claims.json", results)
     with atomic_open(results_dir(args.profile) / "claims.md", "w") as handle:
         handle.write(claims_markdown(results, args.profile))

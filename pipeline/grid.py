@@ -58,10 +58,20 @@ class Budget:
     steps: int | None = None
     eval_every: int | None = None
     datasets: int = 1  # independently generated dataset replicates (offline groups)
+    seeds_per_stage: int | None = None  # resumable profiles: seeds trained by one stage
+    steps_per_stage: int | None = None  # resumable profiles: steps one stage trains
 
     @property
     def seed_list(self) -> list[int]:
         return parse_seed_list(self.seeds)
+
+    def stage_ends(self) -> list[int | None]:
+        """The step each successive stage of one run trains to ([None]: one stage, to the
+        end of the budget)."""
+        if self.steps_per_stage is None or self.steps is None:
+            return [None]
+        ends = list(range(self.steps_per_stage, self.steps, self.steps_per_stage))
+        return [*ends, self.steps]
 
 
 @dataclass(frozen=True)
@@ -307,12 +317,27 @@ def budget(profile: dict, name: str) -> Budget:
     table = profile.get("budgets", {}).get(name)
     if table is None:
         raise GridError(f"profile {profile['name']!r} has no budget {name!r}")
+    where = f"profile {profile['name']!r} budget {name!r}"
     try:
         b = Budget(name=name, seeds=str(table["seeds"]), steps=table.get("steps"),
-                   eval_every=table.get("eval_every"), datasets=table.get("datasets", 1))
+                   eval_every=table.get("eval_every"), datasets=table.get("datasets", 1),
+                   seeds_per_stage=table.get("seeds_per_stage"),
+                   steps_per_stage=table.get("steps_per_stage"))
         b.seed_list  # noqa: B018 - validates the seed list
     except (KeyError, ValueError) as error:
-        raise GridError(f"profile {profile['name']!r} budget {name!r}: {error}") from None
+        raise GridError(f"{where}: {error}") from None
+    for key in ("seeds_per_stage", "steps_per_stage"):
+        value = getattr(b, key)
+        if value is None:
+            continue
+        if not profile.get("resumable", False):
+            raise GridError(f"{where}: {key} needs a resumable profile (resumable = true)")
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise GridError(f"{where}: {key} must be an integer >= 1")
+    if b.steps_per_stage is not None and (b.steps is None or b.eval_every is None
+                                          or b.steps_per_stage % b.eval_every):
+        raise GridError(f"{where}: steps_per_stage must be a multiple of eval_every (each "
+                        "stage ends on an evaluation)")
     if not isinstance(b.datasets, int) or not 1 <= b.datasets <= MAX_REPLICATES:
         raise GridError(f"profile {profile['name']!r} budget {name!r}: datasets must be an "
                         f"integer in [1, {MAX_REPLICATES}]")
@@ -335,6 +360,15 @@ class Stage:
     prerequisites: tuple[str, ...]
     recipe: tuple[str, ...]
     command: str  # the settings that decide freshness (written to the command file)
+    # run stages only: what they train, where
+    group: str | None = None
+    replicate: int | None = None  # dataset replicate (None: the group has one dataset)
+    seeds: tuple[int, ...] = ()  # the seeds this stage trains or evaluates
+    chunk: bool = False  # the seeds are a chunk of the budget's (runs/<...>/seeds-a-b/)
+    stop_at: int | None = None  # the step the stage trains to before the budget's end
+    steps: int | None = None  # the steps this stage trains (from the previous stage's end)
+    run_dir: str | None = None  # the folder holding its records
+    once: bool = False  # made only when missing (the committed inputs of a resumable profile)
 
 
 def task_arguments(task: dict) -> str:
@@ -346,14 +380,21 @@ def _sources(*packages: str) -> str:
     return " ".join(f"$(wildcard {p}/*.py)" for p in ("infra", *packages))
 
 
-def dataset_dir(profile: str, dataset: str) -> str:
-    return f"data/{profile}/{dataset}"
+def dataset_dir(profile: dict, dataset: str) -> str:
+    """Where a dataset replicate and its labels live: data/<profile>/<dataset> (made by every
+    checkout), or, in a resumable profile, results/<profile>/data/<dataset>: committed with
+    the runs, since a run resumed in another sitting must train on the very files it started
+    on (OTR labels made on another CPU differ in their last bits)."""
+    p = profile["name"]
+    if profile.get("resumable", False):
+        return f"results/{p}/data/{dataset}"
+    return f"data/{p}/{dataset}"
 
 
 def experts_file(grid: Grid, profile: dict, dataset: str, labeller: str,
                  replicate: int = 0) -> str:
     """The demonstrations an OTR labeller uses: all of them, or a best-k subset."""
-    d = dataset_dir(profile["name"], replicate_name(dataset, replicate))
+    d = dataset_dir(profile, replicate_name(dataset, replicate))
     demos = grid.labellers[labeller]["demos"]
     if demos > profile["experts"]:
         raise GridError(f"labeller {labeller!r} wants {demos} demos; profile "
@@ -361,7 +402,7 @@ def experts_file(grid: Grid, profile: dict, dataset: str, labeller: str,
     return f"{d}/experts.npz" if demos == profile["experts"] else f"{d}/experts-{demos}.npz"
 
 
-def labelled_file(grid: Grid, profile: str, dataset: str, labeller: str,
+def labelled_file(grid: Grid, profile: dict, dataset: str, labeller: str,
                   replicate: int = 0) -> str:
     """The dataset file an offline learner reads for (dataset replicate, labeller)."""
     d = dataset_dir(profile, replicate_name(dataset, replicate))
@@ -396,7 +437,7 @@ def data_stage(grid: Grid, profile: dict, ds: str, replicate: int) -> Stage:
     """Collect replicate r of dataset `ds` (demonstrations and unlabeled trajectories)."""
     p = profile["name"]
     name = replicate_name(ds, replicate)
-    d = dataset_dir(p, name)
+    d = dataset_dir(profile, name)
     row = grid.datasets[ds]
     options = task_arguments(grid.tasks[row["task"]])
     seed = dataset_seed(grid, profile, ds, replicate)
@@ -423,8 +464,8 @@ def label_stage(grid: Grid, profile: dict, ds: str, lab: str, replicate: int) ->
     """Label replicate r of dataset `ds` with labeller `lab` (OTR or a constant)."""
     p = profile["name"]
     name = replicate_name(ds, replicate)
-    d = dataset_dir(p, name)
-    target = labelled_file(grid, p, ds, lab, replicate)
+    d = dataset_dir(profile, name)
+    target = labelled_file(grid, profile, ds, lab, replicate)
     if grid.labellers[lab]["kind"] == "otr":
         experts = experts_file(grid, profile, ds, lab, replicate)
         options = "".join(f" {o}" for o in grid.labellers[lab].get("options", []))
@@ -449,7 +490,7 @@ def export_stage(profile: dict, ds: str) -> Stage:
     """Export replicate 0 of dataset `ds` as Minari datasets under data/<profile>/minari/
     (env.minari_export): activetrack/<name>/{expert,unlabeled}-v<N>."""
     p = profile["name"]
-    d = dataset_dir(p, ds)
+    d = dataset_dir(profile, ds)
     root = f"data/{p}/minari"
     base, _, version = ds.rpartition("-v")
     if not base or not version.isdigit():
@@ -464,8 +505,14 @@ def export_stage(profile: dict, ds: str) -> Stage:
 
 
 def stages(grid: Grid, profile: dict) -> list[Stage]:
-    """Every stage of `profile`, in dependency order."""
-    p = profile["name"]
+    """Every stage of `profile`, in dependency order. In a resumable profile the datasets,
+    demo subsets and labels are made once and committed (Stage.once)."""
+    return [dataclasses.replace(s, once=True) if profile.get("resumable", False)
+            and s.key.startswith(("data-", "subset-", "label-")) else s
+            for s in _stages(grid, profile)]
+
+
+def _stages(grid: Grid, profile: dict) -> list[Stage]:
     grid = grid.for_profile(profile)
     _check_disjoint_seeds(grid, profile)
     out: list[Stage] = []
@@ -473,7 +520,7 @@ def stages(grid: Grid, profile: dict) -> list[Stage]:
     for ds, n in grid.dataset_replicates(profile).items():
         for r in range(n):
             out.append(data_stage(grid, profile, ds, r))
-            d = dataset_dir(p, replicate_name(ds, r))
+            d = dataset_dir(profile, replicate_name(ds, r))
             subsets = sorted({grid.labellers[lab]["demos"] for (ds2, lab), m in pairs.items()
                               if ds2 == ds and r < m and grid.labellers[lab]["kind"] == "otr"
                               and grid.labellers[lab]["demos"] < profile["experts"]})
@@ -495,11 +542,27 @@ def stages(grid: Grid, profile: dict) -> list[Stage]:
 
 def run_stages(grid: Grid, profile: dict, g: Group) -> list[Stage]:
     """The stages that train or evaluate group `g`: one into results/<profile>/runs/<name>/,
-    or one per dataset replicate r into runs/<name>/d<r>/ when its budget has several."""
-    n = budget(profile, g.budget).datasets
-    if g.kind != "offline" or n == 1:
-        return [run_stage(grid, profile, g)]
-    return [run_stage(grid, profile, g, r) for r in range(n)]
+    or one per dataset replicate r into runs/<name>/d<r>/ when its budget has several. In a
+    resumable profile, a budget's `seeds_per_stage` splits each into seed chunks
+    (runs/<name>[/d<r>]/seeds-a-b/) and its `steps_per_stage` each chunk into stages that
+    train on from where the one before stopped."""
+    b = budget(profile, g.budget)
+    replicates: list[int | None] = (
+        [None] if g.kind != "offline" or b.datasets == 1 else list(range(b.datasets)))
+    chunks: list[list[int] | None] = [None]
+    if b.seeds_per_stage is not None and g.kind != "reference":
+        chunks = list(seed_chunks(b.seed_list, b.seeds_per_stage))
+    ends = b.stage_ends() if g.kind != "reference" else [None]
+    out = []
+    for r in replicates:
+        for chunk in chunks:
+            before: Stage | None = None
+            for end in ends:
+                stop = None if end is None or end == b.steps else end
+                one = run_stage(grid, profile, g, r, chunk, stop_at=stop, after=before)
+                out.append(one)
+                before = one
+    return out
 
 
 def chunk_name(seeds: Sequence[int]) -> str:
@@ -527,15 +590,24 @@ def _seed_text(seeds: Sequence[int]) -> str:
 
 
 def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
-              chunk: Sequence[int] | None = None) -> Stage:
+              chunk: Sequence[int] | None = None, stop_at: int | None = None,
+              after: Stage | None = None) -> Stage:
     """The stage that trains or evaluates group `g` (on one dataset replicate, if given)
     into results/<profile>/runs/<name>/[d<r>/], or, given a `chunk` of its seeds, those seeds
     into <that folder>/<chunk_name>/ (an online learner writes <chunk folder>/<learner>/, as
     `baselines` writes <out>/<learner>/), with as many SB3 worker processes as the chunk has
-    seeds. Chunk stages are not make rules of the profile: the launcher (pipeline/launch.py)
-    writes and runs them."""
+    seeds. With `stop_at` it trains only to that step (`--stop-at`), and `after` is the stage
+    of the same run that trains to the step before. The launcher (pipeline/launch.py) writes
+    and runs chunk stages of its own; a resumable profile's budgets declare theirs.
+
+    Outside a resumable profile a run stage starts from an empty folder unless an
+    interrupted run of this checkout left its `.started` stamp; in a resumable profile it
+    never clears: the learner skips a finished run with the same settings, resumes a
+    partial one from its checkpoint, and refuses one with other settings."""
     p = profile["name"]
     b = budget(profile, g.budget)
+    resumable = bool(profile.get("resumable", False))
+    seeds = tuple(b.seed_list if chunk is None else chunk)
     if chunk is not None:
         wanted = b.seed_list
         if not chunk or any(s not in wanted for s in chunk):
@@ -552,38 +624,59 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
     options = task_arguments(grid.tasks[g.task])
     episodes = profile["eval_episodes"]
     learner = grid.learners[g.learner]
+    stop = "" if stop_at is None else f" --stop-at {stop_at}"
+    if stop_at is not None and (g.kind == "reference" or b.steps is None
+                                or not 0 < stop_at < b.steps):
+        raise GridError(f"group {g.name}: cannot stop at step {stop_at}")
     if g.kind in ("offline", "online") and (b.steps is None or b.eval_every is None):
         raise GridError(f"profile {p!r} budget {b.name!r} needs steps and eval_every "
                         f"(group {g.name})")
     if g.kind == "offline":
         variant = learner["variants"][grid.labellers[g.labeller]["kind"]]
-        data = labelled_file(grid, p, g.dataset, g.labeller,  # type: ignore[arg-type]
+        data = labelled_file(grid, profile, g.dataset, g.labeller,  # type: ignore[arg-type]
                              replicate or 0)
         cmd = (f"$(PY) -m {learner['module']} train --dataset {data} --variant {variant} "
                f"--seeds {b.seeds} --steps {b.steps} --eval-every {b.eval_every} "
-               f"--eval-episodes {episodes} --no-progress --out {run_dir}")
+               f"--eval-episodes {episodes} --no-progress{stop} --out {run_dir}")
         prereqs: tuple[str, ...] = (data, _sources(learner["module"], "env"))
     elif g.kind == "online":
         workers = "" if chunk is None else f" --workers {len(chunk)}"
         cmd = (f"$(PY) -m baselines train {g.learner} --seeds {b.seeds} --steps {b.steps} "
                f"--eval-every {b.eval_every} --eval-episodes {episodes} "
-               f"{options}{workers} --out {runs}")
+               f"{options}{workers}{stop} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
     else:
         cmd = (f"$(PY) -m baselines reference {g.learner} --seeds {b.seeds} "
                f"--eval-episodes {episodes} {options} --out {runs}")
         prereqs = (_sources("baselines", "env"),)
-    s = stamp(p, key) + sub
-    # A run that never started (or whose stage is out of date) starts from an empty folder;
-    # one interrupted in this checkout (.started present) resumes from its checkpoint.
-    fresh = f"rm -rf {run_dir}"
-    if replicate is not None and chunk is None:  # also drop a single-dataset run's leftovers
-        fresh += (f"; mkdir -p results/{p}/{g.run_dir}; find results/{p}/{g.run_dir} "
-                  "-mindepth 1 -maxdepth 1 ! -name 'd[0-9]*' -exec rm -rf {} +")
-    recipe = (f"if [ ! -f {s}.started ]; then {fresh}; mkdir -p $(dir {s}); "
-              f"touch {s}.started; fi", cmd, f"rm -f {s}.started", "touch $@")
-    return Stage(key=f"run-{key}{sub.replace('/', '-')}", targets=(f"{s}.done",),
-                 prerequisites=prereqs, recipe=recipe, command=cmd)
+    s = stamp(p, key) + sub + ("" if stop_at is None else f"-to{stop_at}")
+    if after is not None:
+        prereqs = (*prereqs, after.targets[0])
+    if resumable:
+        recipe: tuple[str, ...] = (f"mkdir -p $(dir {s})", cmd, "touch $@")
+    else:
+        # A run that never started (or whose stage is out of date) starts from an empty
+        # folder; one interrupted in this checkout (.started present) resumes from its
+        # checkpoint.
+        fresh = f"rm -rf {run_dir}"
+        if replicate is not None and chunk is None:  # also a single-dataset run's leftovers
+            fresh += (f"; mkdir -p results/{p}/{g.run_dir}; find results/{p}/{g.run_dir} "
+                      "-mindepth 1 -maxdepth 1 ! -name 'd[0-9]*' -exec rm -rf {} +")
+        recipe = (f"if [ ! -f {s}.started ]; then {fresh}; mkdir -p $(dir {s}); "
+                  f"touch {s}.started; fi", cmd, f"rm -f {s}.started", "touch $@")
+    start = 0 if after is None else (after.stop_at or 0)
+    trained = None if b.steps is None else (stop_at or b.steps) - start
+    tail = "" if stop_at is None else f"-to{stop_at}"
+    targets = (f"{s}.done",)
+    once = False
+    if resumable and g.kind == "reference":
+        # deterministic evaluations, committed with the runs: made once, like the inputs
+        targets = tuple(f"{runs}/{g.learner}/seed{seed}.jsonl" for seed in seeds)
+        recipe, once = (cmd,), True
+    return Stage(key=f"run-{key}{sub.replace('/', '-')}{tail}", targets=targets,
+                 prerequisites=prereqs, recipe=recipe, command=cmd, group=g.name,
+                 replicate=replicate, seeds=seeds, chunk=chunk is not None, stop_at=stop_at,
+                 steps=trained, run_dir=run_dir, once=once)
 
 
 def command_file(profile: str, key: str) -> str:
@@ -613,16 +706,16 @@ def run_costs(grid: Grid, profile: dict, timing: dict | None = None) -> dict[str
     estimated: dict[str, float] = {}
     for g in grid.groups:
         b = budget(profile, g.budget)
-        group_stages = run_stages(grid, profile, g)
         # times measured at another budget's steps say nothing about this one
         times = walls.get(g.name, {}) if b.steps in (None, timed_steps.get(g.name)) else {}
-        for r, s in enumerate(group_stages):
-            estimated[s.key] = float(len(b.seed_list) * (b.steps or 0))
-            prefix = "" if len(group_stages) == 1 else f"d{r}/"
-            wanted = [f"{prefix}{seed}" for seed in b.seed_list]
+        for s in run_stages(grid, profile, g):
+            estimated[s.key] = float(len(s.seeds) * (s.steps or 0))
+            prefix = "" if s.replicate is None else f"d{s.replicate}/"
+            wanted = [f"{prefix}{seed}" for seed in s.seeds]
             if all(k in times for k in wanted):
                 values = [float(times[k]) for k in wanted]
-                measured[s.key] = max(values) if g.kind == "offline" else sum(values)
+                share = (s.steps or 0) / b.steps if b.steps else 1.0  # a stage's part of a run
+                measured[s.key] = share * (max(values) if g.kind == "offline" else sum(values))
     return measured if measured.keys() == estimated.keys() else estimated
 
 
@@ -656,11 +749,13 @@ def makefile(grid: Grid, profile: dict, timing: dict | None = None) -> str:
 
 
 def rule(profile: str, s: Stage) -> list[str]:
-    """The make rule of one stage (it depends on its command file)."""
+    """The make rule of one stage (it depends on its command file; a stage made `once`
+    depends on nothing but its files' existence, so committed inputs are never remade)."""
     sep = "&:" if len(s.targets) > 1 else ":"
     prereqs = " ".join((*s.prerequisites, command_file(profile, s.key)))
-    return [f"{' '.join(s.targets)} {sep} {prereqs} | setup", *(f"\t{line}" for line in s.recipe),
-            ""]
+    head = (f"{' '.join(s.targets)} {sep} | {prereqs} setup" if s.once
+            else f"{' '.join(s.targets)} {sep} {prereqs} | setup")
+    return [head, *(f"\t{line}" for line in s.recipe), ""]
 
 
 def summary_command(grid: Grid) -> str:

@@ -34,14 +34,11 @@ from infra.paths import ROOT
 from pipeline.grid import (
     Grid,
     GridError,
-    Group,
     Stage,
-    budget,
     command_file,
     load_grid,
     rule,
     run_stage,
-    run_stages,
     seed_chunks,
     stages,
     stamp,
@@ -82,11 +79,12 @@ def launch_file(profile: str) -> str:
 
 
 def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float = 0.0,
-         max_cpus: int = 1) -> list[Task]:
+         max_cpus: int = 1, groups: Sequence[str] | None = None) -> list[Task]:
     """The tasks of `profile`, dependencies first. Offline groups ask for one CPU and
     `gpu_per_task` GPUs, online ones one CPU per seed they train (at most `max_cpus`, the
     largest machine's), the rest one CPU. With `seeds_per_task` > 0, offline and online
-    groups with more seeds than that are split into seed chunks."""
+    groups with more seeds than that are split into seed chunks. With `groups`, only those
+    groups' run stages and the stages that make their inputs."""
     made_by: dict[str, str] = {}
     tasks: list[Task] = []
 
@@ -96,19 +94,15 @@ def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float
         for target in stage.targets:
             made_by[target] = stage.key
 
-    runs: dict[str, tuple[Group, int | None]] = {}
-    for g in grid.for_profile(profile).groups:
-        whole = run_stages(grid, profile, g)
-        for r, s in enumerate(whole):
-            runs[s.key] = (g, None if len(whole) == 1 else r)
     for stage in stages(grid, profile):
-        if stage.key not in runs:
+        if stage.group is None:
             add(stage, 1, 0)
             continue
-        g, r = runs[stage.key]
-        seeds = budget(profile, g.budget).seed_list
-        chunks = (seed_chunks(seeds, seeds_per_task)
-                  if seeds_per_task and g.kind in ("offline", "online") else [seeds])
+        g, r = grid.group(stage.group), stage.replicate
+        seeds = list(stage.seeds)
+        # a resumable profile's budgets cut its runs into stages already: kept as they are
+        chunks = (seed_chunks(seeds, seeds_per_task) if seeds_per_task and not stage.chunk
+                  and stage.stop_at is None and g.kind in ("offline", "online") else [seeds])
         for chunk in chunks:
             where: dict[str, object] = {"group": g.name}
             one = stage
@@ -124,7 +118,26 @@ def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float
                 add(one, min(len(chunk), max_cpus), 0, **where)
             else:
                 add(one, 1, 0, **where)
-    return tasks
+    return tasks if groups is None else only_groups(tasks, grid, profile, groups)
+
+
+def only_groups(tasks: Sequence[Task], grid: Grid, profile: dict,
+                groups: Sequence[str]) -> list[Task]:
+    """The tasks of `groups` and, transitively, the tasks they need, in their order."""
+    names = {g.name for g in grid.for_profile(profile).groups}
+    unknown = [g for g in groups if g not in names]
+    if unknown or not groups:
+        raise GridError(f"profile {profile['name']!r} has no group {', '.join(unknown)}"
+                        if unknown else "--groups names no group")
+    by_key = {t.key: t for t in tasks}
+    wanted = {t.key for t in tasks if t.group in groups}
+    todo = list(wanted)
+    while todo:
+        for need in by_key[todo.pop()].needs:
+            if need not in wanted:
+                wanted.add(need)
+                todo.append(need)
+    return [t for t in tasks if t.key in wanted]
 
 
 def write_launch_files(profile: str, tasks: Sequence[Task]) -> None:
@@ -301,8 +314,11 @@ def main(argv: Sequence[str] | None) -> int:
                         help="retries of a task whose process died (default 3)")
     parser.add_argument("--num-cpus", type=int, default=None,
                         help="CPUs of the local Ray instance (default: all)")
+    parser.add_argument("--groups", help="only these groups (comma-separated) and the stages "
+                                         "that make their inputs (default: every group)")
     parser.add_argument("--dry-run", action="store_true", help="list the tasks; run nothing")
     args = parser.parse_args(argv)
+    groups = None if args.groups is None else [g for g in args.groups.split(",") if g]
     if args.seeds_per_task < 0 or args.max_retries < 0 or not 0 <= args.gpu_per_task <= 1:
         raise UsageError("--seeds-per-task and --max-retries must be >= 0 and --gpu-per-task "
                          "in [0, 1]")
@@ -322,7 +338,7 @@ def main(argv: Sequence[str] | None) -> int:
         args.address, args.num_cpus)
     try:
         tasks = plan(grid, profile, args.seeds_per_task, args.gpu_per_task if gpus else 0.0,
-                     max_cpus)
+                     max_cpus, groups)
     except GridError as error:
         raise InputError(str(error)) from None
     for t in tasks:

@@ -4,7 +4,8 @@ summary: `python -m pipeline.recheck --profile standard`.
 The datasets (`env collect`, `env subset`) and the OTR labels (`otr label`) are
 deterministic, so rerunning their grid stages into a scratch folder (build/recheck/<profile>/)
 and comparing the dataset returns and labelling statistics with results/stored/<profile>/
-catches a real regression in env/ or otr/ in a few minutes, without training anything. Only
+catches a real regression in env/ or otr/ in a few minutes, without training anything
+(stages whose inputs are ready run side by side, one per usable core). Only
 replicate 0 of each collected dataset is rerun (the other replicates run the same code with
 other seeds), and replay datasets are left to the smoke profile's check (each trains SAC).
 """
@@ -16,9 +17,12 @@ import shlex
 import subprocess
 import sys
 from collections.abc import Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass
 
-from infra.cli import InputError, OneLineParser, entry_point
+from infra.cli import InputError, OneLineParser, UsageError, bounded_int, entry_point
 from infra.jsonl import read_json
+from infra.machine import usable_cores
 from infra.paths import ROOT, stored_dir
 from pipeline.check import Comparison, load_tolerances
 from pipeline.grid import Grid, load_grid, stages
@@ -28,40 +32,116 @@ from pipeline.summary import build_summary
 DETERMINISTIC_STAGES = ("data-", "subset-", "label-")
 
 
-def rechecked(grid: Grid, key: str) -> bool:
-    """Whether a deterministic stage is rerun: replicate 0 of a collected (not replay) dataset."""
+def rechecked(grid: Grid, key: str, datasets: Sequence[str] | None = None,
+              labellers: Sequence[str] | None = None) -> bool:
+    """Whether a deterministic stage is rerun: replicate 0 of a collected (not replay) dataset
+    (of `datasets` only, when given), and its labels (by `labellers` only, when given)."""
     if not key.startswith(DETERMINISTIC_STAGES):
         return False
     name = key.split("-", 1)[1]
     dataset = next((d for d in grid.datasets if name == d or name.startswith(f"{d}-")), None)
     if dataset is None or grid.datasets[dataset].get("source", "mixture") != "mixture":
         return False
+    if datasets is not None and dataset not in datasets:
+        return False
     rest = name[len(dataset):]
+    if labellers is not None and key.startswith("label-") and rest[1:] not in labellers:
+        return False
     return not re.match(r"-r\d+(-|$)", rest)
 
 
-def scratch_commands(profile_name: str, scratch: str) -> list[list[str]]:
-    """The deterministic stages' commands, writing under `scratch` instead of data/ and
-    results/."""
+@dataclass(frozen=True)
+class ScratchStage:
+    """One rechecked stage: its commands, writing under the scratch folder, and the keys of
+    the rechecked stages that make its inputs."""
+
+    key: str
+    commands: tuple[tuple[str, ...], ...]
+    needs: tuple[str, ...]
+
+
+def scratch_stages(profile_name: str, scratch: str, datasets: Sequence[str] | None = None,
+                   labellers: Sequence[str] | None = None) -> list[ScratchStage]:
+    """The deterministic stages (of `datasets` and `labellers` only, when given), in
+    dependency order, writing under `scratch` instead of data/ and results/."""
     grid, profile = load_grid(), load_profile(profile_name)
-    commands = []
+    out: list[ScratchStage] = []
+    made_by: dict[str, str] = {}
     for stage in stages(grid, profile):
-        if not rechecked(grid, stage.key):
+        if not rechecked(grid, stage.key, datasets, labellers):
             continue
+        commands = []
         for line in stage.recipe:
             line = (line.replace(f"data/{profile_name}/", f"{scratch}/data/")
                     .replace(f"results/{profile_name}/", f"{scratch}/results/"))
             words = shlex.split(line)
             if words[:1] == ["$(PY)"]:
                 words[0] = sys.executable
-            commands.append(words)
-    return commands
+            commands.append(tuple(words))
+        needs = tuple(sorted({made_by[p] for p in stage.prerequisites if p in made_by}))
+        out.append(ScratchStage(stage.key, tuple(commands), needs))
+        made_by.update(dict.fromkeys(stage.targets, stage.key))
+    return out
+
+
+def scratch_commands(profile_name: str, scratch: str) -> list[list[str]]:
+    """Every command of the rechecked stages, in an order that runs one at a time."""
+    return [list(c) for s in scratch_stages(profile_name, scratch) for c in s.commands]
+
+
+def run_stage(stage: ScratchStage) -> None:
+    """A stage's commands one after another; InputError with the last line of a failure."""
+    for words in stage.commands:
+        run = subprocess.run(list(words), cwd=ROOT, capture_output=True, text=True)
+        if run.returncode != 0:
+            last = (run.stderr.strip().splitlines() or ["no message"])[-1]
+            raise InputError(f"{' '.join(words[:4])} ... failed: {last}")
+
+
+def run_stages(todo: list[ScratchStage], workers: int) -> None:
+    """Run every stage once the stages it needs have finished, `workers` at a time; the
+    first failure stops the rest (those running finish) and is raised."""
+    done: set[str] = set()
+    pending = list(todo)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        running: dict[Future, ScratchStage] = {}
+        while pending or running:
+            for stage in [s for s in pending if set(s.needs) <= done]:
+                if len(running) >= workers:
+                    break
+                pending.remove(stage)
+                running[pool.submit(run_stage, stage)] = stage
+            if not running:
+                raise InputError(f"recheck: stages wait for each other: {pending[0].key}")
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                stage = running.pop(future)
+                future.result()  # a failure stops here; the pool lets the others finish
+                done.add(stage.key)
+
+
+def _names(text: str | None, known: dict, option: str) -> list[str] | None:
+    """A comma-separated list of known names (None for None); UsageError otherwise."""
+    if text is None:
+        return None
+    names = [n for n in text.split(",") if n]
+    unknown = [n for n in names if n not in known]
+    if unknown or not names:
+        raise UsageError(f"{option}: unknown name {', '.join(unknown)}" if unknown
+                         else f"{option} names nothing")
+    return names
 
 
 @entry_point
 def main(argv: Sequence[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.recheck")
     parser.add_argument("--profile", required=True)
+    parser.add_argument("--datasets", help="only these datasets (comma-separated) and their "
+                                           "labels (default: every collected dataset)")
+    parser.add_argument("--labellers", help="only the labels of these labellers "
+                                            "(comma-separated; default: every labeller)")
+    parser.add_argument("--jobs", type=bounded_int(1, 64, "--jobs"), default=usable_cores(),
+                        help="stages run at once (default: the usable cores)")
     args = parser.parse_args(argv)
     try:
         load_profile(args.profile)
@@ -69,12 +149,14 @@ def main(argv: Sequence[str] | None) -> int:
         raise InputError(error.args[0]) from None
     stored = read_json(stored_dir(args.profile) / "summary.json")
     scratch = f"build/recheck/{args.profile}"
+    grid = load_grid()
+    datasets = _names(args.datasets, grid.datasets, "--datasets")
+    labellers = _names(args.labellers, grid.labellers, "--labellers")
     subprocess.run(["rm", "-rf", scratch], cwd=ROOT, check=True)
-    for words in scratch_commands(args.profile, scratch):
-        run = subprocess.run(words, cwd=ROOT, capture_output=True, text=True)
-        if run.returncode != 0:
-            last = (run.stderr.strip().splitlines() or ["no message"])[-1]
-            raise InputError(f"{' '.join(words[:4])} ... failed: {last}")
+    todo = scratch_stages(args.profile, scratch, datasets, labellers)
+    if not todo:
+        raise InputError(f"profile {args.profile} has no deterministic stage to recheck there")
+    run_stages(todo, args.jobs)
     ours, _ = build_summary(args.profile, results=ROOT / scratch / "results")
     tolerances = load_tolerances()
     c = Comparison()

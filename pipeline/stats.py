@@ -113,6 +113,14 @@ def difference_ci(
     return point, point - half, point + half, "Welch t"
 
 
+def binomial_interval(successes: int, trials: int) -> tuple[float, float]:
+    """Clopper-Pearson (exact) 95 % CI of a proportion; (NaN, NaN) without trials."""
+    if trials < 1:
+        return NAN, NAN
+    ci = stats.binomtest(int(successes), int(trials)).proportion_ci(CONFIDENCE, "exact")
+    return float(ci.low), float(ci.high)
+
+
 def normalised_score(value: float, zero: float, expert: float) -> float:
     """D4RL-style score: 0 = the zero-action policy, 100 = the expert, same task and reward."""
     if expert == zero:

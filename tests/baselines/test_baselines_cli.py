@@ -41,6 +41,8 @@ TRAIN = ["train", "sac", "--seeds", "0-1", "--steps", "100", "--eval-every", "50
         [*TRAIN, "--out", "OUT", "--eval-episodes", "0"],
         [*TRAIN, "--out", "OUT", "--eval-episodes", "2000"],
         [*TRAIN, "--out", "OUT", "--workers", "0"],
+        [*TRAIN, "--out", "OUT", "--stop-at", "60"],
+        [*TRAIN, "--out", "OUT", "--stop-at", "0"],
         [*TRAIN, "--out", "OUT", "--max-episode-steps", "0"],
         [*TRAIN, "--out", "FILE"],
         TRAIN,
@@ -62,6 +64,7 @@ def test_bad_arguments_fail_in_one_line_and_write_nothing(tmp_path, capsys, argv
     assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]
 
 
+@pytest.mark.slow
 def test_cli_trains_two_seeds_in_two_processes_then_skips_them(tmp_path, capfd):
     argv = [*TRAIN, "--eval-episodes", "2", "--max-episode-steps", "20", "--out", str(tmp_path)]
     assert main([*argv, "--workers", "2"]) == 0

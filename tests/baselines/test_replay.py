@@ -40,6 +40,7 @@ def test_replay_dataset_follows_the_schema_and_keeps_whole_episodes(replay):
     assert episode_lengths(experts["episode_ids"]).size == 2
 
 
+@pytest.mark.slow
 def test_same_seed_same_files(replay, tmp_path):
     assert main(["replay", "sac", "--seed", "7", "--steps", "400", "--experts", "2",
                  "--out", str(tmp_path)]) == 0

@@ -114,3 +114,28 @@ def test_training_and_resuming_write_nothing_to_the_temporary_directory(
     train_run("ddpg", 0, tiny_run, out, tiny_hp["ddpg"], progress=quiet)
     # (torch may put its own compile cache there: torchinductor_<user>)
     assert [p.name for p in scratch.iterdir() if p.name.startswith("SB3-")] == []
+
+
+@pytest.mark.parametrize("method", ["sac", "ddpg"])
+def test_a_run_stopped_at_a_step_resumes_to_the_same_end(tmp_path, tiny_hp, tiny_run,
+                                                          without_times, method):
+    """--stop-at: a run left partial at an evaluation step, skipped there when asked again
+    (nothing rewritten), then finished as if it had never stopped."""
+    hp = tiny_hp[method]
+    whole = train_run(method, 0, tiny_run, tmp_path / "whole", hp, progress=quiet)
+    out = tmp_path / "cut"
+    paths = RunPaths.of(out, method, 0)
+    stopped = train_run(method, 0, tiny_run, out, hp, progress=quiet, stop_at=40)
+    assert stopped == {"method": method, "seed": 0, "stopped_at": 40}
+    assert check_runs(method, [0], tiny_run, out, hp) == {0: "partial"}
+    assert [r["step"] for r in read_jsonl(paths.records)] == [0, 20, 40]
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and "lock" not in p.name}
+    again = train_run(method, 0, tiny_run, out, hp, progress=quiet, stop_at=20)
+    assert again["stopped_at"] == 40
+    assert {p: p.read_bytes() for p in before} == before
+    with pytest.raises(ValueError, match="not an evaluation step"):
+        train_run(method, 0, tiny_run, out, hp, progress=quiet, stop_at=30)
+    finished = train_run(method, 0, tiny_run, out, hp, progress=quiet)
+    assert without_times(read_jsonl(paths.records)) == without_times(
+        read_jsonl(RunPaths.of(tmp_path / "whole", method, 0).records))
+    assert finished["final_normalized_mean"] == whole["final_normalized_mean"]

@@ -129,6 +129,7 @@ def test_the_medium_mixture_leaves_out_the_near_expert_behaviours():
     assert mixture_plan(100) == mixture_plan(100, "mixed-v1")
 
 
+@pytest.mark.slow
 def test_the_regimes_order_by_return(tmp_path):
     """low-v1 < medium-v1 < mixed-v1 in mean return, and low-v1 is mostly far from expert."""
     means = {}

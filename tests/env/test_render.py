@@ -27,6 +27,7 @@ def renderer():
         (5, 10, (0, -0.7)),
     ],
 )
+@pytest.mark.slow
 def test_projected_centre_matches_segmentation_centroid(renderer, seed, steps, offset):
     """Track with the expert for `steps`, then turn off-centre for 8 steps and compare."""
     from env.expert import ExpertConfig, expert_action

@@ -48,6 +48,7 @@ def _silhouette_pixels(cube, eye, rotation) -> float:
     return _centroid(_clip(_hull([tuple(p) for p in uv])))[0] * 128 * 128
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("occlude", [False, True])
 def test_visible_centroid_matches_the_segmentation(renderer, occlude):
     """Unoccluded: within 1.5 px (measured: at most 1.2 px). Occluded by a distractor: the

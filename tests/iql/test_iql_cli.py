@@ -45,6 +45,8 @@ def _base(dataset, out, **over):
     ({"--eval-every": "0"}, "--eval-every must be in [1,"),
     ({"--variant": "sac"}, "invalid choice"),
     ({"--keep-paths-at": "15"}, "not evaluation steps"),
+    ({"--stop-at": "15"}, "--stop-at 15 is not an evaluation step"),
+    ({"--stop-at": "0"}, "--stop-at must be in [1,"),
     ({"--eval-episodes": "0"}, "--eval-episodes must be in [1, 1000]"),
     ({"--expectile": "1.5"}, "expectile"),
     ({"--expectile": "1"}, "expectile must be in (0, 1)"),
@@ -86,6 +88,7 @@ def test_parse_seeds():
     assert cli.parse_seeds("0-2,7") == [0, 1, 2, 7]
 
 
+@pytest.mark.slow
 def test_end_to_end_on_the_real_evaluation(tmp_path):
     dataset = write_npz(tmp_path / "d.npz", synthetic_arrays(n_episodes=4, length=10))
     out = tmp_path / "run"

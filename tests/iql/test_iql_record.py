@@ -80,6 +80,7 @@ def test_load_actors_names_the_kept_steps(run):
         record.load_actors(run, 30)
 
 
+@pytest.mark.slow
 @requires_render
 def test_record_run_writes_one_file_per_step_and_episode(run, tmp_path):
     written = record.record_run(run, tmp_path, seed=3, episodes=1, image_size=32)

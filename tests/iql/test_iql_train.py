@@ -183,3 +183,23 @@ def test_a_failed_overlapped_evaluation_stops_the_run_and_it_resumes(tmp_path):
     train_tiny(cfg, data, SEEDS, part, fake_backend(), progress=False, overlap_eval=True)
     train_tiny(cfg, data, SEEDS, tmp_path / "full", fake_backend(), progress=False)
     assert _strip(train.read_records(part)) == _strip(train.read_records(tmp_path / "full"))
+
+
+def test_a_run_stopped_at_a_step_resumes_to_the_same_end(tmp_path):
+    """stop_at: the run stays partial at that evaluation, a second call with an earlier stop
+    touches nothing, and resuming finishes it as if it had never stopped."""
+    cfg, data = tiny_config(), _data()
+    whole = train_tiny(cfg, data, SEEDS, tmp_path / "whole", fake_backend(), progress=False)
+    out = tmp_path / "cut"
+    half = train_tiny(cfg, data, SEEDS, out, fake_backend(), progress=False, stop_at=20)
+    assert half["final_step"] == 20
+    settings = train.run_settings(cfg.variant, cfg.hp, cfg.run, SEEDS, data)
+    assert train.run_status(out, settings) == "partial"
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != ".lock"}
+    train_tiny(cfg, data, SEEDS, out, fake_backend(), progress=False, stop_at=20)
+    assert {p: p.read_bytes() for p in before} == before
+    with pytest.raises(ValueError, match="not an evaluation step"):
+        train_tiny(cfg, data, SEEDS, out, fake_backend(), progress=False, stop_at=30)
+    done = train_tiny(cfg, data, SEEDS, out, fake_backend(), progress=False)
+    assert _strip(train.read_records(out)) == _strip(train.read_records(tmp_path / "whole"))
+    assert done["final_normalized_return"] == whole["final_normalized_return"]

@@ -25,7 +25,7 @@ def group(finals, rise=0.0, full=1.0, seeds=None, steps=STEPS, noise=0.005):
             "final": {"mean": float(finals.mean())},
             "final_full_length_per_seed": np.full(n, full).tolist(),
             "curve": {"steps": list(steps)}, "curve_per_seed": curve.tolist(),
-            "final_step": steps[-1]}
+            "final_step": steps[-1], "episodes_per_evaluation": 10}
 
 
 def spread(mean, n=10, sd=0.01):
@@ -62,7 +62,7 @@ def test_every_claim_of_the_file_has_a_test_here():
               "early_high_performance"}
     tested |= {f"{c}_{r}" for c in ("otr_beats_constant", "otr_beats_bc", "otr_near_true")
                for r in REGIMES}
-    tested |= set(AUTHORS)
+    tested |= set(AUTHORS) | set(TABLE2)
     assert set(CLAIMS) == tested
 
 
@@ -88,9 +88,9 @@ def test_greater_needs_both_a_difference_and_plateaus(refs):
     sac, ddpg = group(spread(0.85, n=5)), group(spread(0.70, n=5))
     assert verdict("sac_vs_ddpg", {**refs, "sac": sac, "ddpg": ddpg}) == HOLDS
     assert verdict("sac_vs_ddpg", {**refs, "sac": ddpg, "ddpg": sac}) == FAILS
-    # The same final scores while SAC is still climbing: inconclusive.
-    climbing = group(spread(0.85, n=5), rise=0.08)
-    assert verdict("sac_vs_ddpg", {**refs, "sac": climbing, "ddpg": ddpg}) == UNSURE
+    # The same final scores while DDPG, behind, is still climbing: inconclusive.
+    climbing = group(spread(0.70, n=5), rise=0.08)
+    assert verdict("sac_vs_ddpg", {**refs, "sac": sac, "ddpg": climbing}) == UNSURE
     # A trivial method in OTR's place does not beat SAC.
     for name, g in trivial(refs).items():
         assert verdict("otr_vs_sac", {**refs, "otr10": g, "sac": sac}) != HOLDS, name
@@ -267,3 +267,78 @@ def test_groups_on_different_tasks_are_never_compared(refs):
     score = judge(CLAIMS["otr_score_authors"], mixed)["score"]
     zero, expert = zero_a["final"]["mean"], expert_a["final"]["mean"]
     assert score == pytest.approx(100 * (otr["final"]["mean"] - zero) / (expert - zero))
+
+
+def test_full_length_fractions_get_binomial_intervals_over_episodes(refs):
+    """30 of 30 full-length episodes: the exact lower bound (0.884) is below 0.9, so the
+    rule cannot say 'consistently'; 100 of 100 (0.964) can."""
+    three = group(spread(0.93, n=3), full=1.0)
+    result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": three})
+    assert result["verdict"] == UNSURE
+    assert result["ci_low"] == pytest.approx(0.8843, abs=1e-4) and result["ci_high"] == 1.0
+    assert "30/30 episodes" in result["note"]
+    ten = group(spread(0.93), full=1.0)
+    result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": ten})
+    assert result["verdict"] == HOLDS and result["ci_low"] == pytest.approx(0.9638, abs=1e-4)
+    # the zero action's 97 % of full-length episodes is below 0.9 at its lower bound? no:
+    # its return is what fails it (above); a policy lasting 80 % of episodes fails outright
+    short = group(spread(0.93), full=0.8)
+    assert judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": short})["verdict"] == FAILS
+
+
+def test_a_climbing_group_blocks_only_the_verdict_more_training_could_overturn(refs):
+    low, high = group(spread(0.40, n=5)), group(spread(0.85, n=5))
+    climbing_low = group(spread(0.40, n=5), rise=0.08)
+    climbing_high = group(spread(0.85, n=5), rise=0.08)
+    # b climbing and behind: a "holds" could be overturned by more of b's training
+    assert verdict("sac_vs_ddpg", {**refs, "sac": high, "ddpg": climbing_low}) == UNSURE
+    # a climbing and ahead: its "holds" stands (more training only widens the gap)
+    assert verdict("sac_vs_ddpg", {**refs, "sac": climbing_high, "ddpg": low}) == HOLDS
+    # a climbing and behind: its "does not hold" could be overturned
+    assert verdict("sac_vs_ddpg", {**refs, "sac": climbing_low, "ddpg": high}) == UNSURE
+    # b climbing and ahead: "does not hold" stands
+    assert verdict("sac_vs_ddpg", {**refs, "sac": low, "ddpg": climbing_high}) == FAILS
+    # the zero action against a climbing SAC already above it: SAC's lead cannot shrink
+    zero = group(refs["zero"]["final_per_seed"][:5], full=0.97)
+    assert verdict("otr_vs_sac", {**refs, "otr10": zero, "sac": climbing_high}) == FAILS
+
+
+# The Table 2 budget (profile table2): the authors' groups, judged only there.
+TABLE2 = {"otr_vs_sac_table2": "otr_vs_sac_authors", "sac_vs_ddpg_table2": "sac_vs_ddpg_authors",
+          "otr_score_table2": "otr_score_authors",
+          "otr_beats_constant_table2": "otr_beats_constant_authors",
+          "reaches_500_steps_table2": None}
+
+
+def test_table2_claims_judge_the_table2_profile_only():
+    from pipeline.claims import claims_of
+
+    claims = list(CLAIMS.values())
+    assert {c["id"] for c in claims_of(claims, "table2")} == set(TABLE2)
+    standard = {c["id"] for c in claims_of(claims, "standard")}
+    assert not standard & set(TABLE2) and "otr_vs_sac_authors" in standard
+    for claim_id, twin in TABLE2.items():
+        names = [CLAIMS[claim_id].get(k) for k in ("group", "a", "b")]
+        assert all(n.endswith("_authors") for n in names if n), claim_id
+        if twin is not None:
+            assert CLAIMS[claim_id]["kind"] == CLAIMS[twin]["kind"]
+
+
+def test_table2_rules_fail_trivial_policies(refs):
+    sac, ddpg = group(spread(0.85, n=5)), group(spread(0.70, n=5))
+    constant = group(spread(0.80, n=3))
+    base = {**refs, "sac": sac, "ddpg": ddpg, "constant": constant}
+    cases = {**trivial(refs), "a copy of the constant reward": group(
+        constant["final_per_seed"], seeds=constant["seeds"])}
+    del cases["flat at BC level"]  # no BC on the Table 2 budget; the constant reward instead
+    for name, g in cases.items():
+        groups = on_authors({**base, "otr10": g})
+        for claim_id in ("otr_vs_sac_table2", "otr_beats_constant_table2",
+                         "reaches_500_steps_table2"):
+            assert verdict(claim_id, groups) != HOLDS, (claim_id, name)
+    good = on_authors({**base, "otr10": group(spread(0.93, n=5), full=1.0)})
+    for claim_id in ("otr_vs_sac_table2", "otr_beats_constant_table2",
+                     "reaches_500_steps_table2", "sac_vs_ddpg_table2"):
+        assert verdict(claim_id, good) == HOLDS, claim_id
+    assert verdict("otr_score_table2", on_authors({**base, "otr10": group(spread(0.81))})) \
+        == HOLDS

@@ -369,3 +369,16 @@ def test_the_extended_profile_reaches_past_every_standard_budget():
             long, short = budget(extended, g.budget), budget(standard, g.budget)
             assert long.steps >= 2 * short.steps
             assert short.steps % long.eval_every == 0  # the curve is read at the standard budget
+
+
+def test_recheck_selects_datasets_and_labellers():
+    from pipeline.recheck import scratch_stages
+
+    keys = [s.key for s in scratch_stages("standard", "build/recheck/x", ["square-mixed-v1"],
+                                          ["otr10", "otr1"])]
+    assert keys == ["data-square-mixed-v1", "subset-square-mixed-v1-1",
+                    "label-square-mixed-v1-otr10", "label-square-mixed-v1-otr1"]
+    every = scratch_stages("standard", "build/recheck/x")
+    assert {s.key for s in every} > set(keys)
+    label = next(s for s in every if s.key == "label-square-mixed-v1-otr10")
+    assert label.needs == ("data-square-mixed-v1",)

@@ -165,3 +165,32 @@ def test_the_launch_comparison_fails_on_any_difference_but_offline_rounding():
     ours = copy.deepcopy(make)
     del ours["groups"][offline]
     assert compare_same_runs(ours, make, tol, 0.05)
+
+
+def test_groups_limit_the_plan_to_their_stages_and_inputs():
+    grid, profile = load_grid(), load_profile("tiny")
+    tasks = launch.plan(grid, profile, 1, groups=["otr10", "sac", "zero"])
+    keys = [t.key for t in tasks]
+    assert keys == ["data-square-mixed-v1", "label-square-mixed-v1-otr10", "run-otr10-seeds-0",
+                    "run-otr10-seeds-1", "run-sac-seeds-0", "run-sac-seeds-1", "run-zero"]
+    with pytest.raises(GridError, match="no group bc_authors"):
+        launch.plan(grid, profile, 1, groups=["otr10", "bc_authors"])
+
+
+def test_the_launch_comparison_of_some_groups(tmp_path, capsys):
+    import json
+
+    from pipeline import check
+
+    make = _stored_smoke()
+    ours = {**make, "groups": {k: make["groups"][k] for k in ("otr10", "sac", "zero")},
+            "missing": sorted(set(make["groups"]) - {"otr10", "sac", "zero"})}
+    a, b = tmp_path / "ours.json", tmp_path / "make.json"
+    a.write_text(json.dumps(ours))
+    b.write_text(json.dumps(make))
+    argv = ["--profile", "smoke", "--summary", str(a), "--against", str(b)]
+    assert check.main(argv) == 1  # the groups it did not run are missing
+    assert check.main([*argv, "--groups", "otr10,sac,zero"]) == 0
+    assert check.main([*argv, "--groups", "otr10,bc"]) == 1
+    assert "no group bc" in capsys.readouterr().err
+    assert check.main(["--profile", "smoke", "--groups", "otr10"]) == 2  # needs --against

@@ -274,6 +274,7 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_sb3_workers_die_with_their_parent_and_runs_resume(tmp_path):
     out = tmp_path / "out"

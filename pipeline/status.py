@@ -1,0 +1,177 @@
+"""What is done and what is left of a profile: `python -m pipeline.status --profile P`
+(`make status PROFILE=P`).
+
+Every run stage of the grid is read from the records on disk (not from make's stamps, which a
+fresh clone lacks): done when every seed it trains has an evaluation at the step it trains
+to, partial when one has gone past the step it starts from, otherwise to run. The time left
+of each stage comes from the rate its own group ran at (steps per second of wall-clock,
+evaluations included, from the records' `wall_s`), or, for a group with no records yet, from
+benchmarks/rates.json; stages whose estimate passes `--limit` minutes are flagged.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from infra.cli import InputError, OneLineParser, bounded_int, entry_point
+from infra.jsonl import RecordError, read_jsonl
+from infra.paths import ROOT
+from pipeline.estimate import load_rates
+from pipeline.grid import Grid, GridError, Stage, budget, load_grid, stages
+from pipeline.profiles import load_profile
+
+DONE, PARTIAL, TODO = "done", "partial", "to run"
+SITTING_MINUTES = 45  # the longest a stage should take (README "Long profiles")
+
+
+@dataclass(frozen=True)
+class StageState:
+    """Where one run stage stands."""
+
+    stage: Stage
+    start: int  # the step it trains from
+    end: int  # the step it trains to (0 for a reference policy)
+    reached: int  # the lowest step every one of its seeds has reached (-1: no records)
+    state: str
+    seconds_left: float | None  # None: no rate to estimate it from
+
+
+def reached_steps(run_dir: Path, seeds: Sequence[int]) -> tuple[dict[int, int], list[float]]:
+    """(the last evaluated step of each of `seeds` in the records at or below `run_dir`,
+    the wall-clock seconds per step of each record file's run). InputError naming a
+    damaged record file."""
+    last: dict[int, int] = {}
+    rates: list[float] = []
+    if not run_dir.is_dir():
+        return last, rates
+    for path in sorted(run_dir.rglob("*.jsonl")):
+        try:
+            records = read_jsonl(path)
+        except RecordError as error:
+            raise InputError(str(error)) from None
+        ends: dict[int, dict] = {}
+        for r in records:
+            seed, step = int(r.get("seed", -1)), int(r.get("step", -1))
+            if seed in seeds and step > ends.get(seed, {}).get("step", -1):
+                ends[seed] = r
+        for seed, r in ends.items():
+            last[seed] = max(last.get(seed, -1), int(r["step"]))
+            wall = r.get("wall_s")
+            if isinstance(wall, int | float) and wall > 0 and r["step"] > 0:
+                rates.append(float(wall) / float(r["step"]))
+    return last, rates
+
+
+def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageState]:
+    """Every run stage of `profile` with its state and estimated time left."""
+    run_list = [s for s in stages(grid, profile) if s.group is not None]
+    per_group: dict[str, list[float]] = {}
+    seen: dict[str, tuple[dict[int, int], list[float]]] = {}
+    for s in run_list:
+        seen[s.key] = reached_steps(root / str(s.run_dir), s.seeds)
+        per_group.setdefault(str(s.group), []).extend(seen[s.key][1])
+    fallback = load_rates().get("cpu")
+    out = []
+    previous_end: dict[tuple, int] = {}
+    for s in run_list:
+        g = grid.group(str(s.group))
+        b = budget(profile, g.budget)
+        unit = (s.group, s.replicate, s.seeds)
+        start = previous_end.get(unit, 0)
+        end = s.stop_at or b.steps or 0
+        previous_end[unit] = end
+        last, _ = seen[s.key]
+        reached = min((last.get(seed, -1) for seed in s.seeds), default=-1)
+        if reached >= end:
+            state = DONE
+        elif reached > start:
+            state = PARTIAL
+        else:
+            state = TODO
+        left = None
+        if state == DONE:
+            left = 0.0
+        else:
+            seconds_per_step = _seconds_per_step(per_group.get(str(s.group), []), g.kind,
+                                                 g.learner, len(s.seeds), fallback)
+            if seconds_per_step is not None:
+                left = (end - max(reached, start)) * seconds_per_step
+        out.append(StageState(s, start, end, reached, state, left))
+    return out
+
+
+def _seconds_per_step(measured: list[float], kind: str, learner: str, seeds: int,
+                      fallback: object) -> float | None:
+    """Seconds per step of one stage's process: its group's median measured rate, else the
+    benchmark's (IQL seed-steps per second, shared by the seeds of one process; SB3 env steps
+    per second of one process), else None (reference policies take no training time)."""
+    if kind == "reference":
+        return 0.0
+    if measured:
+        return statistics.median(measured)
+    if fallback is None:
+        return None
+    if kind == "offline":
+        return seeds / fallback.iql_seed_steps_per_s  # type: ignore[attr-defined]
+    rate = fallback.sb3_env_steps_per_s.get(learner)  # type: ignore[attr-defined]
+    return None if not rate else 1.0 / rate
+
+
+def _minutes(seconds: float | None) -> str:
+    return "?" if seconds is None else f"{seconds / 60:.0f} min"
+
+
+def report(states: Sequence[StageState], profile: str, limit: int, jobs: int) -> str:
+    """The status table and its totals."""
+    counts = {k: sum(1 for s in states if s.state == k) for k in (DONE, PARTIAL, TODO)}
+    lines = [f"profile {profile}: {len(states)} run stages: {counts[DONE]} done, "
+             f"{counts[PARTIAL]} partial, {counts[TODO]} to run", ""]
+    width = max((len(s.stage.key) for s in states), default=10)
+    for s in states:
+        where = "" if s.end == 0 else f" {max(s.reached, 0):,}/{s.end:,}"
+        flag = (" (over the limit)" if s.seconds_left is not None and s.state != DONE
+                and s.seconds_left > 60 * limit else "")
+        left = "" if s.state == DONE else _minutes(s.seconds_left)
+        lines.append(f"{s.stage.key:{width}s}  {s.state + where:22s} {left}{flag}")
+    todo = [s for s in states if s.state != DONE]
+    unknown = [s for s in todo if s.seconds_left is None]
+    total = sum(s.seconds_left or 0.0 for s in todo)
+    over = [s for s in todo if s.seconds_left is not None and s.seconds_left > 60 * limit]
+    lines.append("")
+    lines.append(f"time left: {total / 60:.0f} min of stage time, about "
+                 f"{math.ceil(total / 60 / max(jobs, 1))} min with make -j{jobs}"
+                 + (f" ({len(unknown)} stages without a rate to estimate from)"
+                    if unknown else ""))
+    lines.append(f"stages estimated over {limit} min: "
+                 + (", ".join(s.stage.key for s in over) if over else "none"))
+    return "\n".join(lines) + "\n"
+
+
+@entry_point
+def main(argv: Sequence[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.status")
+    parser.add_argument("--profile", required=True)
+    parser.add_argument("--limit", type=bounded_int(1, 10_000, "--limit"),
+                        default=SITTING_MINUTES,
+                        help=f"flag stages estimated longer (minutes; default {SITTING_MINUTES})")
+    parser.add_argument("--jobs", type=bounded_int(1, 64, "--jobs"), default=2,
+                        help="stages run side by side, for the wall-clock estimate (default 2)")
+    args = parser.parse_args(argv)
+    try:
+        profile = load_profile(args.profile)
+        states = stage_states(load_grid(), profile)
+    except KeyError as error:
+        raise InputError(error.args[0]) from None
+    except GridError as error:
+        raise InputError(str(error)) from None
+    print(report(states, args.profile, args.limit, args.jobs), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
