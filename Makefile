@@ -111,6 +111,7 @@ test-stored: tex
 		$(PY) -m pipeline.recheck --profile standard $(RECHECK) && \
 		$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json && \
 		$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json && \
+		$(PY) -m pipeline.claims --profile standard --check && \
 		$(PY) -m pipeline.paper_inputs --profile standard --check && \
 		$(MAKE) paper-build PROFILE=standard && \
 		$(PY) -m pipeline.readme --check; \

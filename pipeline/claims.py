@@ -7,6 +7,7 @@ return, a D4RL-style normalised score (0 = zero action, 100 = expert).
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import tomllib
@@ -24,6 +25,7 @@ from pipeline.stats import binomial_interval, difference_ci, t_interval
 
 CLAIMS_FILE = ROOT / "paper" / "claims.toml"
 HOLDS, FAILS, UNSURE = "holds", "does not hold", "inconclusive"
+APART = "not comparable"  # a paper value on another reward scale than the group's task
 NEVER = 2.0  # first-reach fraction of a seed that never reaches the level
 DEFAULTS = {"plateau_window": 0.2, "plateau_gain": 0.02}
 
@@ -95,6 +97,13 @@ def rule_band(claim: dict, groups: dict, _: dict) -> dict:
     g = groups[claim["group"]]
     values = _finals(g)
     low, high = t_interval(values)
+    scale = claim.get("scale_task")
+    if scale is not None and g.get("task") != scale:
+        return {"ours": float(values.mean()), "ci_low": low, "ci_high": high,
+                "verdict": APART, "interval": _interval(claim["group"], g),
+                "note": f"the paper's value is on the reward scale of task {scale!r}; "
+                        f"{claim['group']} is on task {g.get('task')!r}",
+                "score": _score(groups, values.mean(), of=claim["group"])}
     lo_band = claim["paper_value"] - claim["tolerance"]
     hi_band = claim["paper_value"] + claim["tolerance"]
     inside, outside = lo_band <= low and high <= hi_band, high < lo_band or low > hi_band
@@ -325,10 +334,34 @@ def expand_regimes(claim: dict) -> list[dict]:
     return out
 
 
+def check_stored(results: list[dict], profile: str) -> int:
+    """0 if the stored claims.json and claims.md equal `results` (the verdicts re-derived
+    from summary.json); otherwise 1, naming the first claims that differ."""
+    res = results_dir(profile)
+    try:
+        stored = json.loads((res / "claims.json").read_text())
+    except (OSError, ValueError) as error:
+        raise InputError(f"{res / 'claims.json'}: cannot read ({error})") from None
+    fresh = json.loads(json.dumps(results))
+    if stored != fresh:
+        ids = {c.get("id") for c in stored} ^ {c["id"] for c in fresh}
+        ids |= {a["id"] for a, b in zip(fresh, stored, strict=False) if a != b}
+        raise InputError(f"{res / 'claims.json'} is stale: {', '.join(sorted(map(str, ids))[:5])}"
+                         f" differ (run python -m pipeline.claims --profile {profile})")
+    if (res / "claims.md").read_text() != claims_markdown(results, profile):
+        raise InputError(f"{res / 'claims.md'} is stale (run python -m pipeline.claims "
+                         f"--profile {profile})")
+    print(f"{res}/claims.json and claims.md: every verdict follows from summary.json")
+    return 0
+
+
 @entry_point
 def main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.claims")
     parser.add_argument("--profile", required=True)
+    parser.add_argument("--check", action="store_true",
+                        help="write nothing; exit 1 unless claims.json and claims.md are what "
+                             "the rules give from summary.json")
     args = parser.parse_args(argv)
     summary = read_json(results_dir(args.profile) / "summary.json")
     if "groups" not in summary:
@@ -336,6 +369,8 @@ def main(argv: list[str] | None) -> int:
     claims, settings = load_claims()
     results = [judge(claim, summary["groups"], settings)
                for claim in claims_of(claims, args.profile)]
+    if args.check:
+        return check_stored(results, args.profile)
     save_json(results_dir(args.profile) / "claims.json", results)
     with atomic_open(results_dir(args.profile) / "claims.md", "w") as handle:
         handle.write(claims_markdown(results, args.profile))

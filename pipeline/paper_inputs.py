@@ -32,7 +32,8 @@ from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.report import latex_escape
 
 GROUP_FIELDS = ("mean", "std", "ci", "iqm", "seeds", "steps", "full", "length")
-VERDICT_MACROS = {"holds": r"\holds", "does not hold": r"\fails", "inconclusive": r"\unsure"}
+VERDICT_MACROS = {"holds": r"\holds", "does not hold": r"\fails", "inconclusive": r"\unsure",
+                  "not comparable": r"\apart"}
 
 
 def fmt(x: float, digits: int = 3) -> str:
@@ -83,7 +84,8 @@ def claim_values(claims: Sequence[dict]) -> list[str]:
     lines += [entry("claims", "n", str(len(claims))),
               entry("claims", "holds", str(counts["holds"])),
               entry("claims", "fails", str(counts["does not hold"])),
-              entry("claims", "unsure", str(counts["inconclusive"]))]
+              entry("claims", "unsure", str(counts["inconclusive"])),
+              entry("claims", "apart", str(counts["not comparable"]))]
     return lines
 
 

@@ -161,6 +161,9 @@ def main(argv: Sequence[str] | None) -> int:
                         help=f"flag stages estimated longer (minutes; default {SITTING_MINUTES})")
     parser.add_argument("--jobs", type=bounded_int(1, 64, "--jobs"), default=2,
                         help="stages run side by side, for the wall-clock estimate (default 2)")
+    parser.add_argument("--next", type=bounded_int(1, 10_000, "--next"), default=None,
+                        metavar="N", help="print only the make targets of the next N stages "
+                                          "that can start (for make -j2 $(...))")
     args = parser.parse_args(argv)
     try:
         profile = load_profile(args.profile)
@@ -169,8 +172,24 @@ def main(argv: Sequence[str] | None) -> int:
         raise InputError(error.args[0]) from None
     except GridError as error:
         raise InputError(str(error)) from None
+    if args.next is not None:
+        print(" ".join(s.stage.targets[0] for s in ready(states)[:args.next]))
+        return 0
     print(report(states, args.profile, args.limit, args.jobs), end="")
     return 0
+
+
+def ready(states: Sequence[StageState]) -> list[StageState]:
+    """The stages not done whose earlier stages of the same run are all done, longest
+    estimate first (the order make -j2 should start them in)."""
+    done_ends: dict[tuple, set[int]] = {}
+    for s in states:
+        if s.state == DONE:
+            done_ends.setdefault((s.stage.group, s.stage.replicate, s.stage.seeds),
+                                 set()).add(s.end)
+    out = [s for s in states if s.state != DONE and (s.start == 0 or s.start in done_ends.get(
+        (s.stage.group, s.stage.replicate, s.stage.seeds), set()))]
+    return sorted(out, key=lambda s: -(s.seconds_left or 0.0))
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ curve) must not pass it, and a clear-cut case must."""
 import numpy as np
 import pytest
 
-from pipeline.claims import FAILS, HOLDS, UNSURE, judge, load_claims
+from pipeline.claims import APART, FAILS, HOLDS, UNSURE, judge, load_claims
 from pipeline.stats import difference_ci, t_interval
 
 STEPS = [0, 1000, 2000, 3000, 4000, 5000]
@@ -80,8 +80,14 @@ def test_survival_needs_more_than_standing_still(refs):
 
 def test_band(refs):
     for name in ("zero action", "random"):  # a BC-level curve may sit in the paper's band
-        assert verdict("otr_score", {**refs, "otr10": trivial(refs)[name]}) == FAILS, name
-    assert verdict("otr_score", {**refs, "otr10": group(spread(0.81))}) == HOLDS
+        groups = on_authors({**refs, "otr10": trivial(refs)[name]})
+        assert verdict("otr_score_authors", groups) == FAILS, name
+    assert verdict("otr_score_authors", on_authors({**refs, "otr10": group(spread(0.81))})) \
+        == HOLDS
+    # On our square the paper's 0.81 (SurRoL's reward) is on another scale: no verdict.
+    square = {**refs, "otr10": {**group(spread(0.81)), "task": "square"}}
+    result = judge(CLAIMS["otr_score"], square)
+    assert result["verdict"] == APART and "reward scale" in result["note"]
 
 
 def test_greater_needs_both_a_difference_and_plateaus(refs):
@@ -125,9 +131,9 @@ def test_early_needs_reaching_the_experts_level_early(refs):
 
 
 def test_a_missing_group_or_a_single_seed_is_inconclusive(refs):
-    assert verdict("otr_score", refs) == UNSURE
+    assert verdict("otr_score_authors", on_authors(refs)) == UNSURE
     one = group([0.81])
-    assert verdict("otr_score", {**refs, "otr10": one}) == UNSURE
+    assert verdict("otr_score_authors", on_authors({**refs, "otr10": one})) == UNSURE
 
 
 def test_t_intervals_are_wider_than_the_percentile_bootstrap_at_five_seeds():
@@ -201,7 +207,7 @@ def test_one_dataset_against_several_is_inconclusive(refs):
 
 
 # The authors' task: each claim is its square-task counterpart on the groups <name>_authors.
-AUTHORS = {"reaches_500_steps_authors": "reaches_500_steps", "otr_score_authors": "otr_score",
+AUTHORS = {"reaches_500_steps_authors": "reaches_500_steps", "otr_score_authors": None,
            "demos_marginal_authors": "demos_marginal", "otr_vs_sac_authors": "otr_vs_sac",
            "sac_vs_ddpg_authors": "sac_vs_ddpg",
            "early_high_performance_authors": "early_high_performance",
@@ -342,3 +348,19 @@ def test_table2_rules_fail_trivial_policies(refs):
         assert verdict(claim_id, good) == HOLDS, claim_id
     assert verdict("otr_score_table2", on_authors({**base, "otr10": group(spread(0.81))})) \
         == HOLDS
+
+
+def test_stored_standard_verdicts_follow_from_the_stored_summary():
+    """`pipeline.claims --check` (make test): the committed claims.json and claims.md are what
+    the rules give from summary.json, and a changed verdict is caught."""
+    import json
+
+    from infra.cli import InputError
+    from infra.paths import results_dir
+    from pipeline import claims
+
+    assert claims.main(["--profile", "standard", "--check"]) == 0
+    stored = json.loads((results_dir("standard") / "claims.json").read_text())
+    stored[0] = {**stored[0], "verdict": FAILS if stored[0]["verdict"] != FAILS else HOLDS}
+    with pytest.raises(InputError, match="stale"):
+        claims.check_stored(stored, "standard")

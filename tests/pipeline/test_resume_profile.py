@@ -211,3 +211,17 @@ def test_every_resumable_profile_commits_its_checkpoints():
             assert ignored.returncode == 1, f"{path} is ignored: add it to .gitignore"
     assert subprocess.run(["git", "check-ignore", "-q", "results/standard/runs/g/checkpoint.npz"],
                           cwd=ROOT).returncode == 0
+
+
+def test_the_next_stages_are_those_whose_earlier_stages_are_done(tmp_path):
+    from pipeline.status import ready
+
+    (tmp_path / "profiles.toml").write_text(PROFILE)
+    profile = load_profile("resume", tmp_path / "profiles.toml")
+    folder = tmp_path / "results/resume/runs/otr10/seeds-0"
+    folder.mkdir(parents=True)
+    (folder / "results.jsonl").write_text("".join(
+        json.dumps({"seed": 0, "step": k, "wall_s": 1.0 + k}) + "\n" for k in (0, 100)))
+    keys = {s.stage.key for s in ready(stage_states(load_grid(), profile, tmp_path))}
+    assert keys == {"run-otr10-seeds-0", "run-otr10-seeds-1-to100", "run-sac-seeds-0-to150",
+                    "run-zero"}
