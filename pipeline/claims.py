@@ -21,12 +21,12 @@ from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import ROOT, results_dir
 from pipeline.aggregate import final_units, group_score
-from pipeline.stats import binomial_interval, difference_ci, t_interval
+from pipeline.stats import at_confidence, binomial_interval, difference_ci, t_interval
 
 CLAIMS_FILE = ROOT / "paper" / "claims.toml"
 HOLDS, FAILS, UNSURE = "holds", "does not hold", "inconclusive"
 APART = "not comparable"  # a paper value on another reward scale than the group's task
-NEVER = 2.0  # first-reach fraction of a seed that never reaches the level
+EQUIV = "equivalent"  # within a margin both ways: the claimed direction not shown
 DEFAULTS = {"plateau_window": 0.2, "plateau_gain": 0.02}
 
 
@@ -153,68 +153,90 @@ def rule_greater(claim: dict, groups: dict, settings: dict) -> dict:
 
 
 def rule_marginal(claim: dict, groups: dict, _: dict) -> dict:
+    """d = mean(a) - mean(b) against a margin fixed in advance in score points (`margin`:
+    0 = zero action, 100 = expert, on the claim's task). With `direction` (the default) the
+    paper's claim is "a slightly better than b": holds if the CI lies in (0, m]; an interval
+    inside [-m, m] that holds 0 is reported as "equivalent" (marginal, direction not
+    shown). Without it the claim is "within m": holds if the CI lies in [-m, m]. Does not
+    hold if the CI lies outside [-m, m] (or, with a direction, entirely below 0)."""
     d, low, high, method = _diff(groups, claim["a"], claim["b"])
-    for scale in (claim["scale_low"], claim["scale_high"]):
-        _diff(groups, claim["a"], scale)  # the margin must be on the same scale
-    gap = groups[claim["scale_high"]]["final"]["mean"] - groups[claim["scale_low"]]["final"]["mean"]
-    m = claim["fraction"] * gap
-    note = (f"margin {m:.3f} = {claim['fraction']} × ({claim['scale_high']} − "
-            f"{claim['scale_low']} = {gap:.3f})")
-    if gap <= 0:
-        verdict = UNSURE
-        note += "; no positive gap to scale by"
-    else:
-        inside = -m <= low and high <= m and d >= 0
-        outside = high < -m or low > m or high < 0
+    per_point = _score(groups, 1.0, difference=True, of=claim["a"])
+    if per_point is None:
+        return {"ours": d, "ci_low": low, "ci_high": high, "verdict": UNSURE,
+                "note": "no zero-action and expert references on this task to convert the "
+                        "margin", "interval": method, "score": None}
+    m = claim["margin"] / per_point  # the margin as a difference of normalised returns
+    note = f"margin ± {claim['margin']:g} score points = ± {m:.3f} normalised return (fixed)"
+    if claim.get("direction", True):
+        inside = 0 < low and high <= m
+        outside = high < 0 or low > m or high < -m
         verdict = _verdict(inside, outside, low, high)
+        if verdict == UNSURE and -m <= low and high <= m:
+            verdict, note = EQUIV, note + "; inside the margin, its sign not shown"
+    else:
+        verdict = _verdict(-m <= low and high <= m, high < -m or low > m, low, high)
     return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict, "note": note,
             "interval": method, "score": _score(groups, d, difference=True, of=claim["a"])}
 
 
 def first_reach(group: dict, level: float) -> np.ndarray:
-    """Per seed: the first evaluation step whose return reaches `level`, as a fraction of the
-    final step (NEVER where no evaluation does)."""
+    """Per seed (or dataset replicate): the first evaluation step whose return reaches
+    `level`; infinity where no evaluation does."""
     steps = np.asarray(group["curve"]["steps"], dtype=np.float64)
     curve = np.asarray(group["curve_per_seed"], dtype=np.float64)
-    budget = max(steps[-1], 1.0)
-    out = np.full(curve.shape[0], NEVER)
+    out = np.full(curve.shape[0], math.inf)
     for i, row in enumerate(curve):
         hits = np.nonzero(row >= level)[0]
         if hits.size:
-            out[i] = steps[hits[0]] / budget
+            out[i] = steps[hits[0]]
     return out
 
 
 def rule_early(claim: dict, groups: dict, _: dict) -> dict:
+    """The share of the group's seeds whose curve reaches `fraction` of the reference's
+    return within `within_steps` steps (gradient steps offline), with a Clopper-Pearson
+    interval over seeds: holds above one half, does not hold below it. A seed that has not
+    reached the level by the end of a budget shorter than `within_steps` leaves it open."""
     g = groups[claim["group"]]
-    level = claim["fraction"] * groups[claim["reference"]]["final"]["mean"]
-    reach = first_reach(g, level)
-    low, high = t_interval(reach)
-    notes = [f"estimate: first step reaching {level:.3f} (= {claim['fraction']} × "
-             f"{claim['reference']}) as a fraction of the {g['final_step']:,}-step budget"]
     if g.get("task") != groups[claim["reference"]].get("task"):
         raise ValueError(f"{claim['group']} and {claim['reference']} are not on one scale "
                          "(different tasks)")
-    online_groups = [n for n, o in groups.items()
-                     if o.get("kind") == "online" and o.get("task") == g.get("task")]
-    for online in online_groups:
-        if online in groups:
-            r = first_reach(groups[online], level)
-            steps = groups[online]["final_step"]
-            reached = r[r < NEVER]
-            notes.append(f"{online}: {len(reached)}/{len(r)} seeds reach it within "
-                         f"{steps:,} env steps")
-    return {"ours": float(reach.mean()), "ci_low": low, "ci_high": high,
-            "verdict": _verdict(high <= claim["within"], low > claim["within"], low, high),
-            "note": "; ".join(notes), "interval": _interval(claim["group"], g), "score": None}
+    level = claim["fraction"] * groups[claim["reference"]]["final"]["mean"]
+    within = claim["within_steps"]
+    reach = first_reach(g, level)
+    early = int(np.count_nonzero(reach <= within))
+    open_seeds = int(np.count_nonzero(np.isinf(reach))) if g["final_step"] < within else 0
+    n = reach.size
+    low, high = binomial_interval(early, n)
+    lo_all, hi_all = binomial_interval(early + open_seeds, n)  # the open seeds reaching too
+    notes = [f"estimate: share of {n} seeds first reaching {level:.3f} (= {claim['fraction']}"
+             f" × {claim['reference']}) within {within:,} steps (Clopper-Pearson over seeds)"]
+    finite = reach[np.isfinite(reach)]
+    if finite.size:
+        notes.append(f"first reach: {int(finite.min()):,} to {int(finite.max()):,} steps"
+                     + (f"; {n - finite.size} never within {g['final_step']:,}"
+                        if finite.size < n else ""))
+    if open_seeds:
+        notes.append(f"{open_seeds} seeds not there by the {g['final_step']:,}-step budget, "
+                     f"shorter than {within:,}: open")
+    for online, o in groups.items():
+        if o.get("kind") == "online" and o.get("task") == g.get("task"):
+            r = first_reach(o, level)
+            notes.append(f"{online}: {int(np.count_nonzero(np.isfinite(r)))}/{r.size} seeds "
+                         f"reach it within {o['final_step']:,} env steps")
+    return {"ours": early / n, "ci_low": low, "ci_high": high,
+            "verdict": _verdict(low > 0.5, hi_all < 0.5, low, high),
+            "note": "; ".join(notes),
+            "interval": f"Clopper-Pearson over {n} training seeds of {claim['group']}",
+            "score": None}
 
 
 RULES: dict[str, tuple[Callable[[dict, dict, dict], dict], tuple[str, ...]]] = {
     "survives": (rule_survives, ("group", "threshold", "controls")),
     "band": (rule_band, ("group", "paper_value", "tolerance")),
     "greater": (rule_greater, ("a", "b")),
-    "marginal": (rule_marginal, ("a", "b", "scale_low", "scale_high", "fraction")),
-    "early": (rule_early, ("group", "reference", "fraction", "within")),
+    "marginal": (rule_marginal, ("a", "b", "margin")),
+    "early": (rule_early, ("group", "reference", "fraction", "within_steps")),
 }
 
 
@@ -226,7 +248,40 @@ def groups_named(claim: dict) -> list[str]:
 
 
 def judge(claim: dict, groups: dict, settings: dict | None = None) -> dict:
-    """The claim with our estimate, its 95 % CI, a computed verdict and a note."""
+    """The claim with our estimate, its 95 % CI, a computed verdict and a note; with
+    `substitutes`, also the verdict of the same rule with each of those control groups in
+    the place of its subject (`subject`: the key holding the claimed method, by default
+    `group` or `a`), under `also`: a claim that a control passes too is not about what
+    the control lacks."""
+    result = _judge(claim, groups, settings)
+    result["climbing"] = climbing(claim, groups, {**DEFAULTS, **(settings or {})})
+    subject = claim.get("subject", "group" if "group" in claim else "a")
+    also = {}
+    for name in claim.get("substitutes", []):
+        if name in groups:
+            twin = {k: v for k, v in claim.items() if k != "substitutes"}
+            also[name] = _judge({**twin, subject: name}, groups, settings)["verdict"]
+        else:
+            also[name] = "no results"
+    return {**result, "also": also} if "substitutes" in claim else result
+
+
+def climbing(claim: dict, groups: dict, settings: dict) -> list[str]:
+    """The trained groups a claim reads that have not plateaued by the plateau test (their
+    final score may not be their plateau: a flag beside the verdict, which the `plateau`
+    lists of the greater rule already act on)."""
+    out = []
+    for name in groups_named(claim):
+        g = groups.get(name)
+        if g is None or g.get("kind") == "reference" or len(g["curve"]["steps"]) < 2:
+            continue
+        _, _, high = plateau_gain(g, settings["plateau_window"])
+        if math.isnan(high) or high >= settings["plateau_gain"]:
+            out.append(name)
+    return out
+
+
+def _judge(claim: dict, groups: dict, settings: dict | None = None) -> dict:
     settings = {**DEFAULTS, **(settings or {})}
     if claim["kind"] not in RULES:
         raise ValueError(f"unknown claim kind {claim['kind']!r}")
@@ -246,6 +301,48 @@ def judge(claim: dict, groups: dict, settings: dict | None = None) -> dict:
     return {**claim, "note": "", **result}
 
 
+FAMILY_ALPHA = 0.05  # family-wise error rate of the Holm-Bonferroni marks
+
+
+def smallest_alpha(claim: dict, groups: dict, settings: dict, verdict: str) -> float:
+    """The smallest level alpha at which the claim's rule, every interval at 1 - alpha,
+    still gives `verdict` (a p-value of the verdict as a whole; bisection to 1e-4 on the
+    log scale). Intervals widen as alpha falls, so a verdict that stands at some alpha
+    stands at every larger one."""
+    def stands(alpha: float) -> bool:
+        with at_confidence(1.0 - alpha):
+            return _judge(claim, groups, settings)["verdict"] == verdict
+
+    low, high = 1e-12, 0.05
+    if not stands(high):
+        return 1.0
+    if stands(low):
+        return low
+    for _ in range(40):
+        mid = math.sqrt(low * high)
+        low, high = (low, mid) if stands(mid) else (mid, high)
+        if high / low < 1.0001:
+            break
+    return high
+
+
+def holm(results: list[dict], claims: list[dict], groups: dict, settings: dict) -> list[dict]:
+    """Each result with `holm`: whether its verdict (holds or does not hold) survives a
+    Holm-Bonferroni correction across all `claims` judged together at family-wise
+    FAMILY_ALPHA (None for the other verdicts), and `p`, its smallest alpha."""
+    settings = {**DEFAULTS, **settings}
+    definite = [i for i, r in enumerate(results) if r["verdict"] in (HOLDS, FAILS)]
+    p = {i: smallest_alpha(claims[i], groups, settings, results[i]["verdict"])
+         for i in definite}
+    m = len(results)
+    survives: dict[int, bool] = {}
+    going = True
+    for rank, i in enumerate(sorted(definite, key=lambda i: p[i])):
+        going = going and p[i] <= FAMILY_ALPHA / (m - rank)
+        survives[i] = going
+    return [{**r, "holm": survives.get(i), "p": p.get(i)} for i, r in enumerate(results)]
+
+
 def _fmt(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value:.{digits}f}"
 
@@ -260,7 +357,13 @@ def claims_markdown(results: list[dict], profile: str) -> str:
         "seeds for groups trained on one dataset (no dataset variance in the interval) and",
         "dataset seeds for the regime groups, each trained on independently generated",
         "datasets. A still-climbing group (plateau test) blocks only the verdict that more",
-        "of its training could overturn. Score: the D4RL-style",
+        "of its training could overturn, and every verdict that reads a group the plateau",
+        "test does not find flat says so (\"not plateaued\"). Margins are fixed score points",
+        "(`paper/claims.toml`); \"equivalent\": a difference inside its margin whose claimed",
+        "sign is not shown. Each rule holds its claim to 95 %; across the table's claims",
+        "(Holm ✓) marks a verdict that also survives a Holm-Bonferroni correction at a",
+        "family-wise 5 % (every interval of its rule at the level Holm asks for).",
+        "Score: the D4RL-style",
         "normalised score of a return or a difference of returns (0 = zero action, 100 =",
         "expert, both on the claim's task and reward). Claims marked \"Authors' task\" are on",
         "SurRoL's reward scale (the paper's); groups of different tasks are never compared.",
@@ -275,8 +378,25 @@ def claims_markdown(results: list[dict], profile: str) -> str:
         if r["ours"] is not None:
             ours = f"{r['ours']:.3f} [{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}]"
         how = "; ".join(x for x in (r.get("interval"), r.get("note")) if x)
+        passed = [n for n, v in r.get("also", {}).items() if v == HOLDS]
+        if passed:
+            how = f"also passed by {', '.join(passed)}" + ("; " if how else "") + how
+        if r.get("climbing"):
+            how = (f"not plateaued: {', '.join(r['climbing'])}" + ("; " if how else "")
+                   + how)
+        mark = {True: " (Holm ✓)", False: " (not under Holm)"}.get(r.get("holm"), "")
         lines.append(f"| {r['text']} | {r['paper']} | {ours} | {_fmt(r['score'], 1)} | "
-                     f"**{r['verdict']}** | {how} |")
+                     f"**{r['verdict']}**{mark} | {how} |")
+    judged = [r for r in results if r.get("also")]
+    if judged:
+        lines += ["", "## Which controls pass the same rule", "",
+                  "Each claim's rule again, with a control group in the place of the claimed "
+                  "method (the same data, task and seeds); a control that passes too shows "
+                  "that the claim is about something the control has as well.", "",
+                  "| claim | ours | control in its place: verdict |", "|---|---|---|"]
+        for r in judged:
+            cells = ", ".join(f"{n}: {v}" for n, v in r["also"].items())
+            lines.append(f"| {r['text']} | {r['verdict']} | {cells} |")
     return "\n".join(lines) + "\n"
 
 
@@ -367,8 +487,9 @@ def main(argv: list[str] | None) -> int:
     if "groups" not in summary:
         raise InputError(f"{results_dir(args.profile) / 'summary.json'} has no groups")
     claims, settings = load_claims()
-    results = [judge(claim, summary["groups"], settings)
-               for claim in claims_of(claims, args.profile)]
+    mine = claims_of(claims, args.profile)
+    results = holm([judge(claim, summary["groups"], settings) for claim in mine], mine,
+                   summary["groups"], settings)
     if args.check:
         return check_stored(results, args.profile)
     save_json(results_dir(args.profile) / "claims.json", results)

@@ -27,13 +27,15 @@ from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_jsonl
 from infra.paths import ROOT, results_dir
 from infra.seeds import parse_seed_list
+from pipeline.aggregate import group_score
 from pipeline.grid import load_grid
 from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.report import latex_escape
+from pipeline.tables import PAPER_TABLE2
 
 GROUP_FIELDS = ("mean", "std", "ci", "iqm", "seeds", "steps", "full", "length")
 VERDICT_MACROS = {"holds": r"\holds", "does not hold": r"\fails", "inconclusive": r"\unsure",
-                  "not comparable": r"\apart"}
+                  "not comparable": r"\apart", "equivalent": r"\equivalent"}
 
 
 def fmt(x: float, digits: int = 3) -> str:
@@ -85,7 +87,19 @@ def claim_values(claims: Sequence[dict]) -> list[str]:
               entry("claims", "holds", str(counts["holds"])),
               entry("claims", "fails", str(counts["does not hold"])),
               entry("claims", "unsure", str(counts["inconclusive"])),
-              entry("claims", "apart", str(counts["not comparable"]))]
+              entry("claims", "apart", str(counts["not comparable"])),
+              entry("claims", "equivalent", str(counts["equivalent"]))]
+    return lines
+
+
+def paper_score_values(summary: dict) -> list[str]:
+    """The paper's Table 2 numbers as scores on the authors' task (0 = its zero-action
+    group, 100 = SurRoL's oracle), where the summary has both references."""
+    lines = []
+    for name, value in PAPER_TABLE2.items():
+        score = group_score(summary["groups"], value, task="authors")
+        if score is not None:
+            lines.append(entry("paper", f"{name}score", fmt(score, 0)))
     return lines
 
 
@@ -172,6 +186,28 @@ def tabular(header: Sequence[str], rows: Iterable[Sequence[str]], spec: str) -> 
     return "\n".join([*lines, r"\bottomrule", r"\end{tabular}"]) + "\n"
 
 
+def longtable(header: Sequence[str], rows: Iterable[Sequence[str]], spec: str,
+              caption: str, label: str) -> str:
+    """A table that breaks across pages at its own size (its header repeated), with its
+    caption: for tables too long for one page, which a float would overflow or shrink."""
+    head = " & ".join(header) + r" \\"
+    lines = [rf"\begin{{longtable}}{{{spec}}}", rf"\caption{{{caption}}}\label{{{label}}}\\",
+             r"\toprule", head, r"\midrule", r"\endfirsthead", r"\toprule", head, r"\midrule",
+             r"\endhead", r"\bottomrule", r"\endfoot"]
+    lines += [" & ".join(row) + r" \\" for row in rows]
+    return "\n".join([*lines, r"\end{longtable}"]) + "\n"
+
+
+CLAIMS_CAPTION = (
+    r"The paper's claims against this reproduction (computed verdicts). Intervals are "
+    r"95\,\%: $t$ over training seeds (or dataset seeds for the regime groups) for returns "
+    r"and differences, Clopper--Pearson over the final evaluation episodes for a full-length "
+    r"fraction and over training seeds for ``early''. \textsuperscript{H}: the verdict also "
+    r"survives a Holm--Bonferroni correction across all the table's claims at a family-wise "
+    r"5\,\%. ``Also passed by'': control groups that pass the same rule when put in the "
+    r"claimed method's place.")
+
+
 def claims_table(claims: Sequence[dict]) -> str:
     rows = []
     for c in claims:
@@ -179,10 +215,15 @@ def claims_table(claims: Sequence[dict]) -> str:
         if c.get("ci_low") is not None:
             ours += f" {fmt_ci(c['ci_low'], c['ci_high'])}"
         score = "--" if c.get("score") is None else fmt(c["score"], 1)
+        holm = {True: r"\,\textsuperscript{H}", False: ""}.get(c.get("holm"), "")
+        also = [n for n, v in c.get("also", {}).items() if v == "holds"]
         rows.append([latex_escape(c["text"]), latex_escape(c["paper"]), ours, score,
-                     VERDICT_MACROS[c["verdict"]]])
-    return tabular(["claim", "paper", "ours [95\\,\\% CI]", "score", "verdict"], rows,
-                   r"p{0.25\linewidth}p{0.25\linewidth}p{0.2\linewidth}rl")
+                     VERDICT_MACROS[c["verdict"]] + holm,
+                     latex_escape(", ".join(also)) if also else "--"])
+    return longtable(["claim", "paper", "ours [95\\,\\% CI]", "score", "verdict",
+                      "also passed by"], rows,
+                     r"p{0.22\linewidth}p{0.2\linewidth}p{0.16\linewidth}rlp{0.12\linewidth}",
+                     CLAIMS_CAPTION, "tab:claims")
 
 
 def profiles_table(path: Path = PROFILES_FILE) -> str:
@@ -344,6 +385,7 @@ def snippets(profile_name: str) -> dict[str, str]:
     for name in sorted(summary["groups"]):
         values += group_values(name, summary["groups"][name])
     values += claim_values(claims)
+    values += paper_score_values(summary)
     values += otr_values("otrten", otr10) + otr_values("otrone", otr1)
     values += data_values(experts, unlabeled)
     values += profile_values(load_profile(profile_name))

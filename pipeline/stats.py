@@ -17,13 +17,28 @@ above are used for means and differences.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 from scipy import stats
 
 BOOTSTRAP_RESAMPLES = 20_000
-CONFIDENCE = 0.95
+CONFIDENCE = 0.95  # of every interval; `at_confidence` changes it for a block
+
+
+@contextmanager
+def at_confidence(level: float) -> Iterator[None]:
+    """Every interval of this module at `level` inside the block (for multiplicity
+    corrections, which re-judge a claim at a stricter level)."""
+    global CONFIDENCE
+    if not 0 < level < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {level}")
+    before, CONFIDENCE = CONFIDENCE, level
+    try:
+        yield
+    finally:
+        CONFIDENCE = before
 NAN = float("nan")
 
 

@@ -133,7 +133,7 @@ def report(states: Sequence[StageState], profile: str, limit: int, jobs: int) ->
              f"{counts[PARTIAL]} partial, {counts[TODO]} to run", ""]
     width = max((len(s.stage.key) for s in states), default=10)
     for s in states:
-        where = "" if s.end == 0 else f" {max(s.reached, 0):,}/{s.end:,}"
+        where = "" if s.end == 0 else f" {max(s.reached, s.start, 0):,}/{s.end:,}"
         flag = (" (over the limit)" if s.seconds_left is not None and s.state != DONE
                 and s.seconds_left > 60 * limit else "")
         left = "" if s.state == DONE else _minutes(s.seconds_left)

@@ -19,6 +19,9 @@ PAPER_NUMBERS = {"otr10_authors": "0.81 ± 0.08 (250k steps)",
                  "ddpg_authors": "0.67 ± 0.08 (100k, cited; 0.76 in text)",
                  "otr10": "0.81 (SurRoL's scale)", "sac": "0.79 (SurRoL's scale)",
                  "ddpg": "0.67 (SurRoL's scale)"}
+# The same numbers as values (SurRoL's reward scale), for placing them on the authors' task's
+# zero-action-to-oracle range.
+PAPER_TABLE2 = {"otr": 0.81, "sac": 0.79, "ddpg": 0.67, "ddpgtext": 0.76}
 COMPARISON_HEADER = ["method", "seeds", "gradient steps", "env. steps", "mean ± std",
                      "IQM [95 % CI]", "score", "500-step episodes", "paper"]
 

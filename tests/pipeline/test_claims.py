@@ -4,7 +4,7 @@ curve) must not pass it, and a clear-cut case must."""
 import numpy as np
 import pytest
 
-from pipeline.claims import APART, FAILS, HOLDS, UNSURE, judge, load_claims
+from pipeline.claims import APART, EQUIV, FAILS, HOLDS, UNSURE, judge, load_claims
 from pipeline.stats import difference_ci, t_interval
 
 STEPS = [0, 1000, 2000, 3000, 4000, 5000]
@@ -115,9 +115,19 @@ def test_marginal_is_small_next_to_the_bc_true_reward_gap_and_in_the_papers_dire
         assert verdict("demos_marginal", {**refs, "otr10": otr10, "otr1": g}) == FAILS, name
     far = verdict("demos_marginal", {**refs, "otr10": otr10, "otr1": refs["true_reward"]})
     assert far == FAILS
-    # No positive BC-to-true-reward gap: nothing to scale by.
-    flat_refs = {**refs, "true_reward": refs["bc"]}
-    assert verdict("demos_marginal", {**flat_refs, "otr10": otr10, "otr1": same}) == UNSURE
+    # Indistinguishable within the margin: an equivalence, not the paper's "better".
+    noisy = group(np.asarray(otr10["final_per_seed"]) + 0.004 * RNG.standard_normal(10))
+    assert verdict("demos_marginal", {**refs, "otr10": otr10, "otr1": noisy}) == EQUIV
+    # No zero-action and expert references to convert the fixed margin: open.
+    bare = {k: v for k, v in refs.items() if k not in ("zero", "expert")}
+    assert verdict("demos_marginal", {**bare, "otr10": otr10, "otr1": same}) == UNSURE
+
+
+def test_margins_are_fixed_numbers_in_score_points():
+    for claim in CLAIMS.values():
+        if claim["kind"] == "marginal":
+            assert isinstance(claim["margin"], float) and 0 < claim["margin"] <= 10
+            assert not {"scale_low", "scale_high", "fraction"} & set(claim), claim["id"]
 
 
 def test_early_needs_reaching_the_experts_level_early(refs):
@@ -128,6 +138,17 @@ def test_early_needs_reaching_the_experts_level_early(refs):
     early = group(spread(0.93))  # at the level from the first evaluation on
     early["curve_per_seed"] = [[0.1] + row[1:] for row in early["curve_per_seed"]]
     assert verdict("early_high_performance", {**refs, "otr10": early}) == HOLDS
+    # the same first step under another budget reads the same (steps, not a fraction)
+    longer = group(spread(0.93), steps=[0, 1000, 2000, 5000, 10000, 20000])
+    longer["curve_per_seed"] = [[0.1] + row[1:] for row in longer["curve_per_seed"]]
+    assert verdict("early_high_performance", {**refs, "otr10": longer}) == HOLDS
+    # three seeds, all early: too few to say "most seeds" (exact lower bound 0.29)
+    three = group(spread(0.93, n=3))
+    three["curve_per_seed"] = [[0.1] + row[1:] for row in three["curve_per_seed"]]
+    assert verdict("early_high_performance", {**refs, "otr10": three}) == UNSURE
+    # not there yet at the end of a budget shorter than the window: open, not a failure
+    short = group(spread(0.5), steps=[0, 500, 1000])
+    assert verdict("early_high_performance", {**refs, "otr10": short}) == UNSURE
 
 
 def test_a_missing_group_or_a_single_seed_is_inconclusive(refs):
@@ -167,7 +188,8 @@ def regime(refs, name, **groups):
 def test_regime_claims_expand_per_regime():
     for r in REGIMES:
         assert CLAIMS[f"otr_beats_constant_{r}"]["a"] == f"otr10_{r}"
-        assert CLAIMS[f"otr_near_true_{r}"]["scale_low"] == f"bc_{r}"
+        assert CLAIMS[f"otr_near_true_{r}"]["b"] == f"otr10_{r}"
+        assert CLAIMS[f"otr_near_true_{r}"]["direction"] is False
         assert "{regime}" not in CLAIMS[f"otr_beats_bc_{r}"]["text"]
 
 
@@ -195,7 +217,7 @@ def test_otr_near_true_needs_more_than_bc(refs):
     assert verdict("otr_near_true_medium", regime(refs, "medium", **at_bc)) == FAILS
     zero = {**base, "otr10": replicated([0.42, 0.42, 0.42])}
     assert verdict("otr_near_true_medium", regime(refs, "medium", **zero)) == FAILS
-    close = {**base, "otr10": replicated(datasets + 0.19)}
+    close = {**base, "otr10": replicated(datasets + 0.199)}
     assert verdict("otr_near_true_medium", regime(refs, "medium", **close)) == HOLDS
 
 
@@ -216,7 +238,8 @@ AUTHORS = {"reaches_500_steps_authors": "reaches_500_steps", "otr_score_authors"
 
 def on_authors(groups, task="authors"):
     """The groups renamed <name>_authors, each on the authors' task."""
-    return {f"{k}_authors": {**v, "task": task} for k, v in groups.items()}
+    return {f"{k}_authors": {**v, "task": task, "learner": v.get("learner", k)}
+            for k, v in groups.items()}
 
 
 def test_authors_claims_read_only_the_authors_groups():
@@ -364,3 +387,54 @@ def test_stored_standard_verdicts_follow_from_the_stored_summary():
     stored[0] = {**stored[0], "verdict": FAILS if stored[0]["verdict"] != FAILS else HOLDS}
     with pytest.raises(InputError, match="stale"):
         claims.check_stored(stored, "standard")
+
+
+def test_the_same_rule_is_judged_with_each_control_in_the_methods_place(refs):
+    """Specificity: `substitutes` put a control where the claimed method stands; the table
+    shows which controls pass too."""
+    from pipeline.claims import claims_markdown
+
+    good = group(spread(0.93), full=1.0)
+    result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": good})
+    assert result["verdict"] == HOLDS
+    assert result["also"]["zero"] == FAILS  # the zero action in OTR's place
+    assert set(result["also"]) == {"zero", "bc", "true_reward"}
+    # a true-reward control as good as OTR passes the same rule: the table says so
+    strong = {**refs, "otr10": good, "true_reward": group(spread(0.95), full=1.0)}
+    result = judge(CLAIMS["reaches_500_steps"], strong)
+    assert result["also"]["true_reward"] == HOLDS
+    text = claims_markdown([result], "test")
+    assert "also passed by true_reward" in text and "Which controls pass the same rule" in text
+    # the subject of otr_near_true is its `b`
+    assert CLAIMS["otr_near_true_low"]["subject"] == "b"
+
+
+def test_a_verdict_resting_on_a_group_still_climbing_is_flagged(refs):
+    flat, rising = group(spread(0.93), full=1.0), group(spread(0.85, n=5), rise=0.08,
+                                                        seeds=list(range(5)))
+    result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": flat, "bc": rising})
+    assert result["climbing"] == ["bc"]
+    assert "not plateaued: bc" in __import__("pipeline.claims").claims.claims_markdown(
+        [result], "test")
+    result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": flat})
+    assert result["climbing"] == []
+
+
+def test_holm_keeps_a_clear_verdict_and_drops_a_borderline_one(refs):
+    from pipeline.claims import holm
+
+    sac_finals = np.array([0.85, 0.86, 0.84, 0.85, 0.87])
+    sac = group(sac_finals, noise=0.0)
+    far = group(sac_finals - 0.15, noise=0.0)
+    # paired differences 0.004 ± 0.0016: the 95 % interval [0.002, 0.006] excludes 0, but
+    # its p-value (about 0.005) is above 0.05 / 26
+    near = group(sac_finals - np.array([0.004, 0.006, 0.002, 0.005, 0.003]), noise=0.0)
+    claims = [CLAIMS["sac_vs_ddpg"], CLAIMS["otr_score"]] + [CLAIMS["otr_score"]] * 24
+    for ddpg, expected in ((far, True), (near, False)):
+        groups = {**refs, "otr10": group(spread(0.93)), "sac": sac, "ddpg": ddpg}
+        results = [judge(c, groups) for c in claims]
+        assert results[0]["verdict"] == HOLDS
+        marked = holm(results, claims, groups, {})
+        assert marked[0]["holm"] is expected
+        assert (marked[0]["p"] < 0.05 / 26) is expected
+        assert marked[1]["holm"] is None  # not comparable: nothing to correct

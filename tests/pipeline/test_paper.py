@@ -37,8 +37,12 @@ def test_claims_table_escapes_and_marks_verdicts():
     claims = [{"text": "10 % better & more", "paper": "0.81 ± 0.08", "ours": 0.7,
                "ci_low": 0.6, "ci_high": 0.8, "verdict": "does not hold", "score": 53.21}]
     table = paper_inputs.claims_table(claims)
-    assert (r"10 \% better \& more & 0.81 $\pm$ 0.08 & 0.700 [0.600, 0.800] & 53.2 & \fails \\"
+    assert (r"10 \% better \& more & 0.81 $\pm$ 0.08 & 0.700 [0.600, 0.800] & 53.2 & \fails & -- \\"
             in table)
+    marked = {**claims[0], "verdict": "holds", "holm": True, "also": {"bc": "holds",
+                                                                    "zero": "does not hold"}}
+    assert r"\holds\,\textsuperscript{H} & bc \\" in paper_inputs.claims_table([marked])
+    assert r"\begin{longtable}" in table and r"\label{tab:claims}" in table
 
 
 def test_latex_escape_refuses_unknown_unicode():
