@@ -51,7 +51,8 @@ rows = []
 for j, step in enumerate(steps):
     s = summarise(per_seed[:, j] / 500)
     rows.append((int(step), f"{s['mean']:.3f} ± {s['std']:.3f}",
-                 f"{s['iqm']:.3f} [{s['iqm_ci_low']:.3f}, {s['iqm_ci_high']:.3f}]",
+                 f"{s['iqm']:.3f} [{s['iqm_ci_low']:.3f}, {s['iqm_ci_high']:.3f}]"
+                 if s["iqm_ci_low"] is not None else f"{s['iqm']:.3f} (no interval)",
                  f"{curve['length_mean'][j]:.0f}"))
 save_table(["step", "normalised return, mean ± std", "IQM [95 % CI]", "mean length"], rows,
            profile, "learning_curve")

@@ -24,6 +24,11 @@ import numpy as np
 from scipy import stats
 
 BOOTSTRAP_RESAMPLES = 20_000
+# The fewest values for which a BCa interval of the IQM is given: below it the interval
+# under-covers (simulated coverage of a nominal 95 % interval on Beta(8, 2) values, 300
+# samples each: 0.75 at n = 3, 0.89 at n = 5, 0.94 at n = 10; tests/pipeline/test_stats.py
+# checks the two ends), so summaries give none and tables say so.
+MIN_BOOTSTRAP_N = 10
 CONFIDENCE = 0.95  # of every interval; `at_confidence` changes it for a block
 
 
@@ -86,10 +91,13 @@ def bootstrap_ci(
 
 def summarise(values: np.ndarray, seed: int = 0) -> dict[str, float | None]:
     """Mean with its t CI, std (ddof 1), IQM with its BCa CI, over seeds; a bound that does
-    not exist (fewer than two seeds) is None, so the summary stays valid JSON."""
+    not exist (fewer than two seeds, or fewer than MIN_BOOTSTRAP_N for the IQM's) is None,
+    so the summary stays valid JSON."""
     values = np.asarray(values, dtype=np.float64)
     mean_ci = [None if math.isnan(v) else v for v in t_interval(values)]
-    iqm_ci = [None if math.isnan(v) else v for v in bootstrap_ci(values, iqm, seed)]
+    iqm_ci: list[float | None] = [None, None]
+    if values.size >= MIN_BOOTSTRAP_N:
+        iqm_ci = [None if math.isnan(v) else v for v in bootstrap_ci(values, iqm, seed)]
     return {
         "n": int(values.size),
         "mean": float(values.mean()),

@@ -9,7 +9,7 @@ import numpy as np
 
 from pipeline.aggregate import final_units, group_score
 from pipeline.grid import Grid
-from pipeline.stats import difference_ci
+from pipeline.stats import MIN_BOOTSTRAP_N, difference_ci
 
 # The paper's numbers for the groups it reports (Table 2), as printed there.
 # They are on SurRoL's reward scale, which only the authors' task shares; the rows of our
@@ -48,9 +48,11 @@ def comparison_rows(summary: dict, grid: Grid, task: str = "square") -> list[tup
         step = f"{s['final_step']:,}"
         grad, env = (step, "–") if g.kind == "offline" else (
             ("–", step) if g.kind == "online" else ("–", "–"))
+        iqm_text = (f"{f['iqm']:.3f} [{_cell(f['iqm_ci_low'])}, {_cell(f['iqm_ci_high'])}]"
+                    if f.get("iqm_ci_low") is not None else
+                    f"{f['iqm']:.3f} (no interval at n < {MIN_BOOTSTRAP_N})")
         rows.append((g.label, f["n"], grad, env, f"{f['mean']:.3f} ± {f['std']:.3f}",
-                     f"{f['iqm']:.3f} [{_cell(f['iqm_ci_low'], missing='n/a')}, "
-                     f"{_cell(f['iqm_ci_high'], missing='n/a')}]",
+                     iqm_text,
                      _score(summary, f["mean"], task), f"{s['final_full_length']:.2f}",
                      PAPER_NUMBERS.get(g.name, "–")))
     return rows
