@@ -273,6 +273,36 @@ def only_groups(summary: dict, names: Sequence[str], where: object) -> dict:
     return {**kept, "groups": {n: groups[n] for n in names}}
 
 
+FRAGILE_P = 0.01  # a definite verdict whose rule no longer gives it at 99 % sits near its edge
+
+
+def verdict_failures(ours: dict, stored: dict, profile: str) -> list[str]:
+    """Claims whose verdict on the regenerated summary differs from the stored one's. The
+    numeric allowances of a trained group (a CI and 0.01) are wider than some effects a
+    verdict rests on, so the verdicts are compared as well. Excused, and named: a change
+    between "inconclusive" and a definite verdict that its rule no longer gives at 99 %
+    (smallest alpha above FRAGILE_P) in either summary, which a run-to-run difference
+    within the allowances can tip. A change between two definite verdicts always fails."""
+    from pipeline.claims import FAILS, HOLDS, claims_of, judge, load_claims, smallest_alpha
+
+    claims, settings = load_claims()
+    out = []
+    for claim in claims_of(claims, profile):
+        a = judge(claim, ours.get("groups", {}), settings)["verdict"]
+        b = judge(claim, stored.get("groups", {}), settings)["verdict"]
+        if a == b:
+            continue
+        definite = [(v, g) for v, g in ((a, ours), (b, stored)) if v in (HOLDS, FAILS)]
+        fragile = len(definite) == 1 and smallest_alpha(
+            claim, definite[0][1]["groups"], settings, definite[0][0]) > FRAGILE_P
+        if fragile:
+            print(f"note: {claim['id']}: {b!r} stored, {a!r} now; excused (its definite "
+                  f"verdict does not stand at 99 %)")
+        else:
+            out.append(f"claim {claim['id']}: verdict {a!r}, stored {b!r}")
+    return out
+
+
 def max_offline_difference(ours: dict, other: dict) -> tuple[float, str]:
     """The largest |difference| of a per-seed mean normalised return of an offline group, and
     where it is."""
@@ -343,6 +373,7 @@ def main(argv: Sequence[str] | None) -> int:
         return 0
     names = [*stored.get("datasets", {}), *ours.get("datasets", {})]
     failures = compare(ours, stored, load_tolerances(), trained_datasets(names, load_grid()))
+    failures += verdict_failures(ours, stored, args.profile)
     if failures:
         print(f"check {args.profile}: {len(failures)} value(s) outside tolerance")
         for line in failures:

@@ -102,7 +102,8 @@ def test_stored_standard_check_fails_on_a_shift_of_the_smallest_claimed_gap():
 
     stored = read_json(stored_dir("standard") / "summary.json")
     g = stored["groups"]
-    margin = 0.25 * (g["true_reward"]["final"]["mean"] - g["bc"]["final"]["mean"])
+    # the fixed 4-point margin of "marginal" in normalised return
+    margin = 0.04 * (g["expert"]["final"]["mean"] - g["zero"]["final"]["mean"])
     ours = copy.deepcopy(stored)
     shifted = ours["groups"]["otr10"]
     shifted["final"]["mean"] -= margin
@@ -145,3 +146,30 @@ def test_replay_datasets_are_compared_like_training(summary):
     mixture["datasets"]["square-mixed-v1"]["experts"] = [0.95, 0.93]
     assert any("square-mixed-v1.experts[1]" in f for f in compare(mixture, stored,
                                                                    tolerances(), trained))
+
+
+def _shift(group: dict, by: float) -> None:
+    """Every final and curve value of a group summary after step 0 moved by `by`."""
+    group["final"]["mean"] += by
+    group["curve"]["mean"] = [m + (by if j else 0.0) for j, m in enumerate(group["curve"]["mean"])]
+    group["curve_per_seed"] = [[v + (by if j else 0.0) for j, v in enumerate(row)]
+                               for row in group["curve_per_seed"]]
+    for key in ("final_per_seed", "final_per_dataset"):
+        if key in group:
+            group[key] = [v + by for v in group[key]]
+
+
+def test_a_reversed_small_effect_passes_the_numbers_but_fails_the_verdicts():
+    """OTR − constant on the mixed data is +0.005: moving OTR down by 0.015 reverses it while
+    every number stays within the training allowance; the verdict check catches it."""
+    from infra.jsonl import read_json
+    from infra.paths import stored_dir
+    from pipeline.check import verdict_failures
+
+    stored = read_json(stored_dir("standard") / "summary.json")
+    ours = copy.deepcopy(stored)
+    _shift(ours["groups"]["otr10_mixed"], -0.015)
+    assert compare(ours, stored, tolerances()) == []  # within the numeric allowances
+    failures = verdict_failures(ours, stored, "standard")
+    assert any("otr_beats_constant_mixed" in f for f in failures), failures
+    assert verdict_failures(copy.deepcopy(stored), stored, "standard") == []
