@@ -282,8 +282,9 @@ def verdict_failures(ours: dict, stored: dict, profile: str) -> list[str]:
     verdict rests on, so the verdicts are compared as well. Excused, and named: a change
     between "inconclusive" and a definite verdict that its rule no longer gives at 99 %
     (smallest alpha above FRAGILE_P) in either summary, which a run-to-run difference
-    within the allowances can tip. A change between two definite verdicts always fails."""
-    from pipeline.claims import FAILS, HOLDS, claims_of, judge, load_claims, smallest_alpha
+    within the allowances can tip (an equivalence counts as such a neighbour, of either). A
+    change between "holds" and "does not hold" always fails."""
+    from pipeline.claims import EQUIV, UNSURE, claims_of, judge, load_claims, smallest_alpha
 
     claims, settings = load_claims()
     out = []
@@ -292,9 +293,11 @@ def verdict_failures(ours: dict, stored: dict, profile: str) -> list[str]:
         b = judge(claim, stored.get("groups", {}), settings)["verdict"]
         if a == b:
             continue
-        definite = [(v, g) for v, g in ((a, ours), (b, stored)) if v in (HOLDS, FAILS)]
-        fragile = len(definite) == 1 and smallest_alpha(
-            claim, definite[0][1]["groups"], settings, definite[0][0]) > FRAGILE_P
+        # next to each other: one side inconclusive or an equivalence (not holds against
+        # does not hold), and each side that is not inconclusive near its edge
+        decided = [(v, g) for v, g in ((a, ours), (b, stored)) if v != UNSURE]
+        fragile = {a, b} & {UNSURE, EQUIV} != set() and all(
+            smallest_alpha(claim, g["groups"], settings, v) > FRAGILE_P for v, g in decided)
         if fragile:
             print(f"note: {claim['id']}: {b!r} stored, {a!r} now; excused (its definite "
                   f"verdict does not stand at 99 %)")
