@@ -15,27 +15,62 @@ from infra.atomic import save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import results_dir
-from pipeline.aggregate import group_summary, load_group
-from pipeline.grid import Grid, load_grid, replicate_name
+from pipeline.aggregate import GroupResults, group_summary, load_group
+from pipeline.grid import Grid, Group, budget, load_grid, replicate_name
 from pipeline.profiles import load_profile
 
 LABELLING_FIELDS = ("rewards", "expert_wins", "correlation", "diagnostics", "n_episodes",
                     "n_experts", "n_transitions", "max_marginal_error", "constant")
 
 
+def budget_problems(g: Group, loaded: GroupResults, profile: dict) -> list[str]:
+    """What a group's records lack, or hold beyond, its budget: the runs (dataset replicate,
+    training seed), the evaluation steps and the episodes per evaluation."""
+    b = budget(profile, g.budget)
+    replicates = b.datasets if g.kind == "offline" else 1
+    wanted = {(r, s) for r in range(replicates) for s in b.seed_list}
+    found = set(loaded.runs)
+    out = []
+    if found != wanted:
+        def runs(pairs: set) -> str:
+            return ", ".join(f"seed {s}" if replicates == 1 else f"d{r} seed {s}"
+                             for r, s in sorted(pairs)[:4]) + (" ..." if len(pairs) > 4 else "")
+        if wanted - found:
+            out.append(f"lacks {runs(wanted - found)}")
+        if found - wanted:
+            out.append(f"holds {runs(found - wanted)}, not in budget {b.name} (seeds "
+                       f"{b.seeds})")
+    steps = [0] if g.kind == "reference" or b.steps is None else list(
+        dict.fromkeys([*range(0, b.steps + 1, int(b.eval_every or b.steps)), b.steps]))
+    if list(loaded.steps) != steps:
+        out.append(f"evaluated at steps {loaded.steps[0]:,}..{loaded.steps[-1]:,} "
+                   f"({len(loaded.steps)}), budget {b.name}: 0..{steps[-1]:,} ({len(steps)})")
+    if loaded.episodes != profile["eval_episodes"]:
+        out.append(f"{loaded.episodes} episodes per evaluation, the profile "
+                   f"{profile['eval_episodes']}")
+    return out
+
+
 def build_summary(profile: str, grid: Grid | None = None,
                   results: Path | None = None) -> tuple[dict, dict]:
-    """(summary, timing) of every group found; groups without records are listed as missing."""
+    """(summary, timing) of every group found; groups without records are listed as missing,
+    groups whose records do not match their budget (budget_problems) under `incomplete`
+    (only when there are any) and are left out of `groups`."""
     budgets = load_profile(profile)
     grid = (grid or load_grid()).for_profile(budgets)
     res = results or results_dir(profile)
     groups, missing, timing, timed_steps = {}, [], {}, {}
+    incomplete: dict[str, str] = {}
     for g in grid.groups:
         directory = res / g.run_dir
         if not directory.is_dir() or not any(directory.rglob("*.jsonl")):
             missing.append(g.name)
             continue
         loaded = load_group(g.name, directory)
+        problems = budget_problems(g, loaded, budgets)
+        if problems:
+            incomplete[g.name] = "; ".join(problems)
+            continue
         groups[g.name] = {"label": g.label, "dir": g.run_dir, "kind": g.kind,
                           "learner": g.learner, "dataset": g.dataset, "labeller": g.labeller,
                           "task": g.task, **group_summary(loaded)}
@@ -64,6 +99,8 @@ def build_summary(profile: str, grid: Grid | None = None,
                 datasets[name], lengths[name] = parts, sizes
     summary = {"profile": profile, "groups": groups, "missing": missing,
                "labelling": labelling, "datasets": datasets, "dataset_lengths": lengths}
+    if incomplete:
+        summary["incomplete"] = incomplete
     return summary, {"profile": profile, "wall_s_per_seed": timing, "steps": timed_steps}
 
 
@@ -72,6 +109,9 @@ def main(argv: Sequence[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.summary")
     parser.add_argument("--profile", required=True)
     parser.add_argument("--out", type=Path, help="default: results/<profile>/summary.json")
+    parser.add_argument("--partial", action="store_true",
+                        help="write the summary even if some groups do not match their "
+                             "budget (they are listed under 'incomplete', not summarised)")
     args = parser.parse_args(argv)
     try:
         load_profile(args.profile)
@@ -80,6 +120,12 @@ def main(argv: Sequence[str] | None) -> int:
     if not results_dir(args.profile).is_dir():
         raise InputError(f"{results_dir(args.profile)} does not exist (run the pipeline first)")
     summary, timing = build_summary(args.profile)
+    incomplete = summary.get("incomplete", {})
+    if incomplete and not args.partial:
+        name, why = next(iter(incomplete.items()))
+        more = f" (and {len(incomplete) - 1} more groups)" if len(incomplete) > 1 else ""
+        raise InputError(f"{results_dir(args.profile) / 'runs'}: group {name} {why}{more}; "
+                         "finish its runs (make status) or pass --partial")
     if not summary["groups"]:
         raise InputError(f"no group of profile {args.profile!r} has results")
     out = args.out or results_dir(args.profile) / "summary.json"
@@ -92,6 +138,8 @@ def main(argv: Sequence[str] | None) -> int:
               f"(n={f['n']}, step {g['final_step']})")
     if summary["missing"]:
         print(f"missing groups: {', '.join(summary['missing'])}")
+    for name, why in incomplete.items():
+        print(f"incomplete, left out: {name}: {why}")
     return 0
 
 
