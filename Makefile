@@ -211,15 +211,21 @@ endif
 
 # A curves-only profile (profiles.toml `curves_only`) stops at its summary and its learning
 # curves read against another profile's budgets (pipeline/curves.py).
+# A profile with `notebooks = false` (table2) writes the authors' comparison table instead
+# of the notebooks; one with `curves_against` also its curves read at that profile's budget.
 ifneq ($(filter reproduce reproduce-inputs reproduce-outputs,$(MAKECMDGOALS)),)
 CURVES_ONLY := $(call prof,curves_only,false)
+WITH_NOTEBOOKS := $(call prof,notebooks,True)
+CURVES_AGAINST := $(filter-out none,$(call prof,curves_against,none))
 endif
 ifeq ($(CURVES_ONLY),True)
 REPRODUCE_INPUTS = $(GRID_RUN_INPUTS)
 REPRODUCE_OUTPUTS = $(R)/tables/curves.md
 else
 REPRODUCE_INPUTS = $(GRID_RUN_INPUTS) $(GRID_EXPORTS)
-REPRODUCE_OUTPUTS = $(R)/claims.md $(NOTEBOOK_OUTPUTS) $(GRID_EXPORTS)
+REPRODUCE_OUTPUTS = $(R)/claims.md $(GRID_EXPORTS) \
+	$(if $(filter True,$(WITH_NOTEBOOKS)),$(NOTEBOOK_OUTPUTS),$(R)/tables/comparison_authors.md) \
+	$(if $(CURVES_AGAINST),$(R)/tables/curves.md)
 endif
 
 # Two passes of make: first every input of the runs (datasets, labels) and the Minari
@@ -246,6 +252,9 @@ $(R)/claims.md: $(R)/summary.json paper/claims.toml pipeline/claims.py pipeline/
 
 $(R)/tables/curves.md: $(R)/summary.json pipeline/curves.py pipeline/stats.py profiles.toml
 	$(PY) -m pipeline.curves --profile $(P)
+
+$(R)/tables/comparison_authors.md: $(R)/summary.json pipeline/comparison.py pipeline/tables.py
+	$(PY) -m pipeline.comparison --profile $(P) --task authors
 
 $(R)/notebooks/%.ipynb: notebooks/%.py $(R)/summary.json pipeline/report.py
 	$(PY) -m pipeline.notebooks $< --profile $(P)

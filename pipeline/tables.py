@@ -22,6 +22,7 @@ PAPER_NUMBERS = {"otr10_authors": "0.81 ± 0.08 (250k steps)",
 # The same numbers as values (SurRoL's reward scale), for placing them on the authors' task's
 # zero-action-to-oracle range.
 PAPER_TABLE2 = {"otr": 0.81, "sac": 0.79, "ddpg": 0.67, "ddpgtext": 0.76}
+PAPER_VALUE_OF = {"otr10_authors": "otr", "sac_authors": "sac", "ddpg_authors": "ddpg"}
 COMPARISON_HEADER = ["method", "seeds", "gradient steps", "env. steps", "mean ± std",
                      "IQM [95 % CI]", "score", "500-step episodes", "paper"]
 
@@ -51,10 +52,16 @@ def comparison_rows(summary: dict, grid: Grid, task: str = "square") -> list[tup
         iqm_text = (f"{f['iqm']:.3f} [{_cell(f['iqm_ci_low'])}, {_cell(f['iqm_ci_high'])}]"
                     if f.get("iqm_ci_low") is not None else
                     f"{f['iqm']:.3f} (no interval at n < {MIN_BOOTSTRAP_N})")
+        paper = PAPER_NUMBERS.get(g.name, "–")
+        if g.name in PAPER_VALUE_OF:  # the paper's number on this task's score scale too
+            paper_score = group_score(summary["groups"], PAPER_TABLE2[PAPER_VALUE_OF[g.name]],
+                                      task=task)
+            if paper_score is not None:
+                paper += f"; score {paper_score:.0f}"
         rows.append((g.label, f["n"], grad, env, f"{f['mean']:.3f} ± {f['std']:.3f}",
                      iqm_text,
                      _score(summary, f["mean"], task), f"{s['final_full_length']:.2f}",
-                     PAPER_NUMBERS.get(g.name, "–")))
+                     paper))
     return rows
 
 

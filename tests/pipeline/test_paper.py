@@ -188,3 +188,24 @@ def test_paper_inputs_fail_on_one_line_without_results(tmp_path, monkeypatch, ca
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "\n" not in err and "missing results" in err
     assert not (tmp_path / "standard").exists()
+
+
+def test_the_comparison_stage_writes_the_authors_table_with_the_papers_scores(tmp_path,
+                                                                              monkeypatch):
+    """pipeline.comparison (profiles without notebooks, such as table2): the authors' rows,
+    the paper's Table 2 number beside ours and on the same score scale."""
+    import json
+
+    from pipeline import comparison, report
+
+    stored = json.loads((ROOT / "results/stored/standard/summary.json").read_text())
+    (tmp_path / "summary.json").write_text(json.dumps(stored))
+    monkeypatch.setattr(comparison, "results_dir", lambda profile: tmp_path)
+    monkeypatch.setattr(report, "results_dir", lambda profile: tmp_path)
+    assert comparison.main(["--profile", "standard", "--task", "authors"]) == 0
+    text = (tmp_path / "tables" / "comparison_authors.md").read_text()
+    rows = [line for line in text.splitlines() if "authors' task" in line]
+    assert rows and all("authors" in r for r in rows)
+    otr = next(r for r in rows if r.startswith("| OTR + IQL (10 demos)"))
+    assert "0.81 ± 0.08 (250k steps); score 42" in otr
+    assert comparison.main(["--profile", "standard", "--task", "nope"]) == 1

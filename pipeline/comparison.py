@@ -1,0 +1,49 @@
+"""`python -m pipeline.comparison --profile P [--task authors]`: the comparison table of one
+task (every group of the profile on it: mean ± std, IQM, the D4RL-style score on that task's
+zero-action and expert groups, the full-length fraction and the paper's Table 2 number
+beside ours) as results/<profile>/tables/comparison_<task>.{md,tex}. Notebook 06 writes the
+same tables for profiles that run the notebooks; this is the stage for those that do not.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from infra.cli import InputError, OneLineParser, entry_point
+from infra.paths import results_dir
+from pipeline.grid import load_grid
+from pipeline.profiles import load_profile
+from pipeline.report import save_table
+from pipeline.tables import COMPARISON_HEADER, comparison_rows
+
+
+@entry_point
+def main(argv: list[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.comparison")
+    parser.add_argument("--profile", required=True)
+    parser.add_argument("--task", default="authors", help="a task of experiments.toml "
+                        "(default: authors, the scale of the paper's numbers)")
+    args = parser.parse_args(argv)
+    try:
+        profile = load_profile(args.profile)
+    except KeyError as error:
+        raise InputError(error.args[0]) from None
+    grid = load_grid().for_profile(profile)
+    if args.task not in grid.tasks:
+        raise InputError(f"experiments.toml has no task {args.task!r}")
+    path = results_dir(args.profile) / "summary.json"
+    if not path.is_file():
+        raise InputError(f"{path} does not exist (run make reproduce PROFILE={args.profile})")
+    summary = json.loads(path.read_text())
+    rows = comparison_rows(summary, grid, task=args.task)
+    if not rows:
+        raise InputError(f"{path}: no group of task {args.task!r}")
+    save_table(COMPARISON_HEADER, rows, args.profile, f"comparison_{args.task}")
+    print(f"wrote results/{args.profile}/tables/comparison_{args.task}.{{md,tex}} "
+          f"({len(rows)} groups)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
