@@ -21,7 +21,7 @@ from pathlib import Path
 
 from infra.paths import ROOT, results_dir
 from infra.seeds import parse_seed_list
-from pipeline.profiles import PROFILES_FILE, load_profile
+from pipeline.profiles import PROFILES_FILE, ConfigError, load_profile, unknown_keys
 
 EXPERIMENTS_FILE = ROOT / "experiments.toml"
 LEARNER_KINDS = ("offline", "online", "reference")
@@ -194,8 +194,49 @@ def _kind(table: dict, where: str, kinds: tuple[str, ...]) -> str:
     return str(kind)
 
 
+# The closed sets of keys of experiments.toml's tables (a task row's options are
+# TASK_OPTIONS and `description`).
+GRID_KEYS = {
+    "": ("tasks", "datasets", "labellers", "learners", "groups", "diagnostics"),
+    "datasets": ("task", "mixture", "source", "learner", "seed_offset", "description"),
+    "labellers": ("kind", "demos", "options", "value", "description"),
+    "learners": ("kind", "module", "variants", "description"),
+    "groups": ("name", "label", "learner", "dataset", "labeller", "task", "budget",
+               "profiles"),
+    "diagnostics": ("dataset", "labeller"),
+}
+
+
+def _closed(table: object, section: str, where: str) -> None:
+    """GridError naming the first unknown key of one experiments.toml table."""
+    if not isinstance(table, dict):
+        raise GridError(f"{where}: not a table")
+    try:
+        unknown_keys(table, GRID_KEYS[section], where)
+    except ConfigError as error:
+        raise GridError(str(error)) from None
+
+
 def parse_grid(data: dict) -> Grid:
-    """Check every reference between the tables; GridError naming the entry otherwise."""
+    """Check every key and every reference between the tables; GridError naming the entry
+    otherwise."""
+    _closed(data, "", "experiments.toml")
+    for section in ("tasks", "datasets", "labellers", "learners"):
+        if not isinstance(data.get(section, {}), dict):
+            raise GridError(f"experiments.toml: [{section}] must hold named tables")
+        for name, row in data.get(section, {}).items():
+            if section == "tasks":
+                if not isinstance(row, dict):
+                    raise GridError(f"tasks.{name}: not a table")
+                continue  # its options are checked below, against TASK_OPTIONS
+            _closed(row, section, f"experiments.toml {section}.{name}")
+    for section in ("groups", "diagnostics"):
+        rows = data.get(section, [])
+        if not isinstance(rows, list):
+            raise GridError(f"experiments.toml: {section} must be [[{section}]] rows")
+        for i, row in enumerate(rows):
+            label = row.get("name", i) if isinstance(row, dict) else i
+            _closed(row, section, f"experiments.toml {section}[{label}]")
     tasks = data.get("tasks", {})
     datasets = data.get("datasets", {})
     labellers = data.get("labellers", {})

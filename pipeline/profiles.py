@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import sys
 import tomllib
 from pathlib import Path
@@ -9,15 +10,58 @@ from pathlib import Path
 from infra.paths import ROOT
 
 PROFILES_FILE = ROOT / "profiles.toml"
+# The closed sets of keys of a profile and of one of its budgets.
+PROFILE_KEYS = ("description", "expected_minutes", "data_seed", "experts", "unlabeled",
+                "eval_episodes", "budgets", "replay_steps", "groups", "curves_only",
+                "curves_against", "resumable", "notebooks")
+BUDGET_KEYS = ("seeds", "steps", "eval_every", "datasets", "seeds_per_stage",
+               "steps_per_stage")
+
+
+class ConfigError(KeyError):
+    """A malformed or unknown entry in a configuration file (one line: file, table, key)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def unknown_keys(table: dict, known: tuple[str, ...], where: str) -> None:
+    """ConfigError naming the first key of `table` outside `known`, with the nearest known
+    key when one is close."""
+    for key in table:
+        if key not in known:
+            near = difflib.get_close_matches(key, known, n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else f" (known: {', '.join(known)})"
+            raise ConfigError(f"{where}: unknown key {key!r}{hint}")
+
+
+def read_toml(path: Path) -> dict:
+    """The parsed TOML file; ConfigError naming the file if it is malformed or missing."""
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except (OSError, tomllib.TOMLDecodeError) as error:
+        raise ConfigError(f"{path}: {' '.join(str(error).split())}") from None
 
 
 def load_profile(name: str, path: Path = PROFILES_FILE) -> dict:
-    """The settings of profile `name`; a KeyError names the known profiles."""
-    with path.open("rb") as handle:
-        profiles = tomllib.load(handle)
+    """The settings of profile `name`; a KeyError names the known profiles, a ConfigError
+    (also a KeyError) an unknown key of the profile or of one of its budgets."""
+    profiles = read_toml(path)
     if name not in profiles:
         raise KeyError(f"unknown profile {name!r}; known: {', '.join(profiles)}")
-    return {"name": name, **profiles[name]}
+    table = profiles[name]
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: [{name}] is not a table")
+    unknown_keys(table, PROFILE_KEYS, f"{path} [{name}]")
+    budgets = table.get("budgets", {})
+    if not isinstance(budgets, dict):
+        raise ConfigError(f"{path} [{name}]: budgets must be a table")
+    for budget_name, budget in budgets.items():
+        if not isinstance(budget, dict):
+            raise ConfigError(f"{path} [{name}] budgets.{budget_name}: not a table")
+        unknown_keys(budget, BUDGET_KEYS, f"{path} [{name}] budgets.{budget_name}")
+    return {"name": name, **table}
 
 
 def main(argv: list[str]) -> int:

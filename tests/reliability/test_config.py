@@ -1,0 +1,66 @@
+"""Configuration files have closed sets of keys: a misspelt key is one error naming the
+file, the table and the key (with the nearest known key), never silently ignored."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from infra.paths import ROOT
+from pipeline.grid import GridError, load_grid
+from pipeline.profiles import load_profile
+
+EXPERIMENTS = (ROOT / "experiments.toml").read_text()
+PROFILES = (ROOT / "profiles.toml").read_text()
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('budget = "headline"\n', 'bugdet = "headline"\n', "groups[otr10]: unknown key 'bugdet'; "
+                                                       "did you mean 'budget'?"),
+    ('name = "otr1"\n', 'name = "otr1"\nprofile = ["smoke"]\n',
+     "groups[otr1]: unknown key 'profile'; did you mean 'profiles'?"),
+    ('demos = 10\ndescription = "OTR with 10 demonstrations (the paper\'s setting)"',
+     'demoss = 10\ndescription = "x"', "labellers.otr10: unknown key 'demoss'"),
+    ('[learners.sac]\n', '[learners.sac]\nmodul = "x"\n', "learners.sac: unknown key 'modul'"),
+    ('[datasets.square-low-v1]\n', '[datasets.square-low-v1]\nseed_ofset = 3\n',
+     "datasets.square-low-v1: unknown key 'seed_ofset'"),
+    ('\n[[groups]]\nname = "otr10"\n', '\n[learnerz.x]\nkind = "online"\n\n[[groups]]\nname = '
+     '"otr10"\n', "experiments.toml: unknown key 'learnerz'; did you mean 'learners'?"),
+])
+def test_an_unknown_experiments_key_is_one_error(tmp_path, old, new, message):
+    assert EXPERIMENTS.count(old) >= 1, old
+    path = tmp_path / "experiments.toml"
+    path.write_text(EXPERIMENTS.replace(old, new, 1))
+    with pytest.raises(GridError, match="unknown key") as error:
+        load_grid(path)
+    assert message in str(error.value) and "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("[tiny]\ndescription", "[tiny]\nsead = 1\ndescription", "[tiny]: unknown key 'sead'"),
+    ("eval_episodes = 4\n", "evl_episodes = 4\n", "did you mean 'eval_episodes'?"),
+    ("unlabeled = 10\n", "unlabled = 10\n", "did you mean 'unlabeled'?"),
+    ('budgets.online = { seeds = "0-1", steps = 300',
+     'budgets.online = { seeds = "0-1", stepz = 3, steps = 300',
+     "[tiny] budgets.online: unknown key 'stepz'; did you mean 'steps'?"),
+])
+def test_an_unknown_profile_key_is_one_error(tmp_path, old, new, message):
+    assert PROFILES.count(old) >= 1, old
+    path = tmp_path / "profiles.toml"
+    path.write_text(PROFILES.replace(old, new, 1))
+    with pytest.raises(KeyError) as error:
+        load_profile("tiny", path)
+    assert message in str(error.value) and str(path) in str(error.value)
+
+
+def test_a_duplicate_table_is_one_line_from_the_makefile_helpers(tmp_path):
+    path = tmp_path / "profiles.toml"
+    path.write_text(PROFILES + "\n[tiny]\ndescription = 'again'\n")
+    with pytest.raises(KeyError) as error:
+        load_profile("tiny", path)
+    assert str(path) in str(error.value) and "\n" not in str(error.value)
+    run = subprocess.run([sys.executable, "-m", "pipeline.profiles", "nope", "description"],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 1 and run.stderr.startswith("error: unknown profile 'nope'")
