@@ -46,3 +46,42 @@ from pipeline.tables import CONTROLS_HEADER, regime_control_rows
 controls = regime_control_rows(summary, load_grid())
 save_table(["dataset", *CONTROLS_HEADER], controls, profile, "otr_vs_controls")
 controls
+
+# %% [markdown]
+# The same differences at a glance: one row per OTR group and control, the difference in
+# score points (0 = zero action, 100 = expert, on its dataset's task) with its 95 % CI over
+# the units named in the table; the dotted lines are the claims' fixed margin of ± 4 points.
+
+# %%
+import matplotlib.pyplot as plt
+
+from pipeline.report import save_figure
+from pipeline.tables import regime_control_differences
+
+differences = [d for d in regime_control_differences(summary, load_grid())
+               if d["points"] is not None]
+fig, ax = plt.subplots(figsize=(7.0, 0.24 * len(differences) + 1.2))
+for y, d in enumerate(differences):
+    point, low, high = d["points"]
+    colour = {"square-mixed-v1": "C0", "square-medium-v1": "C1", "square-low-v1": "C2",
+              "square-replay-v1": "C3"}.get(d["dataset"], "C4")
+    if low is not None and high is not None:
+        ax.plot([low, high], [y, y], color=colour, lw=1.5)
+    ax.plot(point, y, "o", color=colour, ms=4)
+ax.axvline(0, color="k", lw=0.8)
+for m in (-4, 4):
+    ax.axvline(m, color="grey", ls=":", lw=0.8)
+ax.set_yticks(range(len(differences)))
+def unit_text(units: str) -> str:
+    return units.replace(" training seeds", " seeds").replace(" dataset seeds", " datasets")
+
+
+ax.set_yticklabels([f"{d['method']} − {d['control']} ({unit_text(d['units'])})"
+                    for d in differences], fontsize=7)
+ax.invert_yaxis()
+ax.set_xlabel("OTR + IQL minus control, score points (95 % CI over the units); colour: "
+              "dataset (blue mixed, orange medium, green low, red replay, purple authors')",
+              fontsize=7)
+fig.tight_layout()
+save_figure(fig, profile, "otr_vs_controls")
+plt.close(fig)

@@ -92,19 +92,20 @@ def diagnostics_rows(summary: dict) -> list[tuple]:
     return rows
 
 
-def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]:
+def control_differences(summary: dict, method: str, controls: list[str]) -> list[dict]:
     """`method` minus each control's final normalised return, with a 95 % CI over the
     groups' independent units (aggregate.final_units: dataset seeds for groups trained on
     several dataset replicates, else training seeds; paired t where the two share their
-    units, Welch otherwise) and its score difference. A control whose units differ from the
-    method's (one dataset against several), or whose task differs, is left out: the two are
-    not on one scale."""
+    units, Welch otherwise), and the same in score points (None without the task's zero and
+    expert groups). A control whose units differ from the method's (one dataset against
+    several), or whose task differs, is left out: the two are not on one scale."""
     groups = summary["groups"]
-    rows = []
+    out: list[dict] = []
     if method not in groups:
-        return rows
+        return out
     a = groups[method]
     xa, ids_a, over = final_units(a)
+    per_point = group_score(groups, 1.0, difference=True, task=a.get("task"))
     for control in controls:
         if control not in groups:
             continue
@@ -113,30 +114,53 @@ def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]
         if over_b != over or b.get("task") != a.get("task"):
             continue
         d, low, high, how = difference_ci(xa, xb, ids_a, ids_b)
-        score = group_score(groups, d, difference=True, task=a.get("task"))
-        rows.append((f"{a['label']} − {b['label']}", f"{len(ids_a)} vs {len(ids_b)} {over}",
-                     f"{d:+.3f} [{_cell(low if math.isfinite(low) else None)}, "
-                     f"{_cell(high if math.isfinite(high) else None)}]", how,
-                     "–" if score is None else f"{score:+.1f}"))
+        low, high = (v if math.isfinite(v) else None for v in (low, high))
+        points = None if per_point is None else tuple(
+            None if v is None else v * per_point for v in (d, low, high))
+        out.append({"method": method, "control": control, "label": f"{a['label']} − "
+                    f"{b['label']}", "units": f"{len(ids_a)} vs {len(ids_b)} {over}",
+                    "task": a.get("task"), "difference": (d, low, high), "how": how,
+                    "points": points})
+    return out
+
+
+def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]:
+    """The rows of `control_differences` as table cells."""
+    rows = []
+    for c in control_differences(summary, method, controls):
+        d, low, high = c["difference"]
+        rows.append((c["label"], c["units"], f"{d:+.3f} [{_cell(low)}, {_cell(high)}]",
+                     c["how"], "–" if c["points"] is None else f"{c['points'][0]:+.1f}"))
     return rows
 
 
 CONTROL_ORDER = {"constant": 0, "none": 1, "env": 2}  # labeller kinds of the controls, in order
 
 
-def regime_control_rows(summary: dict, grid: Grid) -> list[tuple]:
-    """For every dataset regime: each OTR group minus each control trained on the same
-    dataset (constant reward, BC, true reward), as `control_rows`."""
-    rows = []
+def regime_controls(grid: Grid) -> list[tuple[str, str, list[str]]]:
+    """(dataset, OTR group, its controls on that dataset: constant reward, BC, true reward,
+    in that order) for every dataset of the grid."""
+    out = []
     for dataset in grid.used_datasets():
         on_it = [g for g in grid.groups if g.dataset == dataset]
         kind = {g.name: grid.labellers[g.labeller]["kind"] for g in on_it}  # type: ignore[index]
         controls = sorted((g.name for g in on_it if kind[g.name] in CONTROL_ORDER),
                           key=lambda n: CONTROL_ORDER[kind[n]])
-        for g in on_it:
-            if kind[g.name] == "otr":
-                rows += [(dataset, *row) for row in control_rows(summary, g.name, controls)]
-    return rows
+        out += [(dataset, g.name, controls) for g in on_it if kind[g.name] == "otr"]
+    return out
+
+
+def regime_control_rows(summary: dict, grid: Grid) -> list[tuple]:
+    """For every dataset regime: each OTR group minus each control trained on the same
+    dataset (constant reward, BC, true reward), as `control_rows`."""
+    return [(dataset, *row) for dataset, method, controls in regime_controls(grid)
+            for row in control_rows(summary, method, controls)]
+
+
+def regime_control_differences(summary: dict, grid: Grid) -> list[dict]:
+    """The numbers of `regime_control_rows`, each with its dataset."""
+    return [{**c, "dataset": dataset} for dataset, method, controls in regime_controls(grid)
+            for c in control_differences(summary, method, controls)]
 
 
 REGIME_KINDS = {"otr": "OTR + IQL", "constant": "IQL, constant reward", "env": "IQL, true reward",
