@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 import tomllib
 from collections.abc import Sequence
@@ -41,6 +42,8 @@ TASK_OPTIONS: dict[str, tuple[str, ...]] = {
 }
 TRAJECTORIES = TASK_OPTIONS["trajectory"]
 DATASET_SOURCES = ("mixture", "replay")  # env collect --mixture | baselines replay <learner>
+# The behaviour mixtures of env/behaviour.py (MIXTURES; a test checks they agree).
+MIXTURE_NAMES = ("mixed-v1", "medium-v1", "low-v1")
 REPLAY_COMMAND = "$(PY) -m baselines replay"
 MAX_REPLICATES = 50  # replicate r of a dataset is collected with data_seed + seed_offset + r
 
@@ -261,7 +264,10 @@ def parse_grid(data: dict) -> Grid:
         if source not in DATASET_SOURCES:
             raise GridError(f"datasets.{name}: source must be one of {DATASET_SOURCES}")
         if source == "mixture":
-            _name_ok(str(_require(ds, "mixture", f"datasets.{name}")), f"datasets.{name}")
+            mixture = _require(ds, "mixture", f"datasets.{name}")
+            if mixture not in MIXTURE_NAMES:
+                raise GridError(f"datasets.{name}: unknown mixture {mixture!r} (known: "
+                                f"{', '.join(MIXTURE_NAMES)})")
         else:
             online = str(_require(ds, "learner", f"datasets.{name}"))
             if learners.get(online, {}).get("kind") != "online":
@@ -283,8 +289,11 @@ def parse_grid(data: dict) -> Grid:
                 for o in options) and (not options or options[0].startswith("--"))):
             raise GridError(f"labellers.{name}: options must be a list of otr label options "
                             "and values (letters, digits, - _ . = ,)")
-        if kind == "constant" and not isinstance(lab.get("value"), int | float):
-            raise GridError(f"labellers.{name}: a constant labeller needs a numeric value")
+        if kind == "constant" and (not isinstance(lab.get("value"), int | float)
+                                   or isinstance(lab.get("value"), bool)
+                                   or not math.isfinite(lab["value"])):
+            raise GridError(f"labellers.{name}: a constant labeller needs a finite numeric "
+                            "value")
     for name, learner in learners.items():
         if _kind(learner, f"learners.{name}", LEARNER_KINDS) == "offline":
             _require(learner, "module", f"learners.{name}")

@@ -16,6 +16,12 @@ PROFILE_KEYS = ("description", "expected_minutes", "data_seed", "experts", "unla
                 "curves_against", "resumable", "notebooks")
 BUDGET_KEYS = ("seeds", "steps", "eval_every", "datasets", "seeds_per_stage",
                "steps_per_stage")
+EPISODE_BLOCK = 1000  # episodes a dataset part may hold (env.seeds.BLOCK; a test checks)
+# Integer settings of a profile and their ranges (inclusive).
+PROFILE_INTS = {"data_seed": (0, 10_000), "experts": (1, EPISODE_BLOCK),
+                "unlabeled": (1, EPISODE_BLOCK), "eval_episodes": (1, 1000),
+                "replay_steps": (1, 10**9)}
+PROFILE_BOOLS = ("curves_only", "resumable", "notebooks")
 
 
 class ConfigError(KeyError):
@@ -61,7 +67,31 @@ def load_profile(name: str, path: Path = PROFILES_FILE) -> dict:
         if not isinstance(budget, dict):
             raise ConfigError(f"{path} [{name}] budgets.{budget_name}: not a table")
         unknown_keys(budget, BUDGET_KEYS, f"{path} [{name}] budgets.{budget_name}")
+    check_values(table, profiles, f"{path} [{name}]")
     return {"name": name, **table}
+
+
+def check_values(table: dict, profiles: dict, where: str) -> None:
+    """ConfigError for a profile setting of the wrong type or out of its range (budgets are
+    checked where they are read, by pipeline.grid.budget)."""
+    for key, (low, high) in PROFILE_INTS.items():
+        value = table.get(key)
+        if key in table and (not isinstance(value, int) or isinstance(value, bool)
+                             or not low <= value <= high):
+            raise ConfigError(f"{where}: {key} must be an integer in [{low}, {high}], "
+                              f"got {value!r}")
+    for key in PROFILE_BOOLS:
+        if key in table and not isinstance(table[key], bool):
+            raise ConfigError(f"{where}: {key} must be true or false, got {table[key]!r}")
+    minutes = table.get("expected_minutes", 0)
+    if isinstance(minutes, bool) or not isinstance(minutes, int | float) or not minutes >= 0:
+        raise ConfigError(f"{where}: expected_minutes must be a number >= 0")
+    if not isinstance(table.get("description", ""), str):
+        raise ConfigError(f"{where}: description must be a string")
+    against = table.get("curves_against")
+    if against is not None and against not in profiles:
+        raise ConfigError(f"{where}: curves_against names no profile ({against!r}; known: "
+                          f"{', '.join(profiles)})")
 
 
 def main(argv: list[str]) -> int:

@@ -382,3 +382,14 @@ def test_recheck_selects_datasets_and_labellers():
     assert {s.key for s in every} > set(keys)
     label = next(s for s in every if s.key == "label-square-mixed-v1-otr10")
     assert label.needs == ("data-square-mixed-v1",)
+
+
+def test_the_grids_copies_of_env_names_agree():
+    """pipeline may not import env: its copies of the mixture names and the episode block
+    must equal env's."""
+    from env.behaviour import MIXTURES
+    from env.seeds import BLOCK
+    from pipeline.grid import MIXTURE_NAMES
+    from pipeline.profiles import EPISODE_BLOCK
+
+    assert MIXTURE_NAMES == tuple(MIXTURES) and EPISODE_BLOCK == BLOCK

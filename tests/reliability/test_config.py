@@ -64,3 +64,34 @@ def test_a_duplicate_table_is_one_line_from_the_makefile_helpers(tmp_path):
     run = subprocess.run([sys.executable, "-m", "pipeline.profiles", "nope", "description"],
                          cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 1 and run.stderr.startswith("error: unknown profile 'nope'")
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("eval_episodes = 4\n", "eval_episodes = -1\n", "eval_episodes must be an integer in"),
+    ("experts = 10\nunlabeled = 10\neval_episodes = 4\n",
+     "experts = 5000\nunlabeled = 10\neval_episodes = 4\n", "experts must be an integer in"),
+    ("replay_steps = 1000\n", "replay_steps = -1\n", "replay_steps must be an integer in"),
+    ("[tiny]\ndescription", "[tiny]\ncurves_against = \"standrd\"\ndescription",
+     "curves_against names no profile"),
+    ("[tiny]\ndescription", "[tiny]\nresumable = \"yes\"\ndescription",
+     "resumable must be true or false"),
+])
+def test_a_profile_value_out_of_range_is_one_error_when_read(tmp_path, old, new, message):
+    assert PROFILES.count(old) >= 1, old
+    path = tmp_path / "profiles.toml"
+    path.write_text(PROFILES.replace(old, new, 1))
+    with pytest.raises(KeyError, match=message):
+        load_profile("tiny", path)
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('mixture = "low-v1"', 'mixture = "lowest-v1"', "unknown mixture 'lowest-v1'"),
+    ('kind = "constant"\nvalue = 1.0', 'kind = "constant"\nvalue = nan',
+     "a constant labeller needs a finite numeric value"),
+])
+def test_an_experiments_value_is_checked_when_read(tmp_path, old, new, message):
+    assert EXPERIMENTS.count(old) == 1, old
+    path = tmp_path / "experiments.toml"
+    path.write_text(EXPERIMENTS.replace(old, new))
+    with pytest.raises(GridError, match=message):
+        load_grid(path)
