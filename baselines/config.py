@@ -19,6 +19,7 @@ import numpy as np
 from env.seeds import BLOCK
 from env.task import ACT_DIM, TASK_OPTIONS, TaskConfig
 from infra.cli import check_fields
+from infra.run import check_evaluation_count
 
 METHODS = ("sac", "ddpg")
 ACTIVATIONS = ("relu", "tanh")
@@ -202,6 +203,7 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         check_fields(self)
+        check_evaluation_count(self.steps, self.eval_every)
 
     def task(self) -> TaskConfig:
         options = {name: getattr(self, name) for name in TASK_OPTIONS}

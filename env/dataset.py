@@ -41,11 +41,11 @@ class Field:
     kind: Kind  # real: finite integers or floats; flag: bool or 0/1; index: integers
     ndim: int
     meaning: str
-
+    bounds: tuple[float, float] | None = None  # the closed range of a real field
 
 SCHEMA: dict[str, Field] = {
     "observations": Field("step", "real", 2, "observation s_t [N, obs_dim]"),
-    "actions": Field("step", "real", 2, "action a_t in [-1, 1] [N, act_dim]"),
+    "actions": Field("step", "real", 2, "action a_t in [-1, 1] [N, act_dim]", (-1.0, 1.0)),
     "next_observations": Field("step", "real", 2, "observation s_t+1 [N, obs_dim]"),
     "env_rewards": Field("step", "real", 1, "ground-truth task reward r_t [N]"),
     "rewards": Field("step", "real", 1, "training reward (OTR labels) [N]"),
@@ -178,6 +178,13 @@ def validate(arrays: Mapping[str, np.ndarray], name: str, require: Collection[st
         problem = _check_values(key, arr, spec.kind)
         if problem:
             raise fail(problem)
+        if spec.bounds is not None:
+            low, high = spec.bounds
+            outside = int(np.count_nonzero((arr < low) | (arr > high)))
+            if outside:
+                raise fail(f"{key!r} has {outside} value(s) outside [{low:g}, {high:g}], the "
+                           f"schema's range (min {float(arr.min()):.4g}, max "
+                           f"{float(arr.max()):.4g})")
     nxt = arrays.get("next_observations")
     if nxt is not None and "next_observations" not in unchecked and nxt.shape != obs.shape:
         raise fail(f"'next_observations' has shape {nxt.shape}, 'observations' {obs.shape}")

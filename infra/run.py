@@ -39,6 +39,19 @@ AFRESH = "delete the run folder to start afresh"
 T = TypeVar("T")
 
 
+MAX_EVALUATIONS = 10_000  # per run: each keeps a record per seed in memory and on disk
+
+
+def check_evaluation_count(steps: int, eval_every: int) -> None:
+    """ValueError unless a run of `steps` evaluated every `eval_every` has at most
+    MAX_EVALUATIONS evaluations: the bound on the memory a run's records take, checked
+    before anything is allocated or written."""
+    count = steps // eval_every + 2
+    if count > MAX_EVALUATIONS:
+        raise ValueError(f"steps {steps:,} with eval_every {eval_every:,} means {count:,} "
+                         f"evaluations; at most {MAX_EVALUATIONS:,} (raise eval_every)")
+
+
 class RunError(InputError):
     """A run that cannot go on: a corrupt file, other settings, a diverged learner (exit 1)."""
 

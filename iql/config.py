@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from infra.cli import check_fields
+from infra.run import check_evaluation_count
 
 MAX_STEPS = 10**9  # the learners count steps in int32
 
@@ -102,6 +103,7 @@ class RunSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
+        check_evaluation_count(self.steps, self.eval_every)
         if self.keep_paths_at is not None:
             bad = [s for s in self.keep_paths_at if s not in self.eval_steps()]
             if bad:

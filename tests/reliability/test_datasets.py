@@ -84,6 +84,8 @@ CASES: dict[str, tuple[Callable[[Arrays], None], str]] = {
                                            "next_observations"),
     "zero transitions": (lambda a: a.update({k: v[:0] for k, v in a.items()}), "zero-length"),
     "unknown string key": (lambda a: a.update(note=np.array(["x"] * 3)), "'note'"),
+    "actions beyond the range": (_set("actions", lambda x: x * 1.5 + 0.2),
+                                 "outside [-1, 1], the schema's range"),
 }
 
 

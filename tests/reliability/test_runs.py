@@ -334,3 +334,25 @@ def test_watchdog_ends_a_worker_without_prctl(tmp_path):
     while _alive(child) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not _alive(child)
+
+
+@pytest.mark.parametrize("argv", [
+    ["iql", "train", "--dataset", "D", "--seeds", "0", "--steps", "1000000000",
+     "--eval-every", "1", "--out", "OUT"],
+    ["baselines", "train", "sac", "--seeds", "0", "--steps", "1000000000", "--eval-every", "1",
+     "--out", "OUT"],
+])
+def test_a_run_whose_records_would_not_fit_is_refused_before_anything_is_written(tmp_path,
+                                                                                  argv):
+    """10^9 steps evaluated at every step: refused in one line naming the limit, with no run
+    folder (it used to allocate until the kernel stopped it)."""
+    import subprocess
+    import sys
+
+    argv = [str(tmp_path / "OUT") if a == "OUT" else str(tmp_path / "d.npz") if a == "D"
+            else a for a in argv]
+    run = subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.strip().startswith("error: ") and "at most 10,000" in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1 and not (tmp_path / "OUT").exists()
