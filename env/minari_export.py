@@ -63,53 +63,92 @@ def episode_buffers(arrays: dict[str, np.ndarray]) -> list:
     return out
 
 
+def family_dir(root: Path, name: str) -> Path:
+    """ROOT/namespace/name: the folder holding every part (and version) of one dataset."""
+    namespace, dataset, _ = parse_name(name)
+    return root / namespace / dataset
+
+
+def clean_leftovers(family: Path) -> None:
+    """Undo what an export killed midway left beside `family`: its build folders go, and a
+    previous complete set moved aside (`.<name>.old`) is put back if nothing replaced it,
+    otherwise removed."""
+    old = family.with_name(f".{family.name}.old")
+    for build in family.parent.glob(f".{family.name}.build-*"):
+        shutil.rmtree(build, ignore_errors=True)
+    if old.exists():
+        if family.exists():
+            shutil.rmtree(old)
+        else:
+            os.replace(old, family)
+
+
+def place_as_set(built: Path, family: Path, ours: Sequence[str]) -> None:
+    """Put the folder `built` (holding the parts `ours`) in the place of `family`, keeping
+    the other parts `family` holds. Two renames: the previous set is moved aside whole
+    before the new one takes its place, so a reader finds either one complete set or none
+    (never one new part beside an old one), and a later export restores or drops what a kill
+    left (`clean_leftovers`)."""
+    if family.exists():
+        for entry in family.iterdir():
+            if entry.name not in ours and not (built / entry.name).exists():
+                shutil.copytree(entry, built / entry.name)
+        old = family.with_name(f".{family.name}.old")
+        os.replace(family, old)
+        os.replace(built, family)
+        shutil.rmtree(old)
+    else:
+        os.replace(built, family)
+
+
 def export(data_dir: str | Path, name: str, root: str | Path) -> dict[str, Path]:
-    """Write both parts of the dataset in `data_dir` as Minari datasets under `root` (each
-    replaced as a whole: built in a temporary folder beside it, then moved into place)."""
+    """Write both parts of the dataset in `data_dir` as Minari datasets under `root`, as one
+    set: both are built in a scratch folder beside their place, then moved in together
+    (`place_as_set`); leftovers of an export killed earlier are cleaned first."""
     import gymnasium as gym
     import minari
 
-    parse_name(name)
+    namespace, _, version = parse_name(name)
     data_dir, root = Path(data_dir), Path(root).resolve()  # minari joins relative paths
     files = {"expert": data_dir / "experts.npz", "unlabeled": data_dir / "unlabeled.npz"}
-    out: dict[str, Path] = {}
-    for part, path in files.items():
+    loaded = {}
+    for part, path in files.items():  # every input checked before any work
         sidecar = read_json(sidecar_of(path))
         if "task" not in sidecar:
             raise InputError(f"{sidecar_of(path)} records no task")
-        task = sidecar["task"]
-        task_from_dict(task, f"{sidecar_of(path)}: task")  # checked before any work
-        arrays = load(path, require=("env_rewards", "episode_seeds"), name=part)
-        spec = gym.spec(ENV_ID)
-        spec = gym.envs.registration.EnvSpec(
-            id=spec.id, entry_point=spec.entry_point, max_episode_steps=task["max_steps"],
-            kwargs={"task": task})
-        dataset_id = minari_id(name, part)
-        target = root / dataset_id
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=target.parent, prefix=f".{target.name}.") as scratch:
-            previous = os.environ.get("MINARI_DATASETS_PATH")
-            os.environ["MINARI_DATASETS_PATH"] = scratch
-            try:
-                with warnings.catch_warnings():
-                    warnings.filterwarnings("ignore", message=".*author_email.*")
-                    minari.create_dataset_from_buffers(
-                        dataset_id=dataset_id, buffer=episode_buffers(arrays), env=spec,
-                        eval_env=spec,
-                        algorithm_name=str(sidecar.get("mixture_name", sidecar.get("kind"))),
-                        author="otr-surgical-repro", code_permalink="experiments.toml",
-                        description=f"{part} part of dataset {name} ({data_dir}); seed "
-                                    f"{sidecar.get('seed')}", data_format="hdf5")
-            finally:
-                if previous is None:
-                    os.environ.pop("MINARI_DATASETS_PATH", None)
-                else:
-                    os.environ["MINARI_DATASETS_PATH"] = previous
-            if target.exists():
-                shutil.rmtree(target)
-            os.replace(Path(scratch) / dataset_id, target)
-        out[part] = target
-    return out
+        task_from_dict(sidecar["task"], f"{sidecar_of(path)}: task")
+        loaded[part] = (sidecar, load(path, require=("env_rewards", "episode_seeds"), name=part))
+    family = family_dir(root, name)
+    family.parent.mkdir(parents=True, exist_ok=True)
+    clean_leftovers(family)
+    scratch = Path(tempfile.mkdtemp(dir=family.parent, prefix=f".{family.name}.build-"))
+    previous = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(scratch)
+    try:
+        for part, (sidecar, arrays) in loaded.items():
+            task = sidecar["task"]
+            spec = gym.spec(ENV_ID)
+            spec = gym.envs.registration.EnvSpec(
+                id=spec.id, entry_point=spec.entry_point, max_episode_steps=task["max_steps"],
+                kwargs={"task": task})
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message=".*author_email.*")
+                minari.create_dataset_from_buffers(
+                    dataset_id=minari_id(name, part), buffer=episode_buffers(arrays),
+                    env=spec, eval_env=spec,
+                    algorithm_name=str(sidecar.get("mixture_name", sidecar.get("kind"))),
+                    author="otr-surgical-repro", code_permalink="experiments.toml",
+                    description=f"{part} part of dataset {name} ({data_dir}); seed "
+                                f"{sidecar.get('seed')}", data_format="hdf5")
+        place_as_set(scratch / namespace / family.name, family,
+                     [f"{part}-v{version}" for part in files])
+    finally:
+        if previous is None:
+            os.environ.pop("MINARI_DATASETS_PATH", None)
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = previous
+        shutil.rmtree(scratch, ignore_errors=True)
+    return {part: root / minari_id(name, part) for part in files}
 
 
 @entry_point
