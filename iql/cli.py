@@ -101,6 +101,13 @@ def cmd_train(args: argparse.Namespace) -> int:
         task, _ = resolve_task(args.dataset, args.trajectory)
     except ValueError as exc:
         raise InputError(str(exc)) from None
+    from env.task import ACT_DIM
+
+    if (data.obs_dim, data.act_dim) != (task.obs_dim, ACT_DIM):
+        raise InputError(f"{args.dataset}: observations of {data.obs_dim} and actions of "
+                         f"{data.act_dim} dimensions, but its task evaluates with "
+                         f"{task.obs_dim} and {ACT_DIM} (a dataset of another task?); nothing "
+                         "was written")
     settings = train_mod.run_settings(args.variant, hp, run, seeds, data, args.dataset, task)
     status = train_mod.run_status(args.out, settings)
     try:
