@@ -29,10 +29,11 @@ from collections.abc import Sequence
 from scipy import stats
 
 from infra.cli import InputError, OneLineParser, UsageError, entry_point
-from infra.jsonl import non_finite_fields, read_json
+from infra.jsonl import non_finite_fields
 from infra.paths import ROOT, results_dir, stored_dir
 from pipeline.grid import Grid, load_grid
 from pipeline.stats import t_interval
+from pipeline.summary_schema import read_summary
 
 TOLERANCES = ROOT / "results" / "tolerances.toml"
 MAX_STEPS = 500
@@ -356,7 +357,7 @@ def main(argv: Sequence[str] | None) -> int:
     stored_path = args.against or stored_dir(args.profile) / "summary.json"
     if args.groups is not None and not args.against:
         raise UsageError("--groups goes with --against")
-    ours, stored = read_json(ours_path), read_json(stored_path)
+    ours, stored = read_summary(ours_path), read_summary(stored_path)
     if args.groups is not None:
         names = [g for g in args.groups.split(",") if g]
         ours, stored = (only_groups(ours, names, ours_path),

@@ -18,10 +18,10 @@ import numpy as np
 
 from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, entry_point
-from infra.jsonl import read_json
 from infra.paths import ROOT, results_dir
 from pipeline.aggregate import final_units, group_score
 from pipeline.stats import at_confidence, binomial_interval, difference_ci, t_interval
+from pipeline.summary_schema import read_summary
 
 CLAIMS_FILE = ROOT / "paper" / "claims.toml"
 HOLDS, FAILS, UNSURE = "holds", "does not hold", "inconclusive"
@@ -483,7 +483,7 @@ def main(argv: list[str] | None) -> int:
                         help="write nothing; exit 1 unless claims.json and claims.md are what "
                              "the rules give from summary.json")
     args = parser.parse_args(argv)
-    summary = read_json(results_dir(args.profile) / "summary.json")
+    summary = read_summary(results_dir(args.profile) / "summary.json")
     if "groups" not in summary:
         raise InputError(f"{results_dir(args.profile) / 'summary.json'} has no groups")
     claims, settings = load_claims()

@@ -7,7 +7,6 @@ same tables for profiles that run the notebooks; this is the stage for those tha
 
 from __future__ import annotations
 
-import json
 import sys
 
 from infra.cli import InputError, OneLineParser, entry_point
@@ -15,6 +14,7 @@ from infra.paths import results_dir
 from pipeline.grid import load_grid
 from pipeline.profiles import load_profile
 from pipeline.report import save_table
+from pipeline.summary_schema import read_summary
 from pipeline.tables import COMPARISON_HEADER, comparison_rows
 
 
@@ -35,7 +35,7 @@ def main(argv: list[str] | None) -> int:
     path = results_dir(args.profile) / "summary.json"
     if not path.is_file():
         raise InputError(f"{path} does not exist (run make reproduce PROFILE={args.profile})")
-    summary = json.loads(path.read_text())
+    summary = read_summary(path)
     rows = comparison_rows(summary, grid, task=args.task)
     if not rows:
         raise InputError(f"{path}: no group of task {args.task!r}")

@@ -28,6 +28,7 @@ from infra.paths import results_dir, stored_dir
 from pipeline.grid import Grid, GridError, budget, load_grid
 from pipeline.profiles import load_profile
 from pipeline.stats import t_interval
+from pipeline.summary_schema import read_summary
 from pipeline.tables import CONTROL_ORDER
 
 TABLE_HEADER = ["method", "units", "budget (std.)", "at std. budget", "peak (step)", "last",
@@ -247,9 +248,9 @@ def main(argv: list[str] | None) -> int:
     path = results_dir(args.profile) / "summary.json"
     if not path.is_file():
         raise InputError(f"{path} does not exist (run make reproduce PROFILE={args.profile})")
-    summary = json.loads(path.read_text())
+    summary = read_summary(path)
     stored = stored_dir(against) / "summary.json"
-    short_summary = json.loads(stored.read_text()) if stored.is_file() else None
+    short_summary = read_summary(stored) if stored.is_file() else None
     grid = load_grid().for_profile(profile)
     rows = curve_rows(summary, short, short_summary, grid)
     from pipeline.report import markdown_table, save_table

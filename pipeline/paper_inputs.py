@@ -31,6 +31,7 @@ from pipeline.aggregate import group_score
 from pipeline.grid import load_grid
 from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.report import latex_escape
+from pipeline.summary_schema import read_summary
 from pipeline.tables import PAPER_TABLE2
 
 GROUP_FIELDS = ("mean", "std", "ci", "iqm", "seeds", "steps", "full", "length")
@@ -373,7 +374,7 @@ def snippets(profile_name: str) -> dict[str, str]:
     missing = [str(p) for p in needed if not p.exists()]
     if missing:
         raise FileNotFoundError(f"missing results (run make reproduce first): {missing[0]}")
-    summary = json.loads((res / "summary.json").read_text())
+    summary = read_summary(res / "summary.json")
     claims = json.loads((res / "claims.json").read_text())
     otr10 = json.loads((labels / "otr10.json").read_text())
     otr1 = json.loads((labels / "otr1.json").read_text())

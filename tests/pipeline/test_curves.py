@@ -112,7 +112,11 @@ def test_cli_writes_the_table_and_its_json(tmp_path, monkeypatch, capsys):
                steps=(0, 5000, 10000, 15000))
     (tmp_path / "extended").mkdir()
     (tmp_path / "extended" / "summary.json").write_text(
-        json.dumps({"groups": {"otr10_low": g}}))
+        json.dumps({"profile": "extended", "missing": [], "groups": {"otr10_low": {
+            "label": "OTR + IQL (10 demos), low data", "dir": "runs/otr10_low",
+            "kind": "offline", "learner": "iql", "dataset": "square-low-v1",
+            "labeller": "otr10", "task": "square", **g}},
+                    "labelling": {}, "datasets": {}, "dataset_lengths": {}}))
     assert curves.main(["--profile", "extended", "--no-figure"]) == 0
     out = json.loads((tmp_path / "extended" / "tables" / "curves.json").read_text())
     assert out["against"] == "standard" and out["rows"][0]["short_steps"] == 10000

@@ -1,0 +1,101 @@
+"""The shape of a summary.json (pipeline.summary writes it), checked where one is read:
+`read_summary(path)` returns the summary or raises one InputError naming the file and the
+first key that is missing or of the wrong type (a null, a string where a number belongs),
+so no tool that reads a summary ends in a TypeError or KeyError traceback."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+from infra.cli import InputError
+from infra.jsonl import read_json
+
+Check = Callable[[object], bool]
+
+
+def _number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(
+        value)
+
+
+def _integer(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _optional_number(value: object) -> bool:
+    return value is None or _number(value)
+
+
+def _list_of(check: Check) -> Check:
+    return lambda value: isinstance(value, list) and all(check(v) for v in value)
+
+
+def _optional_str(value: object) -> bool:
+    return value is None or isinstance(value, str)
+
+
+TOP = {"profile": lambda v: isinstance(v, str), "groups": lambda v: isinstance(v, dict),
+       "missing": _list_of(lambda v: isinstance(v, str)),
+       "labelling": lambda v: isinstance(v, dict), "datasets": lambda v: isinstance(v, dict),
+       "dataset_lengths": lambda v: isinstance(v, dict)}
+GROUP = {"label": lambda v: isinstance(v, str), "dir": lambda v: isinstance(v, str),
+         "kind": lambda v: v in ("offline", "online", "reference"), "learner": _optional_str,
+         "dataset": _optional_str, "labeller": _optional_str, "task": _optional_str,
+         "seeds": _list_of(_integer), "episodes_per_evaluation": _integer,
+         "final_step": _integer, "final_per_seed": _list_of(_number),
+         "final": lambda v: isinstance(v, dict), "final_full_length": _number,
+         "final_full_length_per_seed": _list_of(_number), "final_length_mean": _number,
+         "curve": lambda v: isinstance(v, dict), "curve_per_seed": _list_of(_list_of(_number))}
+FINAL = {"n": _integer, "mean": _number, "std": _number, "iqm": _number,
+         "mean_ci_low": _optional_number, "mean_ci_high": _optional_number,
+         "iqm_ci_low": _optional_number, "iqm_ci_high": _optional_number}
+CURVE = {"steps": _list_of(_integer), "mean": _list_of(_number), "std": _list_of(_number),
+         "iqm": _list_of(_number), "length_mean": _list_of(_number),
+         "length_std": _list_of(_number)}
+WHAT = {"profile": "a string", "label": "a string", "dir": "a string", "kind":
+        "offline, online or reference", "groups": "a table", "final": "a table",
+        "curve": "a table", "labelling": "a table", "datasets": "a table",
+        "dataset_lengths": "a table"}
+
+
+def _check(table: object, fields: dict[str, Check], where: str, path: Path) -> None:
+    if not isinstance(table, dict):
+        raise InputError(f"{path}: {where or 'the summary'} must be a JSON object")
+    for key, ok in fields.items():
+        name = f"{where}.{key}" if where else key
+        if key not in table:
+            raise InputError(f"{path}: {name} is missing")
+        if not ok(table[key]):
+            what = WHAT.get(key, "numbers" if key.endswith(("seed", "steps", "per_seed"))
+                            else "a number or list of the kind pipeline.summary writes")
+            raise InputError(f"{path}: {name} must be {what}, got {str(table[key])[:40]!r}")
+
+
+def validate_summary(summary: object, path: Path) -> dict:
+    """`summary` if it has the shape pipeline.summary writes; InputError naming `path` and
+    the first offending key otherwise."""
+    _check(summary, TOP, "", path)
+    assert isinstance(summary, dict)
+    for name, group in summary["groups"].items():
+        where = f"groups.{name}"
+        _check(group, GROUP, where, path)
+        _check(group["final"], FINAL, f"{where}.final", path)
+        _check(group["curve"], CURVE, f"{where}.curve", path)
+        steps = len(group["curve"]["steps"])
+        if not steps or any(len(row) != steps for row in group["curve_per_seed"]):
+            raise InputError(f"{path}: {where}.curve_per_seed rows must each hold one value "
+                             f"per evaluation step ({steps})")
+        if len(group["curve_per_seed"]) != len(group["seeds"]):
+            raise InputError(f"{path}: {where}: {len(group['curve_per_seed'])} curves for "
+                             f"{len(group['seeds'])} seeds")
+    return summary
+
+
+def read_summary(path: str | Path) -> dict:
+    """The summary.json at `path`, validated (`validate_summary`)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path} does not exist (run make reproduce for its profile)")
+    return validate_summary(read_json(path), path)
