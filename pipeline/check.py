@@ -33,7 +33,7 @@ from infra.jsonl import non_finite_fields
 from infra.paths import ROOT, results_dir, stored_dir
 from pipeline.grid import Grid, load_grid
 from pipeline.stats import t_interval
-from pipeline.summary_schema import read_summary
+from pipeline.summary_schema import read_summary, validate_summary
 
 TOLERANCES = ROOT / "results" / "tolerances.toml"
 MAX_STEPS = 500
@@ -225,6 +225,8 @@ def compare(ours: dict, stored: dict, tolerances: dict,
             c.failures.append(f"labelling {key}: winning experts differ")
     c.same_numbers("datasets", exact(ours["datasets"]), exact(stored["datasets"]),
                    det["rtol"], det["atol"])
+    c.same_numbers("dataset_lengths", exact(ours.get("dataset_lengths", {})),
+                   exact(stored.get("dataset_lengths", {})), 0.0, 0.0)
     for name in sorted(set(stored["datasets"]) - set(exact(stored["datasets"]))):
         if name not in ours["datasets"]:
             c.failures.append(f"datasets.{name}: missing from the regenerated results")
@@ -343,7 +345,8 @@ def load_tolerances() -> dict:
 def main(argv: Sequence[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.check")
     parser.add_argument("--profile", required=True)
-    parser.add_argument("--summary", help="summary to check (default: regenerated)")
+    parser.add_argument("--summary", help="summary to check (default: regenerated from the "
+                                          "profile's run folders, in memory)")
     parser.add_argument("--against", help="another summary of the same runs (e.g. make's, "
                                           "beside the launcher's): identical, offline groups "
                                           "within --atol and the training tolerance")
@@ -353,11 +356,25 @@ def main(argv: Sequence[str] | None) -> int:
                         help="with --against: allowed |difference| of an offline group's "
                              "per-seed returns (default 0)")
     args = parser.parse_args(argv)
-    ours_path = args.summary or results_dir(args.profile) / "summary.json"
+    ours_path = args.summary or results_dir(args.profile) / "runs"
     stored_path = args.against or stored_dir(args.profile) / "summary.json"
     if args.groups is not None and not args.against:
         raise UsageError("--groups goes with --against")
-    ours, stored = read_summary(ours_path), read_summary(stored_path)
+    stored = read_summary(stored_path)
+    if args.summary:
+        ours = read_summary(ours_path)
+    else:
+        from pipeline.summary import build_summary
+
+        if not results_dir(args.profile).is_dir():
+            raise InputError(f"{results_dir(args.profile)} does not exist (run make reproduce "
+                             f"PROFILE={args.profile})")
+        ours = validate_summary(build_summary(args.profile)[0], ours_path)
+    for label, summary, path in (("regenerated", ours, ours_path), ("stored", stored,
+                                                                      stored_path)):
+        if not args.against and summary.get("profile") != args.profile:
+            raise InputError(f"{path}: the {label} summary is of profile "
+                             f"{summary.get('profile')!r}, not {args.profile!r}")
     if args.groups is not None:
         names = [g for g in args.groups.split(",") if g]
         ours, stored = (only_groups(ours, names, ours_path),

@@ -60,6 +60,14 @@ WHAT = {"profile": "a string", "label": "a string", "dir": "a string", "kind":
         "dataset_lengths": "a table"}
 
 
+def _non_finite(value: object) -> bool:
+    if isinstance(value, float):
+        return not math.isfinite(value)
+    if isinstance(value, list):
+        return any(_non_finite(v) for v in value)
+    return False
+
+
 def _check(table: object, fields: dict[str, Check], where: str, path: Path) -> None:
     if not isinstance(table, dict):
         raise InputError(f"{path}: {where or 'the summary'} must be a JSON object")
@@ -68,16 +76,25 @@ def _check(table: object, fields: dict[str, Check], where: str, path: Path) -> N
         if key not in table:
             raise InputError(f"{path}: {name} is missing")
         if not ok(table[key]):
+            if _non_finite(table[key]):
+                raise InputError(f"{path}: {name} holds NaN or an infinite value")
             what = WHAT.get(key, "numbers" if key.endswith(("seed", "steps", "per_seed"))
                             else "a number or list of the kind pipeline.summary writes")
             raise InputError(f"{path}: {name} must be {what}, got {str(table[key])[:40]!r}")
 
 
+OPTIONAL_TOP = ("incomplete",)
+
+
 def validate_summary(summary: object, path: Path) -> dict:
     """`summary` if it has the shape pipeline.summary writes; InputError naming `path` and
-    the first offending key otherwise."""
+    the first offending key (or a top-level section it does not write) otherwise."""
     _check(summary, TOP, "", path)
     assert isinstance(summary, dict)
+    extra = [k for k in summary if k not in TOP and k not in OPTIONAL_TOP]
+    if extra:
+        raise InputError(f"{path}: unknown section {extra[0]!r} (a summary holds "
+                         f"{', '.join(TOP)})")
     for name, group in summary["groups"].items():
         where = f"groups.{name}"
         _check(group, GROUP, where, path)

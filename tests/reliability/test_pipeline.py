@@ -36,9 +36,12 @@ def stored(tmp_path):
     for name, finals, kind in (("otr10", [0.8, 0.82, 0.79], "offline"),
                                ("zero", [0.4, 0.41], "reference")):
         _runs(tmp_path / name, finals)
-        groups[name] = {"kind": kind, **group_summary(load_group(name, tmp_path / name))}
-    return {"groups": groups, "labelling": {"d/otr10": {"rewards": {"mean": 4.8}}},
-            "datasets": {"d": {"experts": [0.95, 0.94]}}}
+        groups[name] = {"kind": kind, "label": name, "dir": f"runs/{name}", "learner": name,
+                        "dataset": None, "labeller": None, "task": "square",
+                        **group_summary(load_group(name, tmp_path / name))}
+    return {"profile": "x", "groups": groups, "missing": [],
+            "labelling": {"d/otr10": {"rewards": {"mean": 4.8}}},
+            "datasets": {"d": {"experts": [0.95, 0.94]}}, "dataset_lengths": {}}
 
 
 def test_check_fails_on_nan_in_either_summary(stored):

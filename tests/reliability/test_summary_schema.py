@@ -63,3 +63,39 @@ def test_claims_and_report_inputs_validate_the_summary_they_read(tmp_path, monke
 
     with pytest.raises(Exception, match="groups.otr10.final.mean"):
         read_summary(tmp_path / "summary.json")
+
+
+def _write(tmp_path, name, summary):
+    path = tmp_path / name
+    path.write_text(json.dumps(summary))
+    return path
+
+
+@pytest.mark.parametrize("spoil, words", [
+    (lambda s: s.update(profile="smoke"), "is of profile 'smoke', not 'standard'"),
+    (lambda s: s.update(extra={"x": 1}), "unknown section 'extra'"),
+    (lambda s: s["groups"]["otr10"]["curve_per_seed"].pop(), "curves for 10 seeds"),
+])
+def test_check_fails_on_a_stored_summary_it_cannot_compare_whole(tmp_path, monkeypatch,
+                                                                 capsys, spoil, words):
+    from pipeline import check
+
+    stored = copy.deepcopy(STORED)
+    spoil(stored)
+    _write(tmp_path, "summary.json", stored)
+    ours = _write(tmp_path, "ours.json", STORED)
+    monkeypatch.setattr(check, "stored_dir", lambda profile: tmp_path)
+    assert check.main(["--profile", "standard", "--summary", str(ours)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert words in err and "\n" not in err
+
+
+def test_check_fails_on_changed_dataset_lengths():
+    from pipeline.check import compare, load_tolerances
+
+    stored = copy.deepcopy(STORED)
+    name = next(iter(stored["dataset_lengths"]))
+    stored["dataset_lengths"][name]["unlabeled"] = stored["dataset_lengths"][name][
+        "unlabeled"][:-1]
+    failures = compare(copy.deepcopy(STORED), stored, load_tolerances())
+    assert any("dataset_lengths" in f for f in failures)
