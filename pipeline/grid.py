@@ -729,8 +729,9 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
                  steps=trained, run_dir=run_dir, once=once)
 
 
-def command_file(profile: str, key: str) -> str:
-    return f"build/grid/{profile}/{key}.cmd"
+def command_file(profile: str, key: str, folder: str | None = None) -> str:
+    """The command file of one stage: build/grid/<profile>/<key>.cmd, or in `folder`."""
+    return f"{folder or f'build/grid/{profile}'}/{key}.cmd"
 
 
 def write_if_changed(path: Path, text: str) -> None:
@@ -769,7 +770,8 @@ def run_costs(grid: Grid, profile: dict, timing: dict | None = None) -> dict[str
     return measured if measured.keys() == estimated.keys() else estimated
 
 
-def makefile(grid: Grid, profile: dict, timing: dict | None = None) -> str:
+def makefile(grid: Grid, profile: dict, timing: dict | None = None,
+             folder: str | None = None) -> str:
     """The make rules of one profile (included by the Makefile). GRID_RUN_STAMPS lists the
     run stages longest first (run_costs) and GRID_RUN_INPUTS the files they train on, so
     that `make reproduce` can make every input first and then start the longest runs
@@ -790,19 +792,19 @@ def makefile(grid: Grid, profile: dict, timing: dict | None = None) -> str:
              f"(profile {p}). Do not edit.", ""]
     lines.append(f"GRID_RUN_STAMPS := {' '.join(s.targets[0] for s in runs)}")
     lines.append(f"GRID_RUN_INPUTS := {' '.join(inputs)}")
-    lines.append(f"GRID_SUMMARY_CMD := {command_file(p, 'summary')}")
+    lines.append(f"GRID_SUMMARY_CMD := {command_file(p, 'summary', folder)}")
     lines.append(f"GRID_EXPORTS := {' '.join(exports)}")
     lines.append("")
     for s in all_stages:
-        lines += rule(p, s)
+        lines += rule(p, s, folder)
     return "\n".join(lines)
 
 
-def rule(profile: str, s: Stage) -> list[str]:
+def rule(profile: str, s: Stage, folder: str | None = None) -> list[str]:
     """The make rule of one stage (it depends on its command file; a stage made `once`
     depends on nothing but its files' existence, so committed inputs are never remade)."""
     sep = "&:" if len(s.targets) > 1 else ":"
-    prereqs = " ".join((*s.prerequisites, command_file(profile, s.key)))
+    prereqs = " ".join((*s.prerequisites, command_file(profile, s.key, folder)))
     head = (f"{' '.join(s.targets)} {sep} | {prereqs} setup" if s.once
             else f"{' '.join(s.targets)} {sep} {prereqs} | setup")
     return [head, *(f"\t{line}" for line in s.recipe), ""]
@@ -831,12 +833,29 @@ def write_makefile(profile_name: str, out: Path, grid_path: Path = EXPERIMENTS_F
             timing = json.loads(timing_file.read_text())
         except ValueError as error:
             raise GridError(f"{timing_file}: not valid JSON ({error})") from None
-    text = makefile(grid, profile, timing)
+    # the command files go beside the rules: OUT without its suffix (build/grid/<profile>/
+    # for the default build/grid/<profile>.mk), named relative to the checkout when inside it
+    folder_path = Path(out).resolve().with_suffix("")
+    try:
+        folder = str(folder_path.relative_to(ROOT))
+    except ValueError:
+        folder = str(folder_path)
+    text = makefile(grid, profile, timing, folder)
+    keys = {s.key for s in stages(grid, profile)} | {"summary"}
     for s in stages(grid, profile):
-        write_if_changed(ROOT / command_file(profile_name, s.key), s.command + "\n")
-    write_if_changed(ROOT / command_file(profile_name, "summary"),
+        write_if_changed(ROOT / command_file(profile_name, s.key, folder), s.command + "\n")
+    write_if_changed(ROOT / command_file(profile_name, "summary", folder),
                      summary_command(grid.for_profile(profile)))
+    remove_stale_commands(folder_path, keys)
     write_if_changed(out, text)
+
+
+def remove_stale_commands(folder: Path, keys: set[str]) -> None:
+    """Delete the command files in `folder` of stages the profile no longer has, except
+    seed-chunk ones (`-seeds-` in the key), which the launcher writes beside them."""
+    for path in folder.glob("*.cmd"):
+        if path.stem not in keys and "-seeds-" not in path.stem:
+            path.unlink()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

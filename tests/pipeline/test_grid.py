@@ -130,7 +130,7 @@ def test_command_files_change_only_with_their_own_settings(tmp_path, monkeypatch
     original = (grid_module.PROFILES_FILE).read_text()
     profiles.write_text(original)
     write_makefile("smoke", tmp_path / "smoke.mk", profiles_path=profiles)
-    cmd = tmp_path / "build/grid/smoke/run-otr10.cmd"
+    cmd = tmp_path / "smoke/run-otr10.cmd"  # beside the rules
     before = cmd.stat().st_mtime_ns
     # Editing another profile leaves smoke's command files untouched.
     edited = original.replace("expected_minutes = 47", "expected_minutes = 48")
@@ -393,3 +393,22 @@ def test_the_grids_copies_of_env_names_agree():
     from pipeline.profiles import EPISODE_BLOCK
 
     assert MIXTURE_NAMES == tuple(MIXTURES) and EPISODE_BLOCK == BLOCK
+
+
+def test_rules_written_elsewhere_keep_their_command_files_beside_them(tmp_path):
+    """--out elsewhere: the command files go beside the rules (not into build/grid/), the rules
+    name them there, and command files of stages the profile no longer has are removed
+    (seed-chunk ones, which the launcher writes, are kept)."""
+    from pipeline.grid import write_makefile
+
+    out = tmp_path / "rules" / "tiny.mk"
+    folder = tmp_path / "rules" / "tiny"
+    folder.mkdir(parents=True)
+    (folder / "run-gone.cmd").write_text("stale\n")
+    (folder / "run-otr10-seeds-7.cmd").write_text("a chunk of the launcher\n")
+    write_makefile("tiny", out)
+    text = out.read_text()
+    assert f"{folder}/run-otr10.cmd" in text and "build/grid/tiny/" not in text
+    assert (folder / "run-otr10.cmd").is_file() and (folder / "summary.cmd").is_file()
+    assert not (folder / "run-gone.cmd").exists()
+    assert (folder / "run-otr10-seeds-7.cmd").exists()
