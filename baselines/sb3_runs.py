@@ -130,9 +130,15 @@ def _train_locked(
 ) -> dict[str, Any]:  # fmt: skip
     status = run_status(paths, settings)  # again, now that no one else can change it
     if status == "done":
+        summary = read_summary(paths.summary)
+        digest = summary.get("records_sha256")
+        if digest is not None and Records(paths.records).digest() != digest:
+            raise RunError(f"{paths.records} is not what the finished run wrote (emptied, cut "
+                           f"or edited since); restore it from version control, or delete "
+                           f"{paths.summary} and the records to train it again")
         progress(f"{method} seed {seed}: finished, skipped ({paths.summary})")
         checkpoint.drop_training_state(paths.checkpoints)
-        return read_summary(paths.summary)
+        return summary
 
     state = read_state(paths.checkpoints) if status == "partial" else None
     if state is not None and stop_at < run.steps and state["step"] >= stop_at:
@@ -219,6 +225,7 @@ def _finish(
         "machine": machine_info(),
         "model": str(model.relative_to(out)) if model is not None else None,
         "settings": settings,
+        "records_sha256": Records(paths.records).digest(),
     }
     save_json(paths.summary, summary)
     checkpoint.drop_training_state(paths.checkpoints)

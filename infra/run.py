@@ -11,6 +11,7 @@ one line that names the file and what to do.
 from __future__ import annotations
 
 import fcntl
+import hashlib
 import json
 import os
 from collections.abc import Callable, Iterator, Sequence
@@ -191,6 +192,26 @@ class Records:
 
     def clear(self) -> None:
         self.restore(0, [])
+
+    def digest(self) -> str:
+        """The sha256 of the records file as it is now (of nothing when it is absent)."""
+        data = self.path.read_bytes() if self.path.exists() else b""
+        return hashlib.sha256(data).hexdigest()
+
+    def verify_finished(self, offset: int, records: Sequence[dict], digest: str | None) -> None:
+        """RunError unless the records of a finished run are those its last checkpoint
+        committed: `offset` bytes whose sha256 is `digest` (when the checkpoint recorded one),
+        then `records`. An emptied, cut or edited file is named, with what to do."""
+        found = self.read()
+        tail = found[-len(records):] if records else []
+        size = self.size()
+        prefix = self.path.read_bytes()[:offset] if self.path.exists() else b""
+        ok = (size >= offset and [jsonable(r) for r in tail] == [jsonable(r) for r in records]
+              and len(found) >= len(records)
+              and (digest is None or hashlib.sha256(prefix).hexdigest() == digest))
+        if not ok:
+            raise RunError(f"{self.path} is not what the finished run wrote (emptied, cut or "
+                           f"edited since); restore it from version control, or {AFRESH}")
 
     def read(self) -> list[dict]:
         try:

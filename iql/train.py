@@ -266,9 +266,17 @@ def train_learner(
     with writer_lock(files.lock):
         status = run_status(out, settings)  # again, now that no one else can change it
         session = Run(files, settings)
-        if status == "done" or (status == "partial" and stop_at is not None
-                                and _checkpoint_meta(out / CHECKPOINT_FILE)["step"] >= stop_at):
+        if status == "done":
+            meta = _checkpoint_meta(out / CHECKPOINT_FILE)
+            session.records.verify_finished(int(meta["records_offset"]), meta["records"],
+                                            meta.get("records_sha256"))
             return summarize(session.records.read(), seeds)  # nothing to train: untouched
+        if status == "partial" and stop_at is not None:
+            meta = _checkpoint_meta(out / CHECKPOINT_FILE)
+            if meta["step"] >= stop_at:  # stopped there before: its records must be intact
+                session.records.verify_finished(int(meta["records_offset"]), meta["records"],
+                                                meta.get("records_sha256"))
+                return summarize(session.records.read(), seeds)
         return _train_locked(fit, run, data, seeds, session, backend, status, task,
                              method or fit.name, variant or fit.name, progress,
                              overlap_default() if overlap_eval is None else overlap_eval,
@@ -334,7 +342,7 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
                 device=jax.default_backend(), **extra,
                 **(result.other_scale_fields(i) if hasattr(result, "other_scale_fields") else {})))
         meta = {"step": at, "records_offset": session.records.size(), "records": records,
-                "time": spent}
+                "records_sha256": session.records.digest(), "time": spent}
         with clock.phase("checkpoint_s"):
             checkpoint.save(ckpt_path, fit.to_checkpoint(states), meta)
         session.records.append(records)

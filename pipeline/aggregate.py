@@ -75,6 +75,27 @@ def _check_record(r: dict, where: str) -> None:
         raise ValueError(f"{where}: lengths must be non-negative integers")
 
 
+def stray_record(cells: np.ndarray, runs: list[tuple[int, int]], steps: list[int],
+                 origin: dict[tuple[int, int, int], str]) -> str | None:
+    """A record that makes a run or an evaluation step of its own (a run recorded at under
+    half the steps every other run has, or a step under half the runs record), named with its
+    file and line; None when the gaps are ordinary missing evaluations."""
+    present = ~np.isnan(cells)
+    for i, run in enumerate(runs):
+        if 0 < present[i].sum() < present.shape[1] / 2 and present.shape[0] > 1:
+            j = int(np.nonzero(present[i])[0][0])
+            return (f"a stray record: replicate {run[0]} seed {run[1]} step {steps[j]} at "
+                    f"{origin[(*run, steps[j])]} (that seed has {int(present[i].sum())} of "
+                    f"{present.shape[1]} evaluations); remove it or the file")
+    for j, step in enumerate(steps):
+        if 0 < present[:, j].sum() < present.shape[0] / 2 and present.shape[1] > 1:
+            i = int(np.nonzero(present[:, j])[0][0])
+            return (f"a stray record: replicate {runs[i][0]} seed {runs[i][1]} step {step} at "
+                    f"{origin[(*runs[i], step)]} (only {int(present[:, j].sum())} of "
+                    f"{present.shape[0]} runs evaluate at that step); remove it or the file")
+    return None
+
+
 def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupResults:
     """Read every record under `directory`. A missing (seed, step) cell, a record read twice
     (in one file or two) or a malformed record is a ValueError naming the files."""
@@ -114,6 +135,9 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupR
             if key in r:
                 wall[run] = max(wall.get(run, 0.0), float(r[key]))
     if np.isnan(normalized).any():
+        stray = stray_record(normalized, runs, steps, origin)
+        if stray:
+            raise ValueError(f"{name}: {stray}")
         rows, cols = np.nonzero(np.isnan(normalized))
         missing = [(*runs[i], steps[j]) for i, j in zip(rows, cols, strict=True)]
         raise ValueError(f"{name}: missing evaluations (replicate, seed, step) {missing[:5]}")

@@ -166,3 +166,20 @@ def test_importing_the_pipeline_imports_neither_gymnasium_nor_sapien():
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, run.stdout + run.stderr
 
+
+
+def test_one_stray_record_is_named_with_its_file_and_line(tmp_path):
+    """Seed −3 at step 12345 beside ten complete seeds: the error names that record, not a
+    long list of "missing" evaluations of every other seed."""
+    _runs(tmp_path / "g", [0.5] * 10, steps=(0, 100, 200))
+    append_jsonl(tmp_path / "g" / "seed0.jsonl",
+                 [eval_record("m", -3, 12345, np.full(2, 250.0), [500, 500])])
+    with pytest.raises(ValueError, match=r"a stray record: replicate 0 seed -3 step 12345 at "
+                                         r".*seed0\.jsonl:4"):
+        load_group("g", tmp_path / "g")
+    # an ordinary gap (one seed's last evaluation missing) still lists what is missing
+    _runs(tmp_path / "h", [0.5, 0.6, 0.7], steps=(0, 100, 200))
+    lines = (tmp_path / "h" / "seed2.jsonl").read_text().splitlines(keepends=True)
+    (tmp_path / "h" / "seed2.jsonl").write_text("".join(lines[:-1]))
+    with pytest.raises(ValueError, match=r"missing evaluations .*\(0, 2, 200\)"):
+        load_group("h", tmp_path / "h")

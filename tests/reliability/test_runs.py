@@ -356,3 +356,46 @@ def test_a_run_whose_records_would_not_fit_is_refused_before_anything_is_written
     assert run.returncode == 2
     assert run.stderr.strip().startswith("error: ") and "at most 10,000" in run.stderr
     assert len(run.stderr.strip().splitlines()) == 1 and not (tmp_path / "OUT").exists()
+
+
+def _edit_first_record(path: Path) -> None:
+    lines = path.read_text().splitlines(keepends=True)
+    lines[0] = lines[0].replace('"step": 0', '"step": 0, "edited": true')
+    path.write_text("".join(lines))
+
+
+@pytest.mark.parametrize("spoil", ["empty", "edit"])
+def test_a_finished_iql_run_whose_records_changed_is_refused(tmp_path, spoil):
+    from infra.run import RunError
+    from iql import data as data_mod
+    from iql import train
+    from tests.iql.helpers import fake_backend, synthetic_arrays, tiny_config, train_tiny
+
+    cfg = tiny_config()
+    data = data_mod.prepare(synthetic_arrays(), "iql", 1000.0)
+    out = tmp_path / "run"
+    train_tiny(cfg, data, [0, 1], out, fake_backend(), progress=False)
+    records = out / train.RECORDS_FILE
+    if spoil == "empty":
+        records.write_text("")
+    else:
+        _edit_first_record(records)
+    with pytest.raises(RunError, match=r"results\.jsonl is not what the finished run wrote"):
+        train_tiny(cfg, data, [0, 1], out, fake_backend(), progress=False)
+
+
+@pytest.mark.parametrize("spoil", ["empty", "edit"])
+def test_a_finished_sb3_run_whose_records_changed_is_refused(tmp_path, spoil):
+    from baselines.run_state import RunPaths
+    from baselines.sb3_runs import train_run
+    from infra.run import RunError
+    from tests.baselines.conftest import TINY_HP, TINY_RUN
+
+    train_run("sac", 0, TINY_RUN, tmp_path, TINY_HP["sac"], progress=lambda line: None)
+    records = RunPaths.of(tmp_path, "sac", 0).records
+    if spoil == "empty":
+        records.write_text("")
+    else:
+        _edit_first_record(records)
+    with pytest.raises(RunError, match=r"seed0\.jsonl is not what the finished run wrote"):
+        train_run("sac", 0, TINY_RUN, tmp_path, TINY_HP["sac"], progress=lambda line: None)
