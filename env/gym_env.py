@@ -31,12 +31,28 @@ class ActiveTrackEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unsupported render_mode {render_mode!r}")
+        if isinstance(image_size, bool) or not isinstance(image_size, int) or not (
+                16 <= image_size <= 4096):
+            raise ValueError(f"image_size must be an integer in [16, 4096], got {image_size!r}")
         if task is None:
             task = TaskConfig(trajectory=trajectory)  # type: ignore[arg-type]
-        elif isinstance(task, dict):  # as JSON holds it (a Minari dataset's env spec)
-            from env.task_io import task_from_dict
+        else:
+            if isinstance(task, str):  # a named mode of env/modes.py
+                from env.modes import MODES
 
-            task = task_from_dict(task)
+                if task not in MODES:
+                    raise ValueError(f"unknown task {task!r}; named tasks: {', '.join(MODES)}")
+                task = MODES[task][0]
+            elif isinstance(task, dict):  # as JSON holds it (a Minari dataset's env spec)
+                from env.task_io import task_from_dict
+
+                task = task_from_dict(task)
+            if not isinstance(task, TaskConfig):
+                raise ValueError(f"task must be a TaskConfig, its dict or a named task, got "
+                                 f"{type(task).__name__}")
+            if trajectory != "square" and trajectory != task.trajectory:
+                raise ValueError(f"trajectory={trajectory!r} conflicts with the task's "
+                                 f"trajectory {task.trajectory!r}; give one of them")
         self.task = task
         self.render_mode = render_mode
         self.image_size = image_size

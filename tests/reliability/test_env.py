@@ -130,3 +130,28 @@ def test_rollout_batch_is_unchanged_by_garbage_for_finished_episodes() -> None:
 def test_rollout_batch_refuses_nan_for_a_running_episode() -> None:
     with pytest.raises(ValueError, match="non-finite"):
         rollout_batch(lambda o: np.full((*o.shape[:-1], 3), np.nan), np.array([[2_000_000]]))
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"trajectory": "spline", "task": {"trajectory": "square"}}, "conflicts with the task"),
+    ({"image_size": -5}, "image_size must be an integer in"),
+    ({"task": "nope"}, "unknown task 'nope'; named tasks: square"),
+    ({"task": 3}, "task must be a TaskConfig"),
+])
+def test_conflicting_or_bad_constructor_arguments_are_refused(kwargs, message):
+    import gymnasium as gym
+
+    from env import ENV_ID
+
+    with pytest.raises(ValueError, match=message):
+        gym.make(ENV_ID, **kwargs)
+
+
+def test_a_named_task_through_gymnasium_make():
+    import gymnasium as gym
+
+    from env import ENV_ID
+    from env.modes import MODES
+
+    made = gym.make(ENV_ID, task="authors")
+    assert made.unwrapped.task == MODES["authors"][0]
