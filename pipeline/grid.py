@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import difflib
 import json
 import math
 import sys
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from infra.paths import ROOT, results_dir
-from infra.seeds import parse_seed_list
+from infra.seeds import MAX_SEED, parse_seed_list
 from pipeline.profiles import PROFILES_FILE, ConfigError, load_profile, unknown_keys
 
 EXPERIMENTS_FILE = ROOT / "experiments.toml"
@@ -42,6 +43,14 @@ TASK_OPTIONS: dict[str, tuple[str, ...]] = {
 }
 TRAJECTORIES = TASK_OPTIONS["trajectory"]
 DATASET_SOURCES = ("mixture", "replay")  # env collect --mixture | baselines replay <learner>
+# The options of `otr label` a labeller's `options` may set (the stage sets --experts,
+# --dataset and --out itself; a test checks them against otr's parser).
+OTR_LABEL_OPTIONS = ("--preset", "--alpha", "--beta", "--normalize-beta-by-dim",
+                     "--no-normalize-beta-by-dim", "--epsilon", "--iterations", "--tolerance",
+                     "--check-every", "--cost", "--cosine-ridge", "--standardize",
+                     "--no-standardize", "--use-actions", "--no-use-actions",
+                     "--absorb-threshold", "--chunk-size", "--workers", "--pad-multiple",
+                     "--dtype", "--features")
 # The behaviour mixtures of env/behaviour.py (MIXTURES; a test checks they agree).
 MIXTURE_NAMES = ("mixed-v1", "medium-v1", "low-v1")
 REPLAY_COMMAND = "$(PY) -m baselines replay"
@@ -289,6 +298,11 @@ def parse_grid(data: dict) -> Grid:
                 for o in options) and (not options or options[0].startswith("--"))):
             raise GridError(f"labellers.{name}: options must be a list of otr label options "
                             "and values (letters, digits, - _ . = ,)")
+        for option in (o.split("=", 1)[0] for o in options if o.startswith("--")):
+            if option not in OTR_LABEL_OPTIONS:
+                near = difflib.get_close_matches(option, OTR_LABEL_OPTIONS, n=1)
+                raise GridError(f"labellers.{name}: unknown otr label option {option!r}"
+                                + (f"; did you mean {near[0]!r}?" if near else ""))
         if kind == "constant" and (not isinstance(lab.get("value"), int | float)
                                    or isinstance(lab.get("value"), bool)
                                    or not math.isfinite(lab["value"])):
@@ -477,6 +491,11 @@ def _check_disjoint_seeds(grid: Grid, profile: dict) -> None:
     for ds, n in grid.dataset_replicates(profile).items():
         for r in range(n):
             seed = dataset_seed(grid, profile, ds, r)
+            if seed > MAX_SEED:
+                raise GridError(f"dataset {replicate_name(ds, r)} of profile "
+                                f"{profile['name']!r} would be collected with seed {seed}, past "
+                                f"the largest episode seed block {MAX_SEED} (data_seed + "
+                                "seed_offset + replicate)")
             if seed in seen:
                 raise GridError(f"dataset {replicate_name(ds, r)} and {seen[seed]} share "
                                 f"collection seed {seed}")

@@ -9,6 +9,7 @@ import pytest
 
 from env.evaluation import eval_record
 from infra.jsonl import append_jsonl
+from infra.paths import ROOT
 from pipeline.check import TOLERANCES, compare
 from pipeline.grid import (
     EXPERIMENTS_FILE,
@@ -412,3 +413,26 @@ def test_rules_written_elsewhere_keep_their_command_files_beside_them(tmp_path):
     assert (folder / "run-otr10.cmd").is_file() and (folder / "summary.cmd").is_file()
     assert not (folder / "run-gone.cmd").exists()
     assert (folder / "run-otr10-seeds-7.cmd").exists()
+
+
+def test_otr_label_options_of_the_grid_are_otrs():
+    """The grid's copy of `otr label`'s options equals otr's parser (less the ones the label
+    stage sets itself), and a labeller with an unknown option is refused when read."""
+    from otr.cli import build_parser
+    from pipeline.grid import OTR_LABEL_OPTIONS
+
+    label = next(a for a in build_parser()._subparsers._group_actions[0].choices.values()
+                 if any("--experts" in x.option_strings for x in a._actions))
+    options = {o for a in label._actions for o in a.option_strings if o.startswith("--")}
+    assert options - {"--help", "--experts", "--dataset", "--out"} == set(OTR_LABEL_OPTIONS)
+    text = (ROOT / "experiments.toml").read_text().replace('"--epsilon", "0.05"',
+                                                           '"--epsilom", "0.05"', 1)
+    with pytest.raises(GridError, match="unknown otr label option '--epsilom'; did you mean "
+                                        "'--epsilon'"):
+        parse_grid(tomllib.loads(text))
+
+
+def test_a_collection_seed_past_the_seed_range_is_refused():
+    profile = {**load_profile("tiny"), "data_seed": 900}
+    with pytest.raises(GridError, match="past the largest episode seed block 999"):
+        stages(load_grid(), profile)
