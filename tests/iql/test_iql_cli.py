@@ -113,13 +113,3 @@ def test_end_to_end_on_the_real_evaluation(tmp_path):
     again = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
     assert again.returncode == 0 and "already complete" in again.stderr
     assert (out / "results.jsonl").read_bytes() == before
-
-
-def test_a_dataset_of_other_dimensions_is_refused_before_anything_is_written(tmp_path, capsys):
-    """Observations of 7 dimensions for a task that evaluates with 15: one line naming the
-    dataset, and no run folder (so the corrected rerun is not refused)."""
-    dataset = write_npz(tmp_path / "d.npz", synthetic_arrays(n_episodes=2, length=3, obs_dim=7))
-    out = tmp_path / "out"
-    code, err = _run(capsys, *_base(dataset, out))
-    assert code == 1 and "observations of 7 and actions of 3 dimensions" in err
-    assert str(dataset) in err and not out.exists()

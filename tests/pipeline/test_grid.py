@@ -396,24 +396,6 @@ def test_the_grids_copies_of_env_names_agree():
     assert MIXTURE_NAMES == tuple(MIXTURES) and EPISODE_BLOCK == BLOCK
 
 
-def test_rules_written_elsewhere_keep_their_command_files_beside_them(tmp_path):
-    """--out elsewhere: the command files go beside the rules (not into build/grid/), the rules
-    name them there, and command files of stages the profile no longer has are removed
-    (seed-chunk ones, which the launcher writes, are kept)."""
-    from pipeline.grid import write_makefile
-
-    out = tmp_path / "rules" / "tiny.mk"
-    folder = tmp_path / "rules" / "tiny"
-    folder.mkdir(parents=True)
-    (folder / "run-gone.cmd").write_text("stale\n")
-    (folder / "run-otr10-seeds-7.cmd").write_text("a chunk of the launcher\n")
-    write_makefile("tiny", out)
-    text = out.read_text()
-    assert f"{folder}/run-otr10.cmd" in text and "build/grid/tiny/" not in text
-    assert (folder / "run-otr10.cmd").is_file() and (folder / "summary.cmd").is_file()
-    assert not (folder / "run-gone.cmd").exists()
-    assert (folder / "run-otr10-seeds-7.cmd").exists()
-
 
 def test_otr_label_options_of_the_grid_are_otrs():
     """The grid's copy of `otr label`'s options equals otr's parser (less the ones the label
@@ -430,9 +412,3 @@ def test_otr_label_options_of_the_grid_are_otrs():
     with pytest.raises(GridError, match="unknown otr label option '--epsilom'; did you mean "
                                         "'--epsilon'"):
         parse_grid(tomllib.loads(text))
-
-
-def test_a_collection_seed_past_the_seed_range_is_refused():
-    profile = {**load_profile("tiny"), "data_seed": 900}
-    with pytest.raises(GridError, match="past the largest episode seed block 999"):
-        stages(load_grid(), profile)

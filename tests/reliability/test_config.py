@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from infra.paths import ROOT
-from pipeline.grid import GridError, load_grid
+from pipeline.grid import GridError, load_grid, stages
 from pipeline.profiles import load_profile
 
 EXPERIMENTS = (ROOT / "experiments.toml").read_text()
@@ -95,3 +95,29 @@ def test_an_experiments_value_is_checked_when_read(tmp_path, old, new, message):
     path.write_text(EXPERIMENTS.replace(old, new))
     with pytest.raises(GridError, match=message):
         load_grid(path)
+
+
+def test_rules_written_elsewhere_keep_their_command_files_beside_them(tmp_path):
+    """--out elsewhere: the command files go beside the rules (not into build/grid/), the rules
+    name them there, and command files of stages the profile no longer has are removed
+    (seed-chunk ones, which the launcher writes, are kept)."""
+    from pipeline.grid import write_makefile
+
+    out = tmp_path / "rules" / "tiny.mk"
+    folder = tmp_path / "rules" / "tiny"
+    folder.mkdir(parents=True)
+    (folder / "run-gone.cmd").write_text("stale\n")
+    (folder / "run-otr10-seeds-7.cmd").write_text("a chunk of the launcher\n")
+    write_makefile("tiny", out)
+    text = out.read_text()
+    assert f"{folder}/run-otr10.cmd" in text and "build/grid/tiny/" not in text
+    assert (folder / "run-otr10.cmd").is_file() and (folder / "summary.cmd").is_file()
+    assert not (folder / "run-gone.cmd").exists()
+    assert (folder / "run-otr10-seeds-7.cmd").exists()
+
+
+def test_a_collection_seed_past_the_seed_range_is_refused():
+    profile = {**load_profile("tiny"), "data_seed": 900}
+    with pytest.raises(GridError, match="past the largest episode seed block 999"):
+        stages(load_grid(), profile)
+

@@ -233,3 +233,19 @@ def test_flags_may_be_numbers_of_zero_and_one(good: dict[str, Path], tmp_path: P
     arrays["terminals"] = arrays["terminals"].astype(np.float32)
     np.savez(tmp_path / "ok.npz", **arrays)
     assert iql_data.load_npz(tmp_path / "ok.npz", "bc")["terminals"].dtype == np.float32
+
+
+def test_a_dataset_of_other_dimensions_is_refused_before_anything_is_written(tmp_path, capsys):
+    """Observations of 7 dimensions for a task that evaluates with 15: one line naming the
+    dataset, and no run folder (so the corrected rerun is not refused)."""
+    from iql.cli import main as iql_main
+    from tests.iql.helpers import synthetic_arrays, write_npz
+
+    dataset = write_npz(tmp_path / "d.npz", synthetic_arrays(n_episodes=2, length=3, obs_dim=7))
+    out = tmp_path / "out"
+    code = iql_main(["train", "--dataset", str(dataset), "--seeds", "0", "--steps", "20",
+                     "--eval-every", "10", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1 and "observations of 7 and actions of 3 dimensions" in err
+    assert str(dataset) in err and not out.exists()
+
