@@ -135,8 +135,8 @@ def _output_of(args: argparse.Namespace) -> None:
 
 
 def _relabel(args: argparse.Namespace) -> int:
-    from env import dataset
-    from env.labels import constant_labels, label_diagnostics
+    from contract import dataset
+    from contract.labels import constant_labels, label_diagnostics
     from infra.fileset import file_sha256, npz_writer, write_set
 
     _output_of(args)
@@ -163,7 +163,7 @@ def _relabel(args: argparse.Namespace) -> int:
 def _subset(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from env import dataset
+    from contract import dataset
     from env.collect import best_episodes, episode_summary
     from infra.fileset import file_sha256, npz_writer, write_set
 

@@ -9,8 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from env.behaviour import MIXTURES, BehaviourPolicy, BehaviourSpec
-from env.dataset import (
+from contract.dataset import (
     EPISODE_KEYS,
     TRANSITION_KEYS,
     episode_lengths,
@@ -18,6 +17,7 @@ from env.dataset import (
     episode_totals,
     validate,
 )
+from env.behaviour import MIXTURES, BehaviourPolicy, BehaviourSpec
 from env.evaluation import SingleEpisode
 from env.expert import ExpertConfig, ExpertPolicy
 from env.seeds import expert_seeds, unlabeled_seeds
@@ -149,7 +149,7 @@ def collect(
 
 
 def best_episodes(flat: dict[str, np.ndarray], count: int) -> dict[str, np.ndarray]:
-    """The `count` highest-return episodes of a checked dataset (env.dataset), renumbered
+    """The `count` highest-return episodes of a checked dataset (contract.dataset), renumbered
     from 0 in order. Episodes are the runs of `episode_ids`.
 
     Like the OTR reference, demonstrations are ranked by their ground-truth return.

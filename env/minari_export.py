@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from contract.dataset import episode_slices, load
 from env import ENV_ID
-from env.dataset import episode_slices, load
 from env.task_io import task_from_dict
 from infra.cli import InputError, OneLineParser, UsageError, entry_point
 from infra.fileset import sidecar_of

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from env import dataset
+from contract import dataset
 
 REQUIRED = dataset.TRANSITION_KEYS
 REWARD_FIELD = {"iql": "rewards", "true-reward": "env_rewards", "bc": None}
@@ -47,7 +47,7 @@ def return_range_scale(rewards: np.ndarray, episode_ids: np.ndarray, target: flo
 
 def load_npz(path: str | os.PathLike, variant: str) -> dict[str, np.ndarray]:
     """The arrays a variant needs, read and checked by the shared dataset schema
-    (env.dataset); raises ValueError (InputError) with a one-line reason."""
+    (contract.dataset); raises ValueError (InputError) with a one-line reason."""
     need = list(REQUIRED)
     field = REWARD_FIELD[variant]
     if field is not None:

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from env.dataset import episode_totals
-from env.labels import label_diagnostics
+from contract.dataset import episode_totals
+from contract.labels import label_diagnostics
 from infra.atomic import check_writable
 from infra.cli import (
     OneLineParser,
@@ -231,7 +231,7 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
     if args.features is not None:
         sidecar["features"] = list(args.features)
     sidecar["correlation"] = None
-    if "env_rewards" in dataset:  # finite and one per transition (env.dataset)
+    if "env_rewards" in dataset:  # finite and one per transition (contract.dataset)
         env = np.asarray(dataset["env_rewards"], np.float64)
         otr_ret = episode_totals(labels.rewards, dataset["episode_ids"])
         env_ret = episode_totals(env, dataset["episode_ids"])

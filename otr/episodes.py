@@ -1,10 +1,10 @@
-"""Split flat D4RL-style arrays into episodes and back (episode runs: env.dataset)."""
+"""Split flat D4RL-style arrays into episodes and back (episode runs: contract.dataset)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from env.dataset import episode_slices
+from contract.dataset import episode_slices
 
 __all__ = ["episode_slices", "split"]
 

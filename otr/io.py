@@ -1,4 +1,4 @@
-"""Reading datasets through the shared schema (env.dataset) and writing labelled outputs as
+"""Reading datasets through the shared schema (contract.dataset) and writing labelled outputs as
 one file set (infra.fileset)."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from env import dataset
+from contract import dataset
 from infra.fileset import npz_writer, sidecar_of, write_set
 
 

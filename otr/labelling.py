@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from env.dataset import validate
+from contract.dataset import validate
 from otr import costs, rewards
 from otr.atoms import atoms, pad, standardize
 from otr.config import OTRConfig

@@ -441,7 +441,7 @@ def task_arguments(task: dict) -> str:
 
 
 def _sources(*packages: str) -> str:
-    return " ".join(f"$(wildcard {p}/*.py)" for p in ("infra", *packages))
+    return " ".join(f"$(wildcard {p}/*.py)" for p in ("infra", "contract", *packages))
 
 
 def dataset_dir(profile: dict, dataset: str) -> str:

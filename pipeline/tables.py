@@ -72,7 +72,7 @@ CONTROLS_HEADER = ["difference", "units", "estimate [95 % CI]", "interval", "sco
 
 def diagnostics_rows(summary: dict) -> list[tuple]:
     """One row per labelled dataset (replicate 0 of each): what its labels carry beyond
-    survival (env/labels.py); each dataset's rows end with its true reward's own row."""
+    survival (contract/labels.py); each dataset's rows end with its true reward's own row."""
     rows: list[tuple] = []
     by_dataset: dict[str, list[tuple[str, dict]]] = {}
     for key, lab in summary["labelling"].items():

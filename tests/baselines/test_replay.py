@@ -9,7 +9,7 @@ import pytest
 
 from baselines.cli import main
 from baselines.training_env import TRAIN_SEED_BASE
-from env.dataset import episode_lengths, load
+from contract.dataset import episode_lengths, load
 from env.seeds import EVAL_BASE
 from infra.jsonl import read_json
 

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
+from contract.labels import constant_labels, label_diagnostics
 from env.cli import main
-from env.labels import constant_labels, label_diagnostics
 
 
 def episodes(lengths, seed=0):
@@ -49,6 +49,6 @@ def test_relabel_cli_writes_a_checked_set_and_refuses_its_input(tmp_path, capsys
         np.testing.assert_array_equal(labelled["env_rewards"], source["env_rewards"])
     sidecar = json.loads(out.with_suffix(".json").read_text())
     assert sidecar["constant"] == 1.0 and sidecar["diagnostics"]["reward_min"] == 1.0
-    from env import dataset
+    from contract import dataset
 
     dataset.load(out, require=("rewards",))  # the set's manifest is checked on read

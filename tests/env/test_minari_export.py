@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from contract.dataset import episode_slices, load
 from env.collect import collect
-from env.dataset import episode_slices, load
 from env.minari_export import export, main, minari_id
 from env.task import TaskConfig
 

@@ -30,7 +30,7 @@ def test_reward_rescaling_uses_trajectory_return_range():
 
 
 def test_episode_totals_follow_the_runs_of_episode_ids():
-    from env.dataset import DatasetError, episode_lengths, episode_totals
+    from contract.dataset import DatasetError, episode_lengths, episode_totals
 
     r = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
     ids = np.array([7, 7, 3, 3, 3])

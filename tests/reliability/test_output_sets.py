@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from env import dataset
+from contract import dataset
 from env.collect import collect
 from env.task import TaskConfig
 from infra import fileset

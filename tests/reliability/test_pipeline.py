@@ -167,6 +167,15 @@ def test_importing_the_pipeline_imports_neither_gymnasium_nor_sapien():
     assert run.returncode == 0, run.stdout + run.stderr
 
 
+def test_the_labeller_and_the_learner_import_neither_gymnasium_nor_sapien():
+    """OTR labelling and IQL's learner read datasets through `contract`, not the simulator."""
+    code = ("import sys, otr, otr.cli, otr.labelling, otr.io, iql.learner, iql.data, "
+            "contract.dataset, contract.labels; "
+            "bad = [m for m in ('gymnasium', 'sapien', 'env') if m in sys.modules]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+
 
 def test_one_stray_record_is_named_with_its_file_and_line(tmp_path):
     """Seed −3 at step 12345 beside ten complete seeds: the error names that record, not a

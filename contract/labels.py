@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from env.dataset import episode_lengths, episode_slices, episode_totals
+from contract.dataset import episode_lengths, episode_slices, episode_totals
 
 
 def constant_labels(arrays: dict[str, np.ndarray], value: float) -> dict[str, np.ndarray]:
