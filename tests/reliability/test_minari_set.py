@@ -45,11 +45,18 @@ class Killed(BaseException):
     pass
 
 
-def test_a_kill_between_the_renames_leaves_no_mixed_set(two_datasets, tmp_path, monkeypatch):
+@pytest.fixture
+def first_exported(two_datasets, tmp_path, monkeypatch):
+    """(root, what its first export reads as, the second collection): the first collection
+    exported under a fresh root."""
     first, second = two_datasets
     root = tmp_path / "minari"
     export(first, NAME, root)
-    before = _seeds(root, monkeypatch)
+    return root, _seeds(root, monkeypatch), second
+
+
+def test_a_kill_between_the_renames_leaves_no_mixed_set(first_exported, monkeypatch):
+    root, before, second = first_exported
     real = os.replace
     calls = []
 
@@ -75,11 +82,8 @@ def test_a_kill_between_the_renames_leaves_no_mixed_set(two_datasets, tmp_path, 
     assert leftovers == []
 
 
-def test_a_kill_while_building_keeps_the_previous_set(two_datasets, tmp_path, monkeypatch):
-    first, second = two_datasets
-    root = tmp_path / "minari"
-    export(first, NAME, root)
-    before = _seeds(root, monkeypatch)
+def test_a_kill_while_building_keeps_the_previous_set(first_exported, monkeypatch):
+    root, before, second = first_exported
     real = minari.create_dataset_from_buffers
     made = []
 

@@ -158,19 +158,16 @@ def test_bad_arguments_are_usage_errors(capsys):
         one_line_error(capsys)
 
 
-def test_importing_the_pipeline_imports_neither_gymnasium_nor_sapien():
-    code = ("import sys, pipeline.summary, pipeline.check, pipeline.claims, pipeline.grid, "
-            "pipeline.paper_inputs, pipeline.tables, pipeline.readme; "
-            "bad = [m for m in ('gymnasium', 'sapien', 'env') if m in sys.modules]; "
-            "print(bad); sys.exit(1 if bad else 0)")
-    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
-    assert run.returncode == 0, run.stdout + run.stderr
-
-
-def test_the_labeller_and_the_learner_import_neither_gymnasium_nor_sapien():
-    """OTR labelling and IQL's learner read datasets through `contract`, not the simulator."""
-    code = ("import sys, otr, otr.cli, otr.labelling, otr.io, iql.learner, iql.data, "
-            "contract.dataset, contract.labels; "
+@pytest.mark.parametrize("modules", [
+    # the pipeline
+    "pipeline.summary, pipeline.check, pipeline.claims, pipeline.grid, pipeline.paper_inputs, "
+    "pipeline.tables, pipeline.readme",
+    # OTR labelling and IQL's learner read datasets through `contract`, not the simulator
+    "otr, otr.cli, otr.labelling, otr.io, iql.learner, iql.data, contract.dataset, "
+    "contract.labels",
+])
+def test_these_import_neither_gymnasium_nor_sapien(modules):
+    code = (f"import sys, {modules}; "
             "bad = [m for m in ('gymnasium', 'sapien', 'env') if m in sys.modules]; "
             "print(bad); sys.exit(1 if bad else 0)")
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
