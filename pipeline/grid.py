@@ -72,10 +72,20 @@ class Budget:
     datasets: int = 1  # independently generated dataset replicates (offline groups)
     seeds_per_stage: int | None = None  # resumable profiles: seeds trained by one stage
     steps_per_stage: int | None = None  # resumable profiles: steps one stage trains
+    distinct_seeds: bool = False  # dataset replicates train (and evaluate) seeds of their own
 
     @property
     def seed_list(self) -> list[int]:
         return parse_seed_list(self.seeds)
+
+    def replicate_seeds(self, replicate: int | None) -> list[int]:
+        """The training seeds of dataset replicate r: the budget's seeds, or, with
+        `distinct_seeds`, the budget's seeds shifted by r x (largest + 1), so that no two
+        replicates share a training seed or its evaluation episodes."""
+        seeds = self.seed_list
+        if not self.distinct_seeds or not replicate:
+            return seeds
+        return [s + replicate * (max(seeds) + 1) for s in seeds]
 
     def stage_ends(self) -> list[int | None]:
         """The step each successive stage of one run trains to ([None]: one stage, to the
@@ -386,7 +396,8 @@ def budget(profile: dict, name: str) -> Budget:
         b = Budget(name=name, seeds=str(table["seeds"]), steps=table.get("steps"),
                    eval_every=table.get("eval_every"), datasets=table.get("datasets", 1),
                    seeds_per_stage=table.get("seeds_per_stage"),
-                   steps_per_stage=table.get("steps_per_stage"))
+                   steps_per_stage=table.get("steps_per_stage"),
+                   distinct_seeds=table.get("distinct_seeds", False))
         b.seed_list  # noqa: B018 - validates the seed list
     except (KeyError, ValueError) as error:
         raise GridError(f"{where}: {error}") from None
@@ -398,6 +409,11 @@ def budget(profile: dict, name: str) -> Budget:
             raise GridError(f"{where}: {key} needs a resumable profile (resumable = true)")
         if not isinstance(value, int) or isinstance(value, bool) or value < 1:
             raise GridError(f"{where}: {key} must be an integer >= 1")
+    if not isinstance(b.distinct_seeds, bool):
+        raise GridError(f"{where}: distinct_seeds must be true or false")
+    if b.distinct_seeds and max(b.replicate_seeds(b.datasets - 1)) > MAX_SEED:
+        raise GridError(f"{where}: distinct_seeds over {b.datasets} replicates goes past seed "
+                        f"{MAX_SEED}")
     if b.steps_per_stage is not None and (b.steps is None or b.eval_every is None
                                           or b.steps_per_stage % b.eval_every):
         raise GridError(f"{where}: steps_per_stage must be a multiple of eval_every (each "
@@ -618,12 +634,12 @@ def run_stages(grid: Grid, profile: dict, g: Group) -> list[Stage]:
     b = budget(profile, g.budget)
     replicates: list[int | None] = (
         [None] if g.kind != "offline" or b.datasets == 1 else list(range(b.datasets)))
-    chunks: list[list[int] | None] = [None]
-    if b.seeds_per_stage is not None and g.kind != "reference":
-        chunks = list(seed_chunks(b.seed_list, b.seeds_per_stage))
     ends = b.stage_ends() if g.kind != "reference" else [None]
     out = []
     for r in replicates:
+        chunks: list[list[int] | None] = [None]
+        if b.seeds_per_stage is not None and g.kind != "reference":
+            chunks = list(seed_chunks(b.replicate_seeds(r), b.seeds_per_stage))
         for chunk in chunks:
             before: Stage | None = None
             for end in ends:
@@ -676,13 +692,13 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
     p = profile["name"]
     b = budget(profile, g.budget)
     resumable = bool(profile.get("resumable", False))
-    seeds = tuple(b.seed_list if chunk is None else chunk)
-    if chunk is not None:
-        wanted = b.seed_list
-        if not chunk or any(s not in wanted for s in chunk):
-            raise GridError(f"group {g.name}: seed chunk {list(chunk)} is not part of its "
-                            f"seeds {b.seeds}")
-        b = Budget(b.name, _seed_text(chunk), b.steps, b.eval_every, b.datasets)
+    wanted = b.replicate_seeds(replicate)
+    seeds = tuple(wanted if chunk is None else chunk)
+    if chunk is not None and (not chunk or any(s not in wanted for s in chunk)):
+        raise GridError(f"group {g.name}: seed chunk {list(chunk)} is not part of its "
+                        f"seeds {_seed_text(wanted)}")
+    if list(seeds) != b.seed_list:
+        b = Budget(b.name, _seed_text(seeds), b.steps, b.eval_every, b.datasets)
     run_dir = f"results/{p}/{g.run_dir}"
     key = g.name
     if replicate is not None:

@@ -15,7 +15,7 @@ PROFILE_KEYS = ("description", "expected_minutes", "data_seed", "experts", "unla
                 "eval_episodes", "budgets", "replay_steps", "groups", "curves_only",
                 "curves_against", "resumable", "notebooks")
 BUDGET_KEYS = ("seeds", "steps", "eval_every", "datasets", "seeds_per_stage",
-               "steps_per_stage")
+               "steps_per_stage", "distinct_seeds")
 EPISODE_BLOCK = 1000  # episodes a dataset part may hold (env.seeds.BLOCK; a test checks)
 # Integer settings of a profile and their ranges (inclusive).
 PROFILE_INTS = {"data_seed": (0, 10_000), "experts": (1, EPISODE_BLOCK),

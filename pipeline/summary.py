@@ -28,7 +28,8 @@ def budget_problems(g: Group, loaded: GroupResults, profile: dict) -> list[str]:
     training seed), the evaluation steps and the episodes per evaluation."""
     b = budget(profile, g.budget)
     replicates = b.datasets if g.kind == "offline" else 1
-    wanted = {(r, s) for r in range(replicates) for s in b.seed_list}
+    wanted = {(r, s) for r in range(replicates)
+              for s in b.replicate_seeds(r if replicates > 1 else None)}
     found = set(loaded.runs)
     out = []
     if found != wanted:

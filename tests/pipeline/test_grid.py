@@ -412,3 +412,18 @@ def test_otr_label_options_of_the_grid_are_otrs():
     with pytest.raises(GridError, match="unknown otr label option '--epsilom'; did you mean "
                                         "'--epsilon'"):
         parse_grid(tomllib.loads(text))
+
+
+def test_distinct_seeds_give_each_dataset_replicate_seeds_of_its_own():
+    """tiny's regime budgets set distinct_seeds: replicate r trains seed r (so its evaluation
+    episodes are its own too); standard's do not (yet): every replicate trains seed 0."""
+    tiny = {s.key: s for s in stages(load_grid(), load_profile("tiny")) if s.group}
+    assert "--seeds 0 " in tiny["run-constant_mixed-d0"].command
+    assert "--seeds 1 " in tiny["run-constant_mixed-d1"].command
+    assert tiny["run-constant_mixed-d1"].seeds == (1,)
+    standard = {s.key: s for s in stages(load_grid(), load_profile("standard")) if s.group}
+    assert "--seeds 0 " in standard["run-constant_low-d2"].command
+    b = budget({**load_profile("tiny"), "budgets": {"r": {
+        "seeds": "0-1", "steps": 10, "eval_every": 5, "datasets": 3,
+        "distinct_seeds": True}}}, "r")
+    assert [b.replicate_seeds(r) for r in range(3)] == [[0, 1], [2, 3], [4, 5]]
