@@ -78,7 +78,7 @@ unit: setup
 	$(PY) -m pytest $(UNIT_ARGS)
 
 # make test: the checks for every change, about 10 minutes on a clean clone of a 2-core
-# machine (README "Tests"). Unit tests without the slow ones, two at a time; the tiny
+# machine (docs/setup.md). Unit tests without the slow ones, two at a time; the tiny
 # profile end to end (every kind of stage once, checked against results/stored/tiny/); the
 # Ray launcher on a few of its stages against make's results; and the committed results
 # (test-stored). make test-full: every unit test, every group of the grid (the smoke

@@ -16,11 +16,16 @@ from infra.paths import ROOT, results_dir
 
 README = ROOT / "README.md"
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+SPECIFICITY = "## Which controls pass the same rule"
 
 
 def results_block(claims_md: str, profile: str) -> str:
     """The claims table of claims.md (its title dropped) with a pointer to its source."""
     lines = claims_md.strip().splitlines()
+    if SPECIFICITY in lines:  # the specificity table stays in claims.md (linked)
+        lines = lines[:lines.index(SPECIFICITY)]
+        lines = [*lines[:len(lines) - (lines[-1] == "")], "", "Which controls pass the same "
+                 f"rules: [`results/{profile}/claims.md`](results/{profile}/claims.md)."]
     body = [line for line in lines if not line.startswith("# ")]
     source = f"results/{profile}/claims.md"
     return "\n".join([BEGIN, f"*Generated from [`{source}`]({source}) by "

@@ -26,7 +26,7 @@ from pipeline.grid import Grid, GridError, Stage, budget, load_grid, stages
 from pipeline.profiles import load_profile
 
 DONE, PARTIAL, TODO = "done", "partial", "to run"
-SITTING_MINUTES = 45  # the longest a stage should take (README "Long profiles")
+SITTING_MINUTES = 45  # the longest a stage should take (docs/pipeline.md, "sittings")
 
 
 @dataclass(frozen=True)
