@@ -121,3 +121,11 @@ def test_a_collection_seed_past_the_seed_range_is_refused():
     with pytest.raises(GridError, match="past the largest episode seed block 999"):
         stages(load_grid(), profile)
 
+
+
+def test_a_duplicate_experiments_table_is_one_line(tmp_path):
+    path = tmp_path / "experiments.toml"
+    path.write_text(EXPERIMENTS + '\n[tasks.square]\ntrajectory = "square"\n')
+    with pytest.raises(GridError) as error:
+        load_grid(path)
+    assert "not valid TOML" in str(error.value) and "\n" not in str(error.value)
