@@ -202,13 +202,12 @@ class Records:
         """RunError unless the records of a finished run are those its last checkpoint
         committed: `offset` bytes whose sha256 is `digest` (when the checkpoint recorded one),
         then `records`. An emptied, cut or edited file is named, with what to do."""
-        found = self.read()
-        tail = found[-len(records):] if records else []
-        size = self.size()
-        prefix = self.path.read_bytes()[:offset] if self.path.exists() else b""
-        ok = (size >= offset and [jsonable(r) for r in tail] == [jsonable(r) for r in records]
-              and len(found) >= len(records)
-              and (digest is None or hashlib.sha256(prefix).hexdigest() == digest))
+        data = self.path.read_bytes() if self.path.exists() else b""
+        found = self.read() if data else []
+        tail = found[len(found) - len(records):] if records else []
+        ok = (len(data) >= offset and len(found) >= len(records)
+              and [jsonable(r) for r in tail] == [jsonable(r) for r in records]
+              and (digest is None or hashlib.sha256(data[:offset]).hexdigest() == digest))
         if not ok:
             raise RunError(f"{self.path} is not what the finished run wrote (emptied, cut or "
                            f"edited since); restore it from version control, or {AFRESH}")

@@ -266,16 +266,11 @@ def train_learner(
     with writer_lock(files.lock):
         status = run_status(out, settings)  # again, now that no one else can change it
         session = Run(files, settings)
-        if status == "done":
+        if status == "done" or (status == "partial" and stop_at is not None):
             meta = _checkpoint_meta(out / CHECKPOINT_FILE)
-            session.records.verify_finished(int(meta["records_offset"]), meta["records"],
-                                            meta.get("records_sha256"))
-            return summarize(session.records.read(), seeds)  # nothing to train: untouched
-        if status == "partial" and stop_at is not None:
-            meta = _checkpoint_meta(out / CHECKPOINT_FILE)
-            if meta["step"] >= stop_at:  # stopped there before: its records must be intact
-                session.records.verify_finished(int(meta["records_offset"]), meta["records"],
-                                                meta.get("records_sha256"))
+            if status == "done" or meta["step"] >= stop_at:  # nothing to train: untouched,
+                session.records.verify_finished(  # and its records must be what it wrote
+                    int(meta["records_offset"]), meta["records"], meta.get("records_sha256"))
                 return summarize(session.records.read(), seeds)
         return _train_locked(fit, run, data, seeds, session, backend, status, task,
                              method or fit.name, variant or fit.name, progress,

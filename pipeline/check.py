@@ -31,6 +31,7 @@ from scipy import stats
 from infra.cli import InputError, OneLineParser, UsageError, entry_point
 from infra.jsonl import non_finite_fields
 from infra.paths import ROOT, results_dir, stored_dir
+from pipeline.claims import EQUIV, UNSURE, claims_of, judge, load_claims, smallest_alpha
 from pipeline.grid import Grid, load_grid
 from pipeline.stats import t_interval
 from pipeline.summary_schema import read_summary, validate_summary
@@ -287,8 +288,6 @@ def verdict_failures(ours: dict, stored: dict, profile: str) -> list[str]:
     (smallest alpha above FRAGILE_P) in either summary, which a run-to-run difference
     within the allowances can tip (an equivalence counts as such a neighbour, of either). A
     change between "holds" and "does not hold" always fails."""
-    from pipeline.claims import EQUIV, UNSURE, claims_of, judge, load_claims, smallest_alpha
-
     claims, settings = load_claims()
     out = []
     for claim in claims_of(claims, profile):

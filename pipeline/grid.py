@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import difflib
 import json
 import math
 import sys
@@ -23,7 +22,7 @@ from pathlib import Path
 
 from infra.paths import ROOT, results_dir
 from infra.seeds import MAX_SEED, parse_seed_list
-from pipeline.profiles import PROFILES_FILE, ConfigError, load_profile, unknown_keys
+from pipeline.profiles import PROFILES_FILE, ConfigError, load_profile, nearest, unknown_keys
 
 EXPERIMENTS_FILE = ROOT / "experiments.toml"
 LEARNER_KINDS = ("offline", "online", "reference")
@@ -310,9 +309,8 @@ def parse_grid(data: dict) -> Grid:
                             "and values (letters, digits, - _ . = ,)")
         for option in (o.split("=", 1)[0] for o in options if o.startswith("--")):
             if option not in OTR_LABEL_OPTIONS:
-                near = difflib.get_close_matches(option, OTR_LABEL_OPTIONS, n=1)
                 raise GridError(f"labellers.{name}: unknown otr label option {option!r}"
-                                + (f"; did you mean {near[0]!r}?" if near else ""))
+                                f"{nearest(option, OTR_LABEL_OPTIONS)}")
         if kind == "constant" and (not isinstance(lab.get("value"), int | float)
                                    or isinstance(lab.get("value"), bool)
                                    or not math.isfinite(lab["value"])):

@@ -31,14 +31,18 @@ class ConfigError(KeyError):
         return str(self.args[0])
 
 
+def nearest(name: str, known: tuple[str, ...]) -> str:
+    """"; did you mean 'x'?" for the known name closest to `name`, else the known names."""
+    near = difflib.get_close_matches(name, known, n=1)
+    return f"; did you mean {near[0]!r}?" if near else f" (known: {', '.join(known)})"
+
+
 def unknown_keys(table: dict, known: tuple[str, ...], where: str) -> None:
     """ConfigError naming the first key of `table` outside `known`, with the nearest known
     key when one is close."""
     for key in table:
         if key not in known:
-            near = difflib.get_close_matches(key, known, n=1)
-            hint = f"; did you mean {near[0]!r}?" if near else f" (known: {', '.join(known)})"
-            raise ConfigError(f"{where}: unknown key {key!r}{hint}")
+            raise ConfigError(f"{where}: unknown key {key!r}{nearest(key, known)}")
 
 
 def read_toml(path: Path) -> dict:

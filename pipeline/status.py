@@ -25,7 +25,7 @@ from pipeline.estimate import load_rates
 from pipeline.grid import Grid, GridError, Stage, budget, load_grid, stages
 from pipeline.profiles import load_profile
 
-DONE, PARTIAL, TODO = "done", "partial", "to run"
+DONE, PARTIAL, TO_RUN = "done", "partial", "to run"
 SITTING_MINUTES = 45  # the longest a stage should take (docs/pipeline.md, "sittings")
 
 
@@ -92,7 +92,7 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
         elif reached > start:
             state = PARTIAL
         else:
-            state = TODO
+            state = TO_RUN
         left = None
         if state == DONE:
             left = 0.0
@@ -128,9 +128,9 @@ def _minutes(seconds: float | None) -> str:
 
 def report(states: Sequence[StageState], profile: str, limit: int, jobs: int) -> str:
     """The status table and its totals."""
-    counts = {k: sum(1 for s in states if s.state == k) for k in (DONE, PARTIAL, TODO)}
+    counts = {k: sum(1 for s in states if s.state == k) for k in (DONE, PARTIAL, TO_RUN)}
     lines = [f"profile {profile}: {len(states)} run stages: {counts[DONE]} done, "
-             f"{counts[PARTIAL]} partial, {counts[TODO]} to run", ""]
+             f"{counts[PARTIAL]} partial, {counts[TO_RUN]} to run", ""]
     width = max((len(s.stage.key) for s in states), default=10)
     for s in states:
         where = "" if s.end == 0 else f" {max(s.reached, s.start, 0):,}/{s.end:,}"

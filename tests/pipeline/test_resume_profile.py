@@ -16,7 +16,7 @@ import pytest
 from infra.paths import ROOT
 from pipeline.grid import GridError, budget, load_grid, stages
 from pipeline.profiles import load_profile
-from pipeline.status import DONE, PARTIAL, TODO, stage_states
+from pipeline.status import DONE, PARTIAL, TO_RUN, stage_states
 
 PROFILE = """
 [resume]
@@ -124,7 +124,7 @@ def test_half_a_profile_committed_then_finished_in_a_fresh_clone(tmp_path):
         clone)}
     assert states["run-otr10-seeds-0"] == DONE and states["run-zero"] == DONE
     assert states["run-otr10-seeds-1-to100"] == DONE
-    assert states["run-otr10-seeds-1"] == TODO and states["run-sac-seeds-0"] == TODO
+    assert states["run-otr10-seeds-1"] == TO_RUN and states["run-sac-seeds-0"] == TO_RUN
     out = _make(clone, "results/resume/summary.json")
     assert "env collect" not in out and "otr label" not in out  # committed inputs kept
     runs2 = clone / "results/resume/runs"
@@ -158,12 +158,12 @@ def test_stage_states_follow_the_records_not_the_stamps(tmp_path):
     def state(key: str) -> str:
         return {s.stage.key: s.state for s in stage_states(grid, profile, root)}[key]
 
-    assert state("run-otr10-seeds-0-to100") == TODO
+    assert state("run-otr10-seeds-0-to100") == TO_RUN
     write([0])
-    assert state("run-otr10-seeds-0-to100") == TODO
+    assert state("run-otr10-seeds-0-to100") == TO_RUN
     write([0, 100])
     assert state("run-otr10-seeds-0-to100") == DONE
-    assert state("run-otr10-seeds-0") == TODO  # starts at 100: nothing past it yet
+    assert state("run-otr10-seeds-0") == TO_RUN  # starts at 100: nothing past it yet
     write([0, 100, 150])  # a record past the start (a stage's run killed before its end)
     assert state("run-otr10-seeds-0") == PARTIAL
     write([0, 100, 200])
