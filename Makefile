@@ -176,28 +176,30 @@ clean:
 # ---------------------------------------------------------------------------------------
 # The pipeline: data -> OTR labels -> runs -> summary -> notebooks -> claims.
 # Its stages follow from experiments.toml (the grid) and profiles.toml (budgets):
-# pipeline/grid.py writes their rules into build/grid/$(P).mk, with one command file per
-# stage, rewritten only when that stage's command changes. Run stages finish with an
-# untracked stamp under build/stamps/$(P)/, so a fresh clone reruns every stage; a run
-# interrupted in this checkout resumes from its checkpoint.
+# pipeline/grid.py resolves each into a spec file under build/grid/$(P)/ (rewritten only
+# when that stage changes) and writes build/grid/$(P).mk, whose rules hold only each
+# stage's dependencies (inputs, the project files its command loads, its spec) and one
+# command, `python -m pipeline.stage <spec>`. Run stages finish with an untracked stamp
+# under build/stamps/$(P)/, so a fresh clone reruns every stage; a run interrupted in this
+# checkout resumes from its checkpoint.
 
 GRID_MK := build/grid/$(P).mk
-$(GRID_MK): experiments.toml profiles.toml pipeline/grid.py pipeline/profiles.py \
-	$(wildcard $(R)/timing.json)
+# Regenerated on any edit of the project's code (cheap): the specs list the files each
+# stage's command imports, and a spec file changes only when its stage does (the rules file
+# is touched even when unchanged, so make does not regenerate it again).
+$(GRID_MK): experiments.toml profiles.toml $(wildcard $(R)/timing.json) \
+	$(wildcard infra/*.py contract/*.py env/*.py otr/*.py iql/*.py baselines/*.py pipeline/*.py)
 	$(PYTHON_BASE) -m pipeline.grid makefile --profile $(P) --out $@
+	@touch $@
 ifeq ($(filter help setup setup-ray setup-gpu unit unit-fast lint clean tex,$(MAKECMDGOALS)),)
 ifneq ($(MAKECMDGOALS),)
 include $(GRID_MK)
-# The seed-chunk stages of the Ray launcher (pipeline/launch.py), which names this file.
-ifneq ($(LAUNCH_MK),)
--include $(LAUNCH_MK)
-endif
 endif
 endif
 
 NOTEBOOKS = $(sort $(wildcard notebooks/[0-9][0-9]_*.py))
 NOTEBOOK_OUTPUTS = $(patsubst notebooks/%.py,$(R)/notebooks/%.ipynb,$(NOTEBOOKS))
-SUMMARY_SOURCES = pipeline/summary.py pipeline/aggregate.py pipeline/stats.py pipeline/grid.py \
+SUMMARY_SOURCES = pipeline/summary.py pipeline/aggregate.py pipeline/stats.py pipeline/experiments.py \
 	$(wildcard infra/*.py)
 
 ifneq ($(filter reproduce,$(MAKECMDGOALS)),)
@@ -245,7 +247,7 @@ reproduce: | setup
 reproduce-inputs: $(REPRODUCE_INPUTS)
 reproduce-outputs: $(REPRODUCE_OUTPUTS)
 
-$(R)/summary.json: $(GRID_RUN_STAMPS) $(GRID_SUMMARY_CMD) $(SUMMARY_SOURCES)
+$(R)/summary.json: $(GRID_RUN_STAMPS) $(GRID_GROUPS_FILE) $(SUMMARY_SOURCES)
 	$(PY) -m pipeline.summary --profile $(P)
 
 $(R)/claims.md: $(R)/summary.json paper/claims.toml pipeline/claims.py pipeline/stats.py

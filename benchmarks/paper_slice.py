@@ -32,8 +32,9 @@ from infra.atomic import save_json  # noqa: E402
 from infra.machine import usable_cores  # noqa: E402
 from infra.seeds import parse_seed_list  # noqa: E402
 from pipeline import estimate  # noqa: E402
-from pipeline.grid import labelled_file, load_grid  # noqa: E402
+from pipeline.experiments import load_grid  # noqa: E402
 from pipeline.profiles import load_profile  # noqa: E402
+from pipeline.stages import labelled_file  # noqa: E402
 
 
 def dataset_for(group: str, profile: str) -> Path:

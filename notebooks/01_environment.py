@@ -21,7 +21,7 @@ from env.scene import SceneRenderer
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig, reward
 from infra.paths import results_dir
-from pipeline.grid import load_grid
+from pipeline.experiments import load_grid
 from pipeline.report import save_figure, save_table
 
 task = TaskConfig()

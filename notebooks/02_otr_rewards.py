@@ -21,7 +21,7 @@ from infra.paths import data_dir, results_dir
 from otr.costs import cosine
 from otr.problem import make_problem
 from otr.sinkhorn import Sinkhorn, coupling
-from pipeline.grid import load_grid
+from pipeline.experiments import load_grid
 from pipeline.report import save_figure, save_table
 
 headline = load_grid().group("otr10")

@@ -11,7 +11,7 @@ profile = "smoke"
 import json
 
 from infra.paths import results_dir
-from pipeline.grid import load_grid
+from pipeline.experiments import load_grid
 from pipeline.report import save_table
 from pipeline.tables import COMPARISON_HEADER, comparison_rows
 

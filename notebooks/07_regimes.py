@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from infra.paths import results_dir
-from pipeline.grid import load_grid
+from pipeline.experiments import load_grid
 from pipeline.report import save_figure, save_table
 from pipeline.tables import (
     DATASET_HEADER,

@@ -32,7 +32,7 @@ from infra.cli import InputError, OneLineParser, UsageError, entry_point
 from infra.jsonl import non_finite_fields
 from infra.paths import ROOT, results_dir, stored_dir
 from pipeline.claims import EQUIV, UNSURE, claims_of, judge, load_claims, smallest_alpha
-from pipeline.grid import Grid, load_grid
+from pipeline.experiments import Grid, load_grid
 from pipeline.stats import t_interval
 from pipeline.summary_schema import read_summary, validate_summary
 

@@ -11,7 +11,7 @@ import sys
 
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import results_dir
-from pipeline.grid import load_grid
+from pipeline.experiments import load_grid
 from pipeline.profiles import load_profile
 from pipeline.report import save_table
 from pipeline.summary_schema import read_summary

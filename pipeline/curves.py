@@ -25,7 +25,7 @@ import numpy as np
 from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import results_dir, stored_dir
-from pipeline.grid import Grid, GridError, budget, load_grid
+from pipeline.experiments import Grid, GridError, budget, load_grid
 from pipeline.profiles import load_profile
 from pipeline.stats import t_interval
 from pipeline.summary_schema import read_summary

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from infra.machine import usable_cores
 from infra.paths import ROOT
-from pipeline.grid import GridError, budget, load_grid
+from pipeline.experiments import GridError, budget, load_grid
 from pipeline.profiles import load_profile
 
 RATES_FILE = ROOT / "benchmarks" / "rates.json"

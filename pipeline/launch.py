@@ -1,16 +1,17 @@
 """Run a profile's dataset, label and run stages as Ray tasks, on one machine or a cluster:
 `python -m pipeline.launch --profile P [--address ADDR] [--seeds-per-task K]`.
 
-The tasks are the stages of pipeline.grid (the rules `make` runs), so they write the same
-files: datasets, labels, run folders and the untracked stamps that tell `make` a stage is
-done. Each task runs `make <its target>` (make's freshness, resume and stamps apply
-unchanged) once the tasks that make its prerequisites have finished. With --seeds-per-task
-K, a group's seeds are split into chunks of K, each trained into runs/<group>/seeds-a-b/
-(pipeline.grid.run_stage; the summary merges the chunk folders); the chunks' make rules go
-to build/grid/<P>-launch.mk. Each task declares its resources (CPUs; a GPU fraction for the
-offline learners when the cluster has GPUs) and is retried up to --max-retries times when
-its process dies, resuming from the run's checkpoint. Aggregation, notebooks, claims and the
-check stay make stages: run `make reproduce PROFILE=P` afterwards.
+The tasks are the resolved stages of pipeline.stages, the specs make runs, so they write
+the same files: datasets, labels, run folders and the untracked stamps that tell `make` a
+stage is done. Each task runs `python -m pipeline.stage --if-stale <spec>` (make's
+freshness rule, the stage's own bookkeeping and resume) once the tasks that make its
+inputs have finished. With --seeds-per-task K, a group's seeds are split into chunks of K,
+each trained into runs/<group>/seeds-a-b/ (pipeline.stages.run_stage; the summary merges
+the chunk folders), whose specs are written beside the profile's. Each task declares its
+resources (CPUs; a GPU fraction for the offline learners when the cluster has GPUs) and is
+retried up to --max-retries times when its process dies, resuming from the run's
+checkpoint. Aggregation, notebooks, claims and the check stay make stages: run
+`make reproduce PROFILE=P` afterwards.
 
 Ray is an optional dependency (`make setup-ray`); --dry-run lists the tasks without it.
 """
@@ -18,7 +19,6 @@ Ray is an optional dependency (`make setup-ray`); --dry-run lists the tasks with
 from __future__ import annotations
 
 import os
-import re
 import shutil
 import signal
 import subprocess
@@ -31,23 +31,13 @@ from pathlib import Path
 from infra.cli import InputError, OneLineParser, UsageError, entry_point
 from infra.machine import usable_cores
 from infra.paths import ROOT
-from pipeline.grid import (
-    Grid,
-    GridError,
-    Stage,
-    command_file,
-    load_grid,
-    rule,
-    run_stage,
-    seed_chunks,
-    stages,
-    stamp,
-    write_if_changed,
-    write_makefile,
-)
+from pipeline.experiments import Grid, GridError, load_grid
+from pipeline.grid import spec_file, write_makefile, write_specs
 from pipeline.profiles import load_profile
+from pipeline.stage import REPLICATE_DIR, is_fresh
+from pipeline.stage_spec import StageSpec
+from pipeline.stages import run_stage, seed_chunks, stages, stamp
 
-REPLICATE_DIR = re.compile(r"d[0-9]+")  # runs/<group>/d<r>/ (pipeline.aggregate)
 KILLED = {-signal.SIGKILL, -signal.SIGTERM, 128 + signal.SIGKILL, 128 + signal.SIGTERM}
 
 
@@ -55,7 +45,7 @@ KILLED = {-signal.SIGKILL, -signal.SIGTERM, 128 + signal.SIGKILL, 128 + signal.S
 class Task:
     """One Ray task: a stage, what it needs first and what it asks the scheduler for."""
 
-    stage: Stage
+    stage: StageSpec
     needs: tuple[str, ...]  # keys of the tasks that make its prerequisites
     cpus: float
     gpus: float
@@ -63,6 +53,7 @@ class Task:
     unit: str | None = None  # a chunk's whole run stage: its stamp name (group or group-d<r>)
     unit_dir: str | None = None  # and its run folder
     replicate: int | None = None
+    whole: StageSpec | None = None  # a chunk's whole run stage, as make runs it
 
     @property
     def key(self) -> str:
@@ -71,11 +62,6 @@ class Task:
     @property
     def chunked(self) -> bool:
         return self.unit is not None
-
-
-def launch_file(profile: str) -> str:
-    """The make rules of the seed-chunk stages (included when LAUNCH_MK names it)."""
-    return f"build/grid/{profile}-launch.mk"
 
 
 def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float = 0.0,
@@ -88,8 +74,8 @@ def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float
     made_by: dict[str, str] = {}
     tasks: list[Task] = []
 
-    def add(stage: Stage, cpus: float, gpus: float, **where: object) -> None:
-        needs = sorted({made_by[p] for p in stage.prerequisites if p in made_by})
+    def add(stage: StageSpec, cpus: float, gpus: float, **where: object) -> None:
+        needs = sorted({made_by[p] for p in stage.inputs if p in made_by})
         tasks.append(Task(stage, tuple(needs), cpus, gpus, **where))  # type: ignore[arg-type]
         for target in stage.targets:
             made_by[target] = stage.key
@@ -111,7 +97,7 @@ def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float
                 unit_dir = f"results/{profile['name']}/{g.run_dir}" + (
                     "" if r is None else f"/d{r}")
                 where |= {"unit": stage.key.removeprefix("run-"), "unit_dir": unit_dir,
-                          "replicate": r}
+                          "replicate": r, "whole": stage}
             if g.kind == "offline":
                 add(one, 1, gpu_per_task, **where)
             elif g.kind == "online":
@@ -141,39 +127,38 @@ def only_groups(tasks: Sequence[Task], grid: Grid, profile: dict,
 
 
 def write_launch_files(profile: str, tasks: Sequence[Task]) -> None:
-    """The profile's make rules and command files (as make writes them), plus the rules and
-    command files of the chunk stages."""
+    """The profile's make rules and specs (as make writes them), plus the specs of the
+    chunk stages beside them."""
     write_makefile(profile, ROOT / f"build/grid/{profile}.mk")
-    chunks = [t.stage for t in tasks if t.chunked]
-    lines = [f"# Generated by pipeline/launch.py: seed-chunk stages of profile {profile}. "
-             "Do not edit.", ""]
-    for s in chunks:
-        write_if_changed(ROOT / command_file(profile, s.key), s.command + "\n")
-        lines += rule(profile, s)
-    write_if_changed(ROOT / launch_file(profile), "\n".join(lines))
+    write_specs(ROOT / f"build/grid/{profile}", [t.stage for t in tasks if t.chunked])
 
 
-def make_argv(profile: str, target: str) -> list[str]:
-    """make for one target; setup (done by whoever launched this) is not remade."""
-    return ["make", "--no-print-directory", "-o", "setup", f"PROFILE={profile}",
-            f"LAUNCH_MK={launch_file(profile)}", target]
+def stage_argv(profile: str, key: str) -> list[str]:
+    """The command of one task: its stage spec, run unless make would find it fresh."""
+    return [sys.executable, "-m", "pipeline.stage", "--if-stale", spec_file(profile, key)]
 
 
-def up_to_date(profile: str, target: str) -> bool:
-    """Whether make considers `target` fresh (make -q)."""
-    return subprocess.run([*make_argv(profile, target)[:-1], "-q", target], cwd=ROOT,
-                          env=task_env(gpu=False), capture_output=True).returncode == 0
+def stale_tasks(profile: str, tasks: Sequence[Task]) -> set[str]:
+    """Keys of the tasks make would run: a stage not fresh, or one after a stale stage."""
+    stale: set[str] = set()
+    for t in tasks:  # dependencies first
+        if any(n in stale for n in t.needs) or not is_fresh(t.stage, spec_file(profile, t.key)):
+            stale.add(t.key)
+    return stale
 
 
-def prepare_chunked_unit(profile: dict, chunk_tasks: Sequence[Task]) -> bool:
-    """Before the chunks of one run stage run: False if that stage's make stamp is fresh
-    (nothing to do); otherwise its run folder is emptied (for a dataset replicate, with what
-    a single-dataset run of the group left, as make's rule does) unless its chunks, the same
-    ones, were started or finished in this checkout, which then resume."""
+def prepare_chunked_unit(profile: dict, chunk_tasks: Sequence[Task], stale: set[str]) -> bool:
+    """Before the chunks of one run stage run: False if that whole stage is fresh and none
+    of the stages it needs is stale (nothing to do); otherwise its run folder is emptied
+    (for a dataset replicate, with what a single-dataset run of the group left, as the
+    stage itself does) unless its chunks, the same ones, were started or finished in this
+    checkout, which then resume."""
     p = profile["name"]
     first = chunk_tasks[0]
     whole = stamp(p, first.unit or "")
-    if up_to_date(p, f"{whole}.done"):
+    assert first.whole is not None
+    needs_stale = any(n in stale for t in chunk_tasks for n in t.needs)
+    if not needs_stale and is_fresh(first.whole, spec_file(p, first.whole.key)):
         return False
     chunk_dir = ROOT / whole
     mine = {Path(t.stage.targets[0]).name.removesuffix(".done") for t in chunk_tasks}
@@ -199,7 +184,7 @@ def finish_chunked_unit(profile: str, unit: str) -> None:
 
 
 def task_env(gpu: bool) -> dict[str, str]:
-    """The environment of a task's make: no parent make's jobserver; JAX allocates GPU
+    """The environment of a task's stage: no parent make's jobserver; JAX allocates GPU
     memory as it needs it (tasks share a GPU) and stays on the CPU without a GPU."""
     env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
     env["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
@@ -258,15 +243,16 @@ def run(tasks: Sequence[Task], profile: dict, address: str | None, max_retries: 
         if t.unit is not None:
             chunked.setdefault(t.unit, []).append(t)
     skip: set[str] = set()
+    stale = stale_tasks(p, tasks)
     for chunk_tasks in chunked.values():
-        if not prepare_chunked_unit(profile, chunk_tasks):
+        if not prepare_chunked_unit(profile, chunk_tasks, stale):
             skip |= {t.key for t in chunk_tasks}
     for t in tasks:
         if t.key in skip:
             continue
         gpu = t.gpus > 0
         refs[t.key] = remote.options(num_cpus=t.cpus, num_gpus=t.gpus).remote(
-            t.key, make_argv(p, t.stage.targets[0]), f"build/launch/{p}/{t.key}.log", gpu,
+            t.key, stage_argv(p, t.key), f"build/launch/{p}/{t.key}.log", gpu,
             *[refs[k] for k in t.needs if k in refs])
     failed = []
     for key, ref in refs.items():

@@ -28,7 +28,7 @@ from infra.jsonl import read_jsonl
 from infra.paths import ROOT, results_dir
 from infra.seeds import parse_seed_list
 from pipeline.aggregate import group_score
-from pipeline.grid import load_grid
+from pipeline.experiments import load_grid
 from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.report import latex_escape
 from pipeline.summary_schema import read_summary

@@ -13,9 +13,9 @@ other seeds), and replay datasets are left to the smoke profile's check (each tr
 from __future__ import annotations
 
 import re
-import shlex
-import subprocess
+import shutil
 import sys
+import tempfile
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
@@ -25,8 +25,11 @@ from infra.jsonl import read_json
 from infra.machine import usable_cores
 from infra.paths import ROOT, stored_dir
 from pipeline.check import Comparison, load_tolerances
-from pipeline.grid import Grid, load_grid, stages
+from pipeline.experiments import Grid, load_grid
 from pipeline.profiles import load_profile
+from pipeline.stage import execute
+from pipeline.stage_spec import StageSpec
+from pipeline.stages import stages
 from pipeline.summary import build_summary
 
 DETERMINISTIC_STAGES = ("data-", "subset-", "label-")
@@ -52,12 +55,15 @@ def rechecked(grid: Grid, key: str, datasets: Sequence[str] | None = None,
 
 @dataclass(frozen=True)
 class ScratchStage:
-    """One rechecked stage: its commands, writing under the scratch folder, and the keys of
-    the rechecked stages that make its inputs."""
+    """One rechecked stage: its spec, moved to write under the scratch folder, and the keys
+    of the rechecked stages that make its inputs."""
 
-    key: str
-    commands: tuple[tuple[str, ...], ...]
+    spec: StageSpec
     needs: tuple[str, ...]
+
+    @property
+    def key(self) -> str:
+        return self.spec.key
 
 
 def scratch_stages(profile_name: str, scratch: str, datasets: Sequence[str] | None = None,
@@ -65,37 +71,27 @@ def scratch_stages(profile_name: str, scratch: str, datasets: Sequence[str] | No
     """The deterministic stages (of `datasets` and `labellers` only, when given), in
     dependency order, writing under `scratch` instead of data/ and results/."""
     grid, profile = load_grid(), load_profile(profile_name)
+    moves = {f"data/{profile_name}/": f"{scratch}/data/",
+             f"results/{profile_name}/": f"{scratch}/results/"}
     out: list[ScratchStage] = []
     made_by: dict[str, str] = {}
     for stage in stages(grid, profile):
         if not rechecked(grid, stage.key, datasets, labellers):
             continue
-        commands = []
-        for line in stage.recipe:
-            line = (line.replace(f"data/{profile_name}/", f"{scratch}/data/")
-                    .replace(f"results/{profile_name}/", f"{scratch}/results/"))
-            words = shlex.split(line)
-            if words[:1] == ["$(PY)"]:
-                words[0] = sys.executable
-            commands.append(tuple(words))
-        needs = tuple(sorted({made_by[p] for p in stage.prerequisites if p in made_by}))
-        out.append(ScratchStage(stage.key, tuple(commands), needs))
-        made_by.update(dict.fromkeys(stage.targets, stage.key))
+        moved = stage.relocated(moves)
+        needs = tuple(sorted({made_by[p] for p in moved.inputs if p in made_by}))
+        out.append(ScratchStage(moved, needs))
+        made_by.update(dict.fromkeys(moved.targets, stage.key))
     return out
 
 
-def scratch_commands(profile_name: str, scratch: str) -> list[list[str]]:
-    """Every command of the rechecked stages, in an order that runs one at a time."""
-    return [list(c) for s in scratch_stages(profile_name, scratch) for c in s.commands]
-
-
 def run_stage(stage: ScratchStage) -> None:
-    """A stage's commands one after another; InputError with the last line of a failure."""
-    for words in stage.commands:
-        run = subprocess.run(list(words), cwd=ROOT, capture_output=True, text=True)
-        if run.returncode != 0:
-            last = (run.stderr.strip().splitlines() or ["no message"])[-1]
-            raise InputError(f"{' '.join(words[:4])} ... failed: {last}")
+    """Run one stage with its bookkeeping; InputError with the last line of a failure."""
+    with tempfile.TemporaryFile("w+") as log:
+        if execute(stage.spec, stdout=log) != 0:
+            log.seek(0)
+            last = (log.read().strip().splitlines() or ["no message"])[-1]
+            raise InputError(f"{stage.spec.command[:60]} ... failed: {last}")
 
 
 def run_stages(todo: list[ScratchStage], workers: int) -> None:
@@ -152,7 +148,7 @@ def main(argv: Sequence[str] | None) -> int:
     grid = load_grid()
     datasets = _names(args.datasets, grid.datasets, "--datasets")
     labellers = _names(args.labellers, grid.labellers, "--labellers")
-    subprocess.run(["rm", "-rf", scratch], cwd=ROOT, check=True)
+    shutil.rmtree(ROOT / scratch, ignore_errors=True)
     todo = scratch_stages(args.profile, scratch, datasets, labellers)
     if not todo:
         raise InputError(f"profile {args.profile} has no deterministic stage to recheck there")

@@ -22,8 +22,10 @@ from infra.cli import InputError, OneLineParser, bounded_int, entry_point
 from infra.jsonl import RecordError, read_jsonl
 from infra.paths import ROOT
 from pipeline.estimate import load_rates
-from pipeline.grid import Grid, GridError, Stage, budget, load_grid, stages
+from pipeline.experiments import Grid, GridError, budget, load_grid
 from pipeline.profiles import load_profile
+from pipeline.stage_spec import StageSpec
+from pipeline.stages import stages
 
 DONE, PARTIAL, TO_RUN = "done", "partial", "to run"
 SITTING_MINUTES = 45  # the longest a stage should take (docs/pipeline.md, "sittings")
@@ -33,7 +35,7 @@ SITTING_MINUTES = 45  # the longest a stage should take (docs/pipeline.md, "sitt
 class StageState:
     """Where one run stage stands."""
 
-    stage: Stage
+    stage: StageSpec
     start: int  # the step it trains from
     end: int  # the step it trains to (0 for a reference policy)
     reached: int  # the lowest step every one of its seeds has reached (-1: no records)

@@ -16,7 +16,7 @@ from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import results_dir
 from pipeline.aggregate import GroupResults, group_summary, load_group
-from pipeline.grid import Grid, Group, budget, load_grid, replicate_name
+from pipeline.experiments import Grid, Group, budget, load_grid, replicate_name
 from pipeline.profiles import load_profile
 
 LABELLING_FIELDS = ("rewards", "expert_wins", "correlation", "diagnostics", "n_episodes",

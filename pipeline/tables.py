@@ -8,7 +8,7 @@ import re
 import numpy as np
 
 from pipeline.aggregate import final_units, group_score
-from pipeline.grid import Grid
+from pipeline.experiments import Grid
 from pipeline.stats import MIN_BOOTSTRAP_N, difference_ci
 
 # The paper's numbers for the groups it reports (Table 2), as printed there.

@@ -10,7 +10,7 @@ import pytest
 from infra.cli import InputError
 from pipeline import curves
 from pipeline.aggregate import group_summary, load_group
-from pipeline.grid import load_grid
+from pipeline.experiments import load_grid
 
 STEPS = (0, 1000, 2000, 3000)
 

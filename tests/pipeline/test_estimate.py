@@ -5,7 +5,7 @@ import json
 import pytest
 
 from pipeline import estimate
-from pipeline.grid import budget, load_grid
+from pipeline.experiments import budget, load_grid
 from pipeline.profiles import load_profile
 
 

@@ -11,18 +11,10 @@ from env.evaluation import eval_record
 from infra.jsonl import append_jsonl
 from infra.paths import ROOT
 from pipeline.check import TOLERANCES, compare
-from pipeline.grid import (
-    EXPERIMENTS_FILE,
-    GridError,
-    budget,
-    load_grid,
-    makefile,
-    parse_grid,
-    run_costs,
-    stages,
-    write_makefile,
-)
+from pipeline.experiments import EXPERIMENTS_FILE, GridError, budget, load_grid, parse_grid
+from pipeline.grid import makefile, run_costs, write_makefile
 from pipeline.profiles import load_profile
+from pipeline.stages import stages
 from pipeline.summary import build_summary
 from pipeline.tables import comparison_rows
 
@@ -60,6 +52,11 @@ def extended_grid(tmp_path):
     return path, load_grid(path)
 
 
+def rules_and_commands(grid, profile) -> str:
+    """The make rules of a profile and, below them, every stage's command (in its spec)."""
+    return "\n".join([makefile(grid, profile), *(s.command for s in stages(grid, profile))])
+
+
 def test_repository_grid_is_valid_and_names_every_group_once():
     grid = load_grid()
     names = [g.name for g in grid.groups]
@@ -93,7 +90,7 @@ def test_bad_grid_entries_are_named(edit, message):
 def test_makefile_has_one_rule_per_stage_and_only_untracked_stamps():
     grid = load_grid()
     profile = load_profile("smoke")
-    text = makefile(grid, profile)
+    text = rules_and_commands(grid, profile)
     for g in grid.groups:
         n = budget(profile, g.budget).datasets if g.kind == "offline" else 1
         keys = [g.name] if n == 1 else [f"{g.name}-d{r}" for r in range(n)]
@@ -109,7 +106,7 @@ def test_replicated_groups_train_on_disjoint_dataset_replicates():
     profile = {**load_profile("smoke"), "budgets": {
         **load_profile("smoke")["budgets"],
         "regime": {"seeds": "0", "steps": 10, "eval_every": 5, "datasets": 3}}}
-    text = makefile(grid, profile)
+    text = rules_and_commands(grid, profile)
     for r, suffix in enumerate(("", "-r1", "-r2")):
         assert (f"env collect --out data/smoke/square-low-v1{suffix} --seed {300 + r} "
                 in text)
@@ -123,7 +120,7 @@ def test_replicated_groups_train_on_disjoint_dataset_replicates():
         makefile(grid, clash)
 
 
-def test_command_files_change_only_with_their_own_settings(tmp_path, monkeypatch):
+def test_spec_files_change_only_with_their_own_stage(tmp_path, monkeypatch):
     import pipeline.grid as grid_module
 
     monkeypatch.setattr(grid_module, "ROOT", tmp_path)
@@ -131,20 +128,20 @@ def test_command_files_change_only_with_their_own_settings(tmp_path, monkeypatch
     original = (grid_module.PROFILES_FILE).read_text()
     profiles.write_text(original)
     write_makefile("smoke", tmp_path / "smoke.mk", profiles_path=profiles)
-    cmd = tmp_path / "smoke/run-otr10.cmd"  # beside the rules
+    cmd = tmp_path / "smoke/run-otr10.json"  # beside the rules
     before = cmd.stat().st_mtime_ns
-    # Editing another profile leaves smoke's command files untouched.
+    # Editing another profile leaves smoke's spec files untouched.
     edited = original.replace("expected_minutes = 47", "expected_minutes = 48")
     assert edited != original, "the extended profile's expected_minutes line moved"
     profiles.write_text(edited)
     write_makefile("smoke", tmp_path / "smoke.mk", profiles_path=profiles)
     assert cmd.stat().st_mtime_ns == before
-    # Editing smoke's headline budget rewrites the headline run's command file.
+    # Editing smoke's headline budget rewrites the headline run's spec file.
     profiles.write_text(original.replace(
         'budgets.headline = { seeds = "0-1", steps = 2000',
         'budgets.headline = { seeds = "0-1", steps = 3000'))
     write_makefile("smoke", tmp_path / "smoke.mk", profiles_path=profiles)
-    assert "--steps 3000" in cmd.read_text()
+    assert '"--steps",\n  "3000"' in cmd.read_text()
 
 
 def test_unknown_profile_is_one_error(tmp_path):
@@ -163,8 +160,8 @@ def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(t
     path, grid = extended_grid(tmp_path)
     group = grid.group("cql_tiny")
     assert (group.learner, group.dataset, group.kind) == ("cqltest", "square-tiny-v0", "offline")
-    text = makefile(grid, load_profile("smoke"))
-    assert ("$(PY) -m cqltest train --dataset data/smoke/square-tiny-v0/labels-otr10.npz "
+    text = rules_and_commands(grid, load_profile("smoke"))
+    assert ("python -m cqltest train --dataset data/smoke/square-tiny-v0/labels-otr10.npz "
             "--variant cql") in text
     assert "data/smoke/square-tiny-v0/experts.npz data/smoke/square-tiny-v0/unlabeled.npz &:" \
         in text
@@ -187,11 +184,12 @@ def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(t
     assert rows[1][2] == "2,000" and rows[1][3] == "–"  # gradient steps, no env steps
 
 
-def test_recheck_commands_write_only_into_the_scratch_folder():
-    from pipeline.recheck import scratch_commands
+def test_recheck_stages_write_only_into_the_scratch_folder():
+    from pipeline.recheck import scratch_stages
 
-    commands = scratch_commands("standard", "build/recheck/standard")
-    text = " ".join(" ".join(c) for c in commands)
+    moved = [s.spec for s in scratch_stages("standard", "build/recheck/standard")]
+    text = " ".join(" ".join([s.command, *s.targets, *s.clear, *(b for _, b in s.copies)])
+                    for s in moved)
     assert "data/standard/" not in text.replace("build/recheck/standard/data/", "")
     assert "results/standard/" not in text.replace("build/recheck/standard/results/", "")
     assert "otr label" in text and "env collect" in text and "iql" not in text
@@ -252,8 +250,8 @@ def test_runs_are_listed_longest_first_after_their_inputs():
 
 
 def test_constant_and_ablation_labellers_have_stages():
-    text = makefile(load_grid(), load_profile("smoke"))
-    assert ("$(PY) -m env relabel --data data/smoke/square-mixed-v1/unlabeled.npz --constant 1.0"
+    text = rules_and_commands(load_grid(), load_profile("smoke"))
+    assert ("python -m env relabel --data data/smoke/square-mixed-v1/unlabeled.npz --constant 1.0"
             " --out data/smoke/square-mixed-v1/labels-constant.npz") in text
     assert ("--out data/smoke/square-mixed-v1/labels-otr10-std.npz --standardize --epsilon 0.05"
             " --iterations 500") in text
@@ -281,7 +279,7 @@ def test_regimes_have_disjoint_seeds_and_their_own_controls():
     from pipeline.tables import regime_control_rows
 
     grid = load_grid()
-    text = makefile(grid, load_profile("standard"))
+    text = rules_and_commands(grid, load_profile("standard"))
     assert "--seed 0 --experts 10 --unlabeled 100 --trajectory square --mixture mixed-v1" in text
     assert "--seed 100 --experts 10 --unlabeled 100 --trajectory square --mixture medium-v1" \
         in text
@@ -303,17 +301,18 @@ def test_regimes_have_disjoint_seeds_and_their_own_controls():
 
 def test_grid_task_options_are_the_environments():
     from env.task import TASK_OPTIONS
-    from pipeline.grid import TASK_OPTIONS as GRID_OPTIONS
+    from pipeline.experiments import TASK_OPTIONS as GRID_OPTIONS
 
     assert GRID_OPTIONS == TASK_OPTIONS
 
 
 def test_task_options_reach_every_stage_that_runs_the_environment():
     grid = load_grid()
-    text = makefile(grid, load_profile("smoke"))
+    text = rules_and_commands(grid, load_profile("smoke"))
     options = ("--trajectory authors_square --reward surrol --termination surrol --expert surrol "
                "--observation surrol --roll surrol")
-    lines = [line for line in text.splitlines() if "authors" in line and "$(PY)" in line]
+    lines = [line for line in text.splitlines()
+             if "authors" in line and line.startswith("python -m")]
     collect = [line for line in lines if "env collect" in line]
     online = [line for line in lines if "baselines" in line]
     assert len(collect) == 1 and options in collect[0] and "--seed 200 " in collect[0]
@@ -324,12 +323,13 @@ def test_task_options_reach_every_stage_that_runs_the_environment():
 
 def test_online_groups_not_named_after_their_learner_get_their_own_folder():
     grid = load_grid()
-    text = makefile(grid, load_profile("smoke"))
+    text = rules_and_commands(grid, load_profile("smoke"))
     sac, sac_authors = grid.group("sac"), grid.group("sac_authors")
     assert sac.run_dir == "runs/sac" and grid.group("expert").run_dir == "runs/expert"
     assert sac_authors.run_dir == "runs/sac_authors/sac"
     assert "--out results/smoke/runs/sac_authors" in text
-    assert "rm -rf results/smoke/runs/sac_authors/sac;" in text
+    stage = {s.key: s for s in stages(grid, load_profile("smoke"))}["run-sac_authors"]
+    assert stage.clear == ("results/smoke/runs/sac_authors/sac",)
     assert grid.group("otr10_authors").run_dir == "runs/otr10_authors"
 
 
@@ -338,9 +338,9 @@ def test_a_group_runs_only_in_the_profiles_it_names():
     name = data["groups"][-1]["name"]
     data["groups"][-1]["profiles"] = ["smoke", "paper"]
     grid = parse_grid(data)
-    standard = makefile(grid, load_profile("standard"))
-    smoke = makefile(grid, load_profile("smoke"))
-    assert f"runs/{name}/" not in standard and f"runs/{name}/" in smoke
+    standard = rules_and_commands(grid, load_profile("standard"))
+    smoke = rules_and_commands(grid, load_profile("smoke"))
+    assert f"runs/{name}" not in standard and f"runs/{name}" in smoke
     data = tomllib.loads(EXPERIMENTS_FILE.read_text())
     data["groups"][0]["profiles"] = "smoke"
     with pytest.raises(GridError, match="profiles must be a non-empty list"):
@@ -352,7 +352,7 @@ def test_a_profile_groups_list_limits_its_stages():
     extended = load_profile("extended")
     kept = [g.name for g in grid.for_profile(extended).groups]
     assert kept == [g.name for g in grid.groups if g.name in extended["groups"]]
-    rules = makefile(grid, extended)
+    rules = rules_and_commands(grid, extended)
     assert "runs/otr10_low" in rules and "runs/otr10/" not in rules
     assert "square-medium-v1" not in rules  # no group of the profile uses it: not collected
     for listed, message in ((["nonesuch"], "cannot run: nonesuch"), ([], "non-empty list"),
@@ -390,7 +390,7 @@ def test_the_grids_copies_of_env_names_agree():
     must equal env's."""
     from env.behaviour import MIXTURES
     from env.seeds import BLOCK
-    from pipeline.grid import MIXTURE_NAMES
+    from pipeline.experiments import MIXTURE_NAMES
     from pipeline.profiles import EPISODE_BLOCK
 
     assert MIXTURE_NAMES == tuple(MIXTURES) and EPISODE_BLOCK == BLOCK
@@ -401,7 +401,7 @@ def test_otr_label_options_of_the_grid_are_otrs():
     """The grid's copy of `otr label`'s options equals otr's parser (less the ones the label
     stage sets itself), and a labeller with an unknown option is refused when read."""
     from otr.cli import build_parser
-    from pipeline.grid import OTR_LABEL_OPTIONS
+    from pipeline.experiments import OTR_LABEL_OPTIONS
 
     label = next(a for a in build_parser()._subparsers._group_actions[0].choices.values()
                  if any("--experts" in x.option_strings for x in a._actions))

@@ -1,26 +1,15 @@
 """The Ray launcher's plan (no Ray needed): tasks derived from the grid's stages, seed chunks,
 dependencies, resources and the chunk stages' make rules."""
 
-import subprocess
-
 import pytest
 
 from infra.paths import ROOT
 from pipeline import launch
-from pipeline.grid import (
-    GridError,
-    budget,
-    chunk_name,
-    command_file,
-    load_grid,
-    rule,
-    run_stage,
-    run_stages,
-    seed_chunks,
-    stages,
-    write_if_changed,
-)
+from pipeline.experiments import GridError, budget, load_grid
+from pipeline.grid import spec_file
 from pipeline.profiles import load_profile
+from pipeline.stage_spec import read_spec
+from pipeline.stages import chunk_name, run_stage, run_stages, seed_chunks, stages
 
 
 def test_seed_chunks_and_their_folder_names():
@@ -100,19 +89,18 @@ def test_whole_groups_are_make_stages_and_cpus_fit_the_largest_machine():
     assert all(t.gpus == 0 for t in tasks)  # no GPU share asked for
 
 
-def test_chunk_rules_are_make_rules_that_make_can_read(tmp_path):
+def test_chunk_stages_are_specs_the_stage_runner_reads(tmp_path, monkeypatch):
     grid, profile = load_grid(), load_profile("smoke")
     stage = run_stage(grid, profile, grid.group("otr10"), chunk=[1])
-    text = "\n".join(rule("smoke", stage))
-    assert text.startswith("build/stamps/smoke/otr10/seeds-1.done : ")
-    assert "build/grid/smoke/run-otr10-seeds-1.cmd | setup" in text
-    mk = tmp_path / "launch.mk"
-    mk.write_text(text + "\n")
-    write_if_changed(ROOT / command_file("smoke", stage.key), stage.command + "\n")
-    dry = subprocess.run(["make", "-n", "-o", "setup", "PROFILE=smoke", f"LAUNCH_MK={mk}",
-                          "build/stamps/smoke/otr10/seeds-1.done"],
-                         cwd=ROOT, capture_output=True, text=True)
-    assert "--seeds 1 " in dry.stdout and "runs/otr10/seeds-1" in dry.stdout, dry.stderr
+    task = launch.Task(stage, (), 1, 0, group="otr10", unit="otr10", whole=None)
+    monkeypatch.setattr(launch, "ROOT", tmp_path)
+    monkeypatch.setattr(launch, "write_makefile", lambda *a: None)
+    launch.write_launch_files("smoke", [task])
+    path = tmp_path / spec_file("smoke", stage.key)
+    assert read_spec(path) == stage
+    argv = launch.stage_argv("smoke", stage.key)
+    assert argv[1:] == ["-m", "pipeline.stage", "--if-stale", spec_file("smoke", stage.key)]
+    assert "--seeds 1 " in stage.command and stage.run_dir.endswith("runs/otr10/seeds-1")
 
 
 def test_task_environment_leaves_the_parent_make_out(monkeypatch):

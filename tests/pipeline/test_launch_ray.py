@@ -1,5 +1,5 @@
 """The launcher's tasks under a local Ray instance: a task whose process is killed is retried
-(and, being a make stage, resumes); one that fails is not. Needs the Ray extra
+(and, its stage keeping a started run, resumes); one that fails is not. Needs the Ray extra
 (`make setup-ray`); `make test-launch` runs it."""
 
 import pytest

@@ -12,7 +12,7 @@ from infra.jsonl import append_jsonl
 from infra.seeds import parse_seed_list
 from pipeline.aggregate import group_summary, load_group
 from pipeline.check import TOLERANCES, compare
-from pipeline.grid import budget
+from pipeline.experiments import budget
 from pipeline.profiles import load_profile
 from pipeline.stats import iqm, summarise
 
@@ -118,7 +118,7 @@ def test_replay_datasets_are_compared_like_training(summary):
     demonstrations must, its unlabeled mean return within the training allowance, its labels
     by presence only; a mixture dataset stays exact."""
     from pipeline.check import trained_datasets
-    from pipeline.grid import load_grid
+    from pipeline.experiments import load_grid
 
     rng = np.random.default_rng(0)
     unlabeled = (0.5 + 0.1 * rng.standard_normal(12)).tolist()

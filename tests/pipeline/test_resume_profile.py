@@ -14,8 +14,9 @@ from pathlib import Path
 import pytest
 
 from infra.paths import ROOT
-from pipeline.grid import GridError, budget, load_grid, stages
+from pipeline.experiments import GridError, budget, load_grid
 from pipeline.profiles import load_profile
+from pipeline.stages import stages
 from pipeline.status import DONE, PARTIAL, TO_RUN, stage_states
 
 PROFILE = """
@@ -193,10 +194,10 @@ def test_split_stages_chain_and_never_clear(tmp_path):
                            "run-otr10-seeds-1-to100", "run-sac-seeds-0",
                            "run-sac-seeds-0-to150", "run-zero"]
     last, first = run["run-otr10-seeds-1"], run["run-otr10-seeds-1-to100"]
-    assert first.targets[0] in last.prerequisites
+    assert first.targets[0] in last.inputs
     assert "--stop-at 100" in first.command and "--stop-at" not in last.command
     assert "--seeds 1 " in last.command and last.run_dir.endswith("otr10/seeds-1")
-    assert not any("rm -rf" in line for s in run.values() for line in s.recipe)
+    assert not any(s.clear or s.strays or s.marker for s in run.values())
 
 
 def test_every_resumable_profile_commits_its_checkpoints():

@@ -9,8 +9,9 @@ import sys
 import pytest
 
 from infra.paths import ROOT
-from pipeline.grid import GridError, load_grid, stages
+from pipeline.experiments import GridError, load_grid
 from pipeline.profiles import load_profile
+from pipeline.stages import stages
 
 EXPERIMENTS = (ROOT / "experiments.toml").read_text()
 PROFILES = (ROOT / "profiles.toml").read_text()
@@ -97,23 +98,23 @@ def test_an_experiments_value_is_checked_when_read(tmp_path, old, new, message):
         load_grid(path)
 
 
-def test_rules_written_elsewhere_keep_their_command_files_beside_them(tmp_path):
-    """--out elsewhere: the command files go beside the rules (not into build/grid/), the rules
-    name them there, and command files of stages the profile no longer has are removed
+def test_rules_written_elsewhere_keep_their_spec_files_beside_them(tmp_path):
+    """--out elsewhere: the spec files go beside the rules (not into build/grid/), the rules
+    name them there, and spec files of stages the profile no longer has are removed
     (seed-chunk ones, which the launcher writes, are kept)."""
     from pipeline.grid import write_makefile
 
     out = tmp_path / "rules" / "tiny.mk"
     folder = tmp_path / "rules" / "tiny"
     folder.mkdir(parents=True)
-    (folder / "run-gone.cmd").write_text("stale\n")
-    (folder / "run-otr10-seeds-7.cmd").write_text("a chunk of the launcher\n")
+    (folder / "run-gone.json").write_text("stale\n")
+    (folder / "run-otr10-seeds-7.json").write_text("a chunk of the launcher\n")
     write_makefile("tiny", out)
     text = out.read_text()
-    assert f"{folder}/run-otr10.cmd" in text and "build/grid/tiny/" not in text
-    assert (folder / "run-otr10.cmd").is_file() and (folder / "summary.cmd").is_file()
-    assert not (folder / "run-gone.cmd").exists()
-    assert (folder / "run-otr10-seeds-7.cmd").exists()
+    assert f"{folder}/run-otr10.json" in text and "build/grid/tiny/" not in text
+    assert (folder / "run-otr10.json").is_file() and (folder / "groups.tsv").is_file()
+    assert not (folder / "run-gone.json").exists()
+    assert (folder / "run-otr10-seeds-7.json").exists()
 
 
 def test_a_collection_seed_past_the_seed_range_is_refused():

@@ -1,0 +1,419 @@
+"""The experiment grid of experiments.toml, checked: tasks, datasets, labellers, learners
+and groups, and the named budgets of a profile (profiles.toml) that the groups run with.
+`load_grid()` and `budget(profile, name)` are the only ways to read them; every other
+module (stage resolution, summary, tables, claims) works from what they return.
+
+Standard library only: the Makefile runs pipeline.grid with the system Python.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from infra.paths import ROOT
+from infra.seeds import MAX_SEED, parse_seed_list
+from pipeline.profiles import ConfigError, load_profile, nearest, unknown_keys
+
+EXPERIMENTS_FILE = ROOT / "experiments.toml"
+LEARNER_KINDS = ("offline", "online", "reference")
+LABELLER_KINDS = ("otr", "constant", "env", "none")
+LABEL_STAGE_KINDS = ("otr", "constant")  # labellers that write labels-<name>.npz
+# The options a [tasks.<name>] row may set and their values: a copy of env/task.py's
+# TASK_OPTIONS (this module may not import env; tests/pipeline/test_grid.py checks they
+# agree). Every stage that runs the environment gets a row's options as --<option> <value>.
+TASK_OPTIONS: dict[str, tuple[str, ...]] = {
+    "trajectory": ("square", "spline", "authors_square"),
+    "start": ("random", "first"),
+    "reward": ("paper", "surrol"),
+    "termination": ("centre", "surrol"),
+    "expert": ("ibvs", "surrol"),
+    "observation": ("replica", "surrol"),
+    "roll": ("level", "surrol"),
+}
+TRAJECTORIES = TASK_OPTIONS["trajectory"]
+DATASET_SOURCES = ("mixture", "replay")  # env collect --mixture | baselines replay <learner>
+# The options of `otr label` a labeller's `options` may set (the stage sets --experts,
+# --dataset and --out itself; a test checks them against otr's parser).
+OTR_LABEL_OPTIONS = ("--preset", "--alpha", "--beta", "--normalize-beta-by-dim",
+                     "--no-normalize-beta-by-dim", "--epsilon", "--iterations", "--tolerance",
+                     "--check-every", "--cost", "--cosine-ridge", "--standardize",
+                     "--no-standardize", "--use-actions", "--no-use-actions",
+                     "--absorb-threshold", "--chunk-size", "--workers", "--pad-multiple",
+                     "--dtype", "--features")
+# The behaviour mixtures of env/behaviour.py (MIXTURES; a test checks they agree).
+MIXTURE_NAMES = ("mixed-v1", "medium-v1", "low-v1")
+MAX_REPLICATES = 50  # replicate r of a dataset is collected with data_seed + seed_offset + r
+
+
+class GridError(ValueError):
+    """An experiments.toml or profiles.toml entry that does not fit the grid."""
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Seeds, steps and evaluation cadence of one named budget of a profile."""
+
+    name: str
+    seeds: str
+    steps: int | None = None
+    eval_every: int | None = None
+    datasets: int = 1  # independently generated dataset replicates (offline groups)
+    seeds_per_stage: int | None = None  # resumable profiles: seeds trained by one stage
+    steps_per_stage: int | None = None  # resumable profiles: steps one stage trains
+    distinct_seeds: bool = False  # dataset replicates train (and evaluate) seeds of their own
+
+    @property
+    def seed_list(self) -> list[int]:
+        return parse_seed_list(self.seeds)
+
+    def replicate_seeds(self, replicate: int | None) -> list[int]:
+        """The training seeds of dataset replicate r: the budget's seeds, or, with
+        `distinct_seeds`, the budget's seeds shifted by r x (largest + 1), so that no two
+        replicates share a training seed or its evaluation episodes."""
+        seeds = self.seed_list
+        if not self.distinct_seeds or not replicate:
+            return seeds
+        return [s + replicate * (max(seeds) + 1) for s in seeds]
+
+    def stage_ends(self) -> list[int | None]:
+        """The step each successive stage of one run trains to ([None]: one stage, to the
+        end of the budget)."""
+        if self.steps_per_stage is None or self.steps is None:
+            return [None]
+        ends = list(range(self.steps_per_stage, self.steps, self.steps_per_stage))
+        return [*ends, self.steps]
+
+
+@dataclass(frozen=True)
+class Group:
+    """One compared setting: a learner on a dataset with a labeller, or on a task online."""
+
+    name: str
+    label: str
+    learner: str
+    kind: str
+    task: str
+    budget: str
+    dataset: str | None = None
+    labeller: str | None = None
+    profiles: tuple[str, ...] | None = None  # the profiles that run it (None: every one)
+
+    @property
+    def run_dir(self) -> str:
+        """Folder of the group's runs, relative to results/<profile>/. `baselines` writes
+        <out>/<learner>/, so an online or reference group not named after its learner gets
+        --out runs/<name> and its runs land in runs/<name>/<learner>/."""
+        if self.kind != "offline" and self.name != self.learner:
+            return f"runs/{self.name}/{self.learner}"
+        return f"runs/{self.name}"
+
+    @property
+    def baselines_out(self) -> str:
+        """The --out folder of an online or reference group, relative to results/<profile>/."""
+        return "runs" if self.name == self.learner else f"runs/{self.name}"
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The validated contents of experiments.toml."""
+
+    tasks: dict[str, dict]
+    datasets: dict[str, dict]
+    labellers: dict[str, dict]
+    learners: dict[str, dict]
+    groups: tuple[Group, ...]
+    diagnostics: tuple[tuple[str, str], ...] = ()  # (dataset, labeller) labelled only
+
+    def for_profile(self, profile: str | dict) -> Grid:
+        """The grid with only the groups that `profile` (a name, or a loaded profile) runs: a
+        group's `profiles` row, and the profile's own `groups` list where it has one."""
+        if isinstance(profile, str):
+            profile = load_profile(profile)
+        name, listed = profile["name"], profile.get("groups")
+        kept = tuple(g for g in self.groups if g.profiles is None or name in g.profiles)
+        if listed is None:
+            return dataclasses.replace(self, groups=kept)
+        if not (isinstance(listed, list) and listed and all(isinstance(x, str) for x in listed)):
+            raise GridError(f"profile {name!r}: groups must be a non-empty list of group names")
+        runnable = {g.name for g in kept}
+        unknown = [x for x in listed if x not in runnable]
+        if unknown:
+            raise GridError(f"profile {name!r} lists groups it cannot run: {', '.join(unknown)} "
+                            "(not in experiments.toml, or excluded by their profiles row)")
+        return dataclasses.replace(self, groups=tuple(g for g in kept if g.name in listed))
+
+    def group(self, name: str) -> Group:
+        for g in self.groups:
+            if g.name == name:
+                return g
+        raise KeyError(f"no group {name!r} in the experiment grid")
+
+    def labelled_datasets(self) -> list[tuple[str, str]]:
+        """(dataset, labeller) pairs of the offline groups (in group order), then those labelled
+        for diagnostics only, without repeats."""
+        pairs: list[tuple[str, str]] = []
+        wanted = [(g.dataset, g.labeller) for g in self.groups if g.kind == "offline"]
+        for pair in [*wanted, *self.diagnostics]:
+            if pair not in pairs:
+                pairs.append(pair)  # type: ignore[arg-type]
+        return pairs
+
+    def used_datasets(self) -> list[str]:
+        return list(dict.fromkeys(d for d, _ in self.labelled_datasets()))
+
+    def replicates(self, profile: dict) -> dict[tuple[str, str], int]:
+        """Dataset replicates each (dataset, labeller) pair needs in `profile`: the most any
+        offline group using it asks for (1 for pairs labelled for diagnostics only)."""
+        counts = dict.fromkeys(self.labelled_datasets(), 1)
+        for g in self.groups:
+            if g.kind == "offline":
+                pair = (g.dataset, g.labeller)
+                counts[pair] = max(counts[pair], budget(profile, g.budget).datasets)  # type: ignore[index]
+        return counts
+
+    def dataset_replicates(self, profile: dict) -> dict[str, int]:
+        """Replicates of each used dataset in `profile`."""
+        out: dict[str, int] = {}
+        for (dataset, _), n in self.replicates(profile).items():
+            out[dataset] = max(out.get(dataset, 1), n)
+        return out
+
+
+def replicate_name(dataset: str, replicate: int) -> str:
+    """Name of replicate r of a dataset: the dataset's own name for r = 0, else `<name>-r<r>`."""
+    return dataset if replicate == 0 else f"{dataset}-r{replicate}"
+
+
+def _require(table: dict, key: str, where: str) -> object:
+    if key not in table:
+        raise GridError(f"{where}: missing key {key!r}")
+    return table[key]
+
+
+def _name_ok(name: str, where: str) -> None:
+    if not name or not all(c.isalnum() or c in "-_" for c in name):
+        raise GridError(f"{where}: name {name!r} may hold only letters, digits, - and _")
+
+
+def _kind(table: dict, where: str, kinds: tuple[str, ...]) -> str:
+    """The checked name and `kind` of one labeller or learner row."""
+    _name_ok(where.split(".", 1)[1], where)
+    kind = _require(table, "kind", where)
+    if kind not in kinds:
+        raise GridError(f"{where}: kind must be one of {kinds}")
+    return str(kind)
+
+
+# The closed sets of keys of experiments.toml's tables (a task row's options are
+# TASK_OPTIONS and `description`).
+GRID_KEYS = {
+    "": ("tasks", "datasets", "labellers", "learners", "groups", "diagnostics"),
+    "datasets": ("task", "mixture", "source", "learner", "seed_offset", "description"),
+    "labellers": ("kind", "demos", "options", "value", "description"),
+    "learners": ("kind", "module", "variants", "description"),
+    "groups": ("name", "label", "learner", "dataset", "labeller", "task", "budget",
+               "profiles"),
+    "diagnostics": ("dataset", "labeller"),
+}
+
+
+def _closed(table: object, section: str, where: str) -> None:
+    """GridError naming the first unknown key of one experiments.toml table."""
+    if not isinstance(table, dict):
+        raise GridError(f"{where}: not a table")
+    try:
+        unknown_keys(table, GRID_KEYS[section], where)
+    except ConfigError as error:
+        raise GridError(str(error)) from None
+
+
+def parse_grid(data: dict) -> Grid:
+    """Check every key and every reference between the tables; GridError naming the entry
+    otherwise."""
+    _closed(data, "", "experiments.toml")
+    for section in ("tasks", "datasets", "labellers", "learners"):
+        if not isinstance(data.get(section, {}), dict):
+            raise GridError(f"experiments.toml: [{section}] must hold named tables")
+        for name, row in data.get(section, {}).items():
+            if section == "tasks":
+                if not isinstance(row, dict):
+                    raise GridError(f"tasks.{name}: not a table")
+                continue  # its options are checked below, against TASK_OPTIONS
+            _closed(row, section, f"experiments.toml {section}.{name}")
+    for section in ("groups", "diagnostics"):
+        rows = data.get(section, [])
+        if not isinstance(rows, list):
+            raise GridError(f"experiments.toml: {section} must be [[{section}]] rows")
+        for i, row in enumerate(rows):
+            label = row.get("name", i) if isinstance(row, dict) else i
+            _closed(row, section, f"experiments.toml {section}[{label}]")
+    tasks = data.get("tasks", {})
+    datasets = data.get("datasets", {})
+    labellers = data.get("labellers", {})
+    learners = data.get("learners", {})
+    for name, task in tasks.items():
+        _name_ok(name, f"tasks.{name}")
+        if task.get("trajectory") not in TRAJECTORIES:
+            raise GridError(f"tasks.{name}: trajectory must be one of {TRAJECTORIES}")
+        for key, value in task.items():
+            if key == "description":
+                continue
+            if key not in TASK_OPTIONS:
+                raise GridError(f"tasks.{name}: unknown option {key!r} (known: "
+                                f"{', '.join(TASK_OPTIONS)})")
+            if value not in TASK_OPTIONS[key]:
+                raise GridError(f"tasks.{name}: {key} must be one of {TASK_OPTIONS[key]}")
+    for name, ds in datasets.items():
+        _name_ok(name, f"datasets.{name}")
+        if _require(ds, "task", f"datasets.{name}") not in tasks:
+            raise GridError(f"datasets.{name}: unknown task {ds['task']!r}")
+        source = ds.get("source", "mixture")
+        if source not in DATASET_SOURCES:
+            raise GridError(f"datasets.{name}: source must be one of {DATASET_SOURCES}")
+        if source == "mixture":
+            mixture = _require(ds, "mixture", f"datasets.{name}")
+            if mixture not in MIXTURE_NAMES:
+                raise GridError(f"datasets.{name}: unknown mixture {mixture!r} (known: "
+                                f"{', '.join(MIXTURE_NAMES)})")
+        else:
+            online = str(_require(ds, "learner", f"datasets.{name}"))
+            if learners.get(online, {}).get("kind") != "online":
+                raise GridError(f"datasets.{name}: a replay dataset needs an online learner, "
+                                f"got {online!r}")
+        offset = _require(ds, "seed_offset", f"datasets.{name}")
+        if not isinstance(offset, int) or not 0 <= offset <= 900:
+            raise GridError(f"datasets.{name}: seed_offset must be an integer in [0, 900]")
+    offsets = [ds["seed_offset"] for ds in datasets.values()]
+    if len(set(offsets)) != len(offsets):  # replicates are checked per profile (stages)
+        raise GridError("datasets must have distinct seed_offset values (disjoint episode seeds)")
+    for name, lab in labellers.items():
+        kind = _kind(lab, f"labellers.{name}", LABELLER_KINDS)
+        if kind == "otr" and not (isinstance(lab.get("demos"), int) and lab["demos"] >= 1):
+            raise GridError(f"labellers.{name}: an otr labeller needs demos >= 1")
+        options = lab.get("options", [])
+        if kind == "otr" and not (isinstance(options, list) and all(
+                isinstance(o, str) and o and all(c.isalnum() or c in "-_.=," for c in o)
+                for o in options) and (not options or options[0].startswith("--"))):
+            raise GridError(f"labellers.{name}: options must be a list of otr label options "
+                            "and values (letters, digits, - _ . = ,)")
+        for option in (o.split("=", 1)[0] for o in options if o.startswith("--")):
+            if option not in OTR_LABEL_OPTIONS:
+                raise GridError(f"labellers.{name}: unknown otr label option {option!r}"
+                                f"{nearest(option, OTR_LABEL_OPTIONS)}")
+        if kind == "constant" and (not isinstance(lab.get("value"), int | float)
+                                   or isinstance(lab.get("value"), bool)
+                                   or not math.isfinite(lab["value"])):
+            raise GridError(f"labellers.{name}: a constant labeller needs a finite numeric "
+                            "value")
+    for name, learner in learners.items():
+        if _kind(learner, f"learners.{name}", LEARNER_KINDS) == "offline":
+            _require(learner, "module", f"learners.{name}")
+            if not learner.get("variants"):
+                raise GridError(f"learners.{name}: an offline learner needs variants")
+    groups = []
+    for i, row in enumerate(data.get("groups", [])):
+        where = f"groups[{i}]"
+        name = str(_require(row, "name", where))
+        _name_ok(name, where)
+        where = f"group {name}"
+        learner = str(_require(row, "learner", where))
+        if learner not in learners:
+            raise GridError(f"{where}: unknown learner {learner!r}")
+        kind = learners[learner]["kind"]
+        dataset = labeller = None
+        if kind == "offline":
+            dataset = str(_require(row, "dataset", where))
+            labeller = str(_require(row, "labeller", where))
+            if dataset not in datasets:
+                raise GridError(f"{where}: unknown dataset {dataset!r}")
+            if labeller not in labellers:
+                raise GridError(f"{where}: unknown labeller {labeller!r}")
+            if labellers[labeller]["kind"] not in learners[learner]["variants"]:
+                raise GridError(f"{where}: learner {learner!r} cannot use a "
+                                f"{labellers[labeller]['kind']!r} labeller")
+            task = datasets[dataset]["task"]
+            if "task" in row and row["task"] != task:
+                raise GridError(f"{where}: task {row['task']!r} differs from its dataset's")
+        else:
+            task = str(_require(row, "task", where))
+            if task not in tasks:
+                raise GridError(f"{where}: unknown task {task!r}")
+        profiles = row.get("profiles")
+        if profiles is not None and not (isinstance(profiles, list) and profiles and all(
+                isinstance(x, str) for x in profiles)):
+            raise GridError(f"{where}: profiles must be a non-empty list of profile names")
+        groups.append(Group(name=name, label=str(row.get("label", name)), learner=learner,
+                            kind=kind, task=task, budget=str(_require(row, "budget", where)),
+                            dataset=dataset, labeller=labeller,
+                            profiles=None if profiles is None else tuple(profiles)))
+    names = [g.name for g in groups]
+    if len(set(names)) != len(names):
+        raise GridError(f"group names repeat: {sorted({n for n in names if names.count(n) > 1})}")
+    if not groups:
+        raise GridError("the grid declares no groups")
+    diagnostics = []
+    for i, row in enumerate(data.get("diagnostics", [])):
+        where = f"diagnostics[{i}]"
+        dataset, labeller = _require(row, "dataset", where), _require(row, "labeller", where)
+        if dataset not in datasets or labeller not in labellers:
+            raise GridError(f"{where}: unknown dataset or labeller ({dataset}, {labeller})")
+        if labellers[labeller]["kind"] not in LABEL_STAGE_KINDS:
+            raise GridError(f"{where}: labeller {labeller!r} writes no labels to diagnose")
+        diagnostics.append((str(dataset), str(labeller)))
+    return Grid(tasks, datasets, labellers, learners, tuple(groups), tuple(diagnostics))
+
+
+def load_grid(path: Path = EXPERIMENTS_FILE) -> Grid:
+    """The grid of `path`, validated."""
+    try:
+        with Path(path).open("rb") as handle:
+            data = tomllib.load(handle)
+    except tomllib.TOMLDecodeError as error:
+        raise GridError(f"{path}: not valid TOML ({error})") from None
+    return parse_grid(data)
+
+
+def budget(profile: dict, name: str) -> Budget:
+    """Budget `name` of a loaded profile; GridError if the profile lacks it."""
+    table = profile.get("budgets", {}).get(name)
+    if table is None:
+        raise GridError(f"profile {profile['name']!r} has no budget {name!r}")
+    where = f"profile {profile['name']!r} budget {name!r}"
+    try:
+        b = Budget(name=name, seeds=str(table["seeds"]), steps=table.get("steps"),
+                   eval_every=table.get("eval_every"), datasets=table.get("datasets", 1),
+                   seeds_per_stage=table.get("seeds_per_stage"),
+                   steps_per_stage=table.get("steps_per_stage"),
+                   distinct_seeds=table.get("distinct_seeds", False))
+        b.seed_list  # noqa: B018 - validates the seed list
+    except (KeyError, ValueError) as error:
+        raise GridError(f"{where}: {error}") from None
+    for key in ("seeds_per_stage", "steps_per_stage"):
+        value = getattr(b, key)
+        if value is None:
+            continue
+        if not profile.get("resumable", False):
+            raise GridError(f"{where}: {key} needs a resumable profile (resumable = true)")
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise GridError(f"{where}: {key} must be an integer >= 1")
+    if not isinstance(b.distinct_seeds, bool):
+        raise GridError(f"{where}: distinct_seeds must be true or false")
+    if b.distinct_seeds and max(b.replicate_seeds(b.datasets - 1)) > MAX_SEED:
+        raise GridError(f"{where}: distinct_seeds over {b.datasets} replicates goes past seed "
+                        f"{MAX_SEED}")
+    if b.steps_per_stage is not None and (b.steps is None or b.eval_every is None
+                                          or b.steps_per_stage % b.eval_every):
+        raise GridError(f"{where}: steps_per_stage must be a multiple of eval_every (each "
+                        "stage ends on an evaluation)")
+    if not isinstance(b.datasets, int) or not 1 <= b.datasets <= MAX_REPLICATES:
+        raise GridError(f"profile {profile['name']!r} budget {name!r}: datasets must be an "
+                        f"integer in [1, {MAX_REPLICATES}]")
+    for key in ("steps", "eval_every"):
+        value = getattr(b, key)
+        if value is not None and (not isinstance(value, int) or value < 1):
+            raise GridError(f"profile {profile['name']!r} budget {name!r}: {key} must be >= 1")
+    return b
