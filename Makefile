@@ -231,11 +231,14 @@ REPRODUCE_OUTPUTS = $(R)/claims.md $(GRID_EXPORTS) \
 	$(if $(CURVES_AGAINST),$(R)/tables/curves.md)
 endif
 
-# Two passes of make: first every input of the runs (datasets, labels) and the Minari
-# exports, then the runs, longest first (GRID_RUN_STAMPS, pipeline/grid.py), and what
-# follows them. In one pass make would reach a run whose label was still being made only
-# after starting every other ready stage, so the longest runs started last.
+# The groups' hyper-parameters are checked against their learners first
+# (pipeline/hyperparameters.py). Then two passes of make: first every input of the runs
+# (datasets, labels) and the Minari exports, then the runs, longest first (GRID_RUN_STAMPS,
+# pipeline/grid.py), and what follows them. In one pass make would reach a run whose label
+# was still being made only after starting every other ready stage, so the longest runs
+# started last.
 reproduce: | setup
+	$(PY) -m pipeline.hyperparameters --profile $(P)
 	$(MAKE) --no-print-directory reproduce-inputs
 	$(MAKE) --no-print-directory reproduce-outputs
 	@echo

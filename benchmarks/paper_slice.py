@@ -58,19 +58,17 @@ def time_iql(group: str, profile: str, seeds: list[int], steps: int, eval_every:
     from iql import data as data_mod
     from iql import train as train_mod
     from iql.config import IQLConfig, RunSettings
-    from iql.registry import data_variant
     from iql.task import resolve_task
 
     grid = load_grid()
     g = grid.group(group)
-    variant = grid.learners[g.learner]["variants"][grid.labellers[g.labeller]["kind"]]
     path = dataset_for(group, profile)
     hp = IQLConfig()
     run = RunSettings(steps=steps, eval_every=eval_every, eval_episodes=episodes)
-    data = data_mod.load_dataset(path, data_variant(variant), hp.reward_scale)
+    data = data_mod.load_dataset(path, g.rewards, hp.reward_scale)
     task, _ = resolve_task(path, None)
-    train_mod.train(variant, hp, run, data, seeds, out, train_mod.env_backend(), task=task,
-                    dataset_path=path, progress=False)
+    train_mod.train(g.learner, g.rewards, hp, run, data, seeds, out, train_mod.env_backend(),
+                    task=task, dataset_path=path, progress=False)
     spent = json.loads((out / "provenance.json").read_text())["time"]
     n_evals = len(run.eval_steps())
     # Evaluation time grows with episode length (an episode ends when the cube is lost):

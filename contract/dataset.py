@@ -57,6 +57,11 @@ SCHEMA: dict[str, Field] = {
     "expert_index": Field("episode", "index", 1, "OTR: winning expert of each episode"),
     "expert_scores": Field("episode", "real", 2, "OTR: summed reward against each expert"),
 }
+# The rewards an offline learner can train on, by name, and the field of a dataset file that
+# holds them: the labels a labeller wrote (OTR or a constant), the environment's true reward
+# (stored with every collected dataset), or none (behaviour cloning).
+REWARD_SOURCES: dict[str, str | None] = {"labels": "rewards", "true": "env_rewards", "none": None}
+
 STEP_KEYS = tuple(k for k, f in SCHEMA.items() if f.per == "step")
 EPISODE_KEYS = tuple(k for k, f in SCHEMA.items() if f.per == "episode")
 TRANSITION_KEYS = ("observations", "actions", "next_observations", "terminals", "timeouts",

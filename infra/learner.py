@@ -5,12 +5,13 @@ A learner is built from its hyper-parameters and the run's step budget. Its stat
 of arrays with the seeds on the leading axis; the lifecycle never looks inside it, except to
 checkpoint it (`to_checkpoint` / `from_checkpoint`, numpy pytrees with fixed structure).
 Adding a learner: one module with a class implementing `OfflineLearner`, one `LearnerSpec` row
-in iql.registry.LEARNERS (its variants become `iql train --variant` choices).
+in iql.registry.LEARNERS (it becomes an `iql train --learner` choice, with the reward
+sources it trains on).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -66,10 +67,9 @@ class OfflineLearner(Protocol):
 
 class LearnerSpec(NamedTuple):
     """One row of a learner registry: its hyper-parameter dataclass, its constructor
-    `make(hyperparameters, steps, fast_compile) -> OfflineLearner`, and its variants, each
-    naming the rewards it trains on ("otr": the labelled rewards, "env": the environment's,
-    "none": no rewards)."""
+    `make(hyperparameters, steps, fast_compile) -> OfflineLearner`, and the reward sources
+    it can train on (names of contract.dataset.REWARD_SOURCES; the first is its default)."""
 
     config: type
     make: Callable[..., OfflineLearner]
-    variants: Mapping[str, str]
+    rewards: tuple[str, ...]

@@ -1,7 +1,7 @@
-"""Command line: `python -m iql train --dataset L.npz --seeds 0-9 --steps N --eval-every E
---out DIR` and `python -m iql record --run DIR --out-dir D`. The options of `train` come from
-the fields of iql.config's dataclasses (run settings and hyper-parameters); every argument is
-range-checked before anything is written."""
+"""Command line: `python -m iql train --dataset L.npz [--learner iql --rewards labels]
+--seeds 0-9 --steps N --eval-every E --out DIR` and `python -m iql record --run DIR --out-dir
+D`. The options of `train` come from the fields of iql.config's dataclasses (run settings
+and hyper-parameters); every argument is range-checked before anything is written."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import dataclasses
 import sys
 from collections.abc import Sequence
 
+from contract.dataset import REWARD_SOURCES
 from env.task import TASK_OPTIONS
 from infra.cli import (
     InputError,
@@ -23,7 +24,7 @@ from infra.cli import (
 )
 from infra.seeds import parse_seed_list
 from iql.config import MAX_STEPS, IQLConfig, RunSettings
-from iql.registry import LEARNERS, data_variant, learner_spec, variants
+from iql.registry import LEARNERS, check_rewards, learner_spec
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -41,9 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--dataset", required=True, help="offline .npz data set")
     t.add_argument("--seeds", required=True, help="e.g. 0-9")
     t.add_argument("--out", required=True, help="run folder (resumed if it holds this run)")
-    t.add_argument("--variant", choices=tuple(variants()), default="iql",
-                   help="iql (OTR rewards), true-reward (the environment's), bc, or another "
-                        "variant of iql.registry.LEARNERS")
+    t.add_argument("--learner", choices=tuple(LEARNERS), default="iql",
+                   help="the learner (a row of iql.registry.LEARNERS; default iql)")
+    t.add_argument("--rewards", choices=tuple(REWARD_SOURCES), default=None,
+                   help="what it trains on: labels (the labeller's, e.g. OTR), true (the "
+                        "environment's reward) or none (default: the learner's first, "
+                        "iql labels, bc none)")
     t.add_argument("--trajectory", choices=TASK_OPTIONS["trajectory"], default=None,
                    help="evaluation task when the data set's sidecar records none (default: "
                         "the data set's task, else square)")
@@ -73,15 +77,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def configs_from_args(args: argparse.Namespace) -> tuple[object, RunSettings]:
-    """(hyper-parameters of the variant's learner, run settings); UsageError if out of range."""
-    hp_cls = learner_spec(args.variant).config
+    """(hyper-parameters of the learner, run settings); UsageError if out of range."""
+    hp_cls = learner_spec(args.learner).config
     own = {f.name for f in dataclasses.fields(hp_cls)}
     for spec in LEARNERS.values():  # refuse options of other learners that were changed
         defaults = spec.config()
         for f in dataclasses.fields(spec.config):
             if f.name not in own and getattr(args, f.name, None) != getattr(defaults, f.name):
-                raise UsageError(f"--{f.name.replace('_', '-')} does not apply to --variant "
-                                 f"{args.variant}")
+                raise UsageError(f"--{f.name.replace('_', '-')} does not apply to --learner "
+                                 f"{args.learner}")
     return dataclass_from_args(hp_cls, args), dataclass_from_args(RunSettings, args)
 
 
@@ -91,13 +95,18 @@ def cmd_train(args: argparse.Namespace) -> int:
     from iql.task import resolve_task
 
     seeds = parse_seeds(args.seeds)
+    rewards = args.rewards or learner_spec(args.learner).rewards[0]
+    try:
+        check_rewards(args.learner, rewards)
+    except ValueError as exc:
+        raise UsageError(f"--rewards: {exc}") from None
     hp, run = configs_from_args(args)
     if args.stop_at is not None and args.stop_at not in run.eval_steps():
         raise UsageError(f"--stop-at {args.stop_at} is not an evaluation step of --steps "
                          f"{run.steps} --eval-every {run.eval_every}")
     scale = getattr(hp, "reward_scale", IQLConfig().reward_scale)  # unused by bc
     try:
-        data = data_mod.load_dataset(args.dataset, data_variant(args.variant), scale)
+        data = data_mod.load_dataset(args.dataset, rewards, scale)
         task, _ = resolve_task(args.dataset, args.trajectory)
     except ValueError as exc:
         raise InputError(str(exc)) from None
@@ -108,7 +117,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                          f"{data.act_dim} dimensions, but its task evaluates with "
                          f"{task.obs_dim} and {ACT_DIM} (a dataset of another task?); nothing "
                          "was written")
-    settings = train_mod.run_settings(args.variant, hp, run, seeds, data, args.dataset, task)
+    settings = train_mod.run_settings(args.learner, rewards, hp, run, seeds, data, args.dataset,
+                                      task)
     status = train_mod.run_status(args.out, settings)
     try:
         backend = train_mod.env_backend()
@@ -116,7 +126,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise UsageError(f"the evaluation package env.evaluation is unavailable: {exc}") from None
     if status == "done":
         print(f"run in {args.out} is already complete", file=sys.stderr)
-    summary = train_mod.train(args.variant, hp, run, data, seeds, args.out, backend, task=task,
+    summary = train_mod.train(args.learner, rewards, hp, run, data, seeds, args.out, backend,
+                              task=task,
                               dataset_path=args.dataset, progress=not args.no_progress,
                               settings=settings, stop_at=args.stop_at)
     where = ("final" if summary["final_step"] >= run.steps

@@ -139,12 +139,3 @@ class RunSettings:
         if d.get("keep_paths_at") is not None:
             d["keep_paths_at"] = tuple(d["keep_paths_at"])
         return cls(**d)
-
-
-def split_legacy_config(config: dict, hp_cls: type) -> tuple[dict, dict]:
-    """(hyper-parameters of `hp_cls`, run settings) of a settings file written before the split
-    (one `config` dict holding both and the variant)."""
-    hp_names = {f.name for f in dataclasses.fields(hp_cls)}
-    run_names = {f.name for f in dataclasses.fields(RunSettings)}
-    return ({k: v for k, v in config.items() if k in hp_names},
-            {k: v for k, v in config.items() if k in run_names})

@@ -10,7 +10,6 @@ import numpy as np
 from contract import dataset
 
 REQUIRED = dataset.TRANSITION_KEYS
-REWARD_FIELD = {"iql": "rewards", "true-reward": "env_rewards", "bc": None}
 
 
 @dataclass(frozen=True)
@@ -45,21 +44,30 @@ def return_range_scale(rewards: np.ndarray, episode_ids: np.ndarray, target: flo
     return target / spread
 
 
-def load_npz(path: str | os.PathLike, variant: str) -> dict[str, np.ndarray]:
-    """The arrays a variant needs, read and checked by the shared dataset schema
-    (contract.dataset); raises ValueError (InputError) with a one-line reason."""
+def reward_field(rewards: str) -> str | None:
+    """The dataset field holding reward source `rewards` (None: no rewards); ValueError for
+    an unknown source."""
+    if rewards not in dataset.REWARD_SOURCES:
+        raise ValueError(f"unknown reward source {rewards!r}; expected one of "
+                         f"{tuple(dataset.REWARD_SOURCES)}")
+    return dataset.REWARD_SOURCES[rewards]
+
+
+def load_npz(path: str | os.PathLike, rewards: str) -> dict[str, np.ndarray]:
+    """The arrays training on reward source `rewards` needs, read and checked by the shared
+    dataset schema (contract.dataset); raises ValueError (InputError) with a one-line reason."""
     need = list(REQUIRED)
-    field = REWARD_FIELD[variant]
+    field = reward_field(rewards)
     if field is not None:
         need.append(field)
     arrays = dataset.load(path, require=need, name="dataset")
     return {k: arrays[k] for k in need}
 
 
-def prepare(arrays: dict[str, np.ndarray], variant: str, reward_scale: float) -> OfflineData:
-    """Training arrays: rescaled rewards of the variant's field (zeros for bc), masks from
+def prepare(arrays: dict[str, np.ndarray], rewards: str, reward_scale: float) -> OfflineData:
+    """Training arrays: rescaled rewards of source `rewards` (zeros for none), masks from
     terminals only, actions clipped to [-1, 1]."""
-    field = REWARD_FIELD[variant]
+    field = reward_field(rewards)
     n = arrays["observations"].shape[0]
     if field is None:
         rewards, scale = np.zeros(n, np.float32), 0.0
@@ -77,6 +85,6 @@ def prepare(arrays: dict[str, np.ndarray], variant: str, reward_scale: float) ->
     )
 
 
-def load_dataset(path: str | os.PathLike, variant: str, reward_scale: float) -> OfflineData:
+def load_dataset(path: str | os.PathLike, rewards: str, reward_scale: float) -> OfflineData:
     """`load_npz` then `prepare`."""
-    return prepare(load_npz(path, variant), variant, reward_scale)
+    return prepare(load_npz(path, rewards), rewards, reward_scale)

@@ -37,9 +37,9 @@ def load_actors(run: str | os.PathLike, step: int) -> tuple[nets.Params, list[in
     if not path.is_file():
         raise ValueError(f"run {run} kept no policy at step {step} "
                          f"(kept: {policy_steps(run) or 'none'})")
-    variant = settings["variant"]
-    hp = learner_spec(variant).config.from_dict(settings["hyperparameters"])
-    fit = make_learner(variant, hp, settings["run"]["steps"])
+    learner = settings["learner"]
+    hp = learner_spec(learner).config.from_dict(settings["hyperparameters"])
+    fit = make_learner(learner, hp, settings["run"]["steps"])
     template = fit.policy_params(fit.init(seeds, settings["obs_dim"], settings["act_dim"]))
     actors, meta = checkpoint.load(path, template)
     if meta.get("step") != step or meta.get("seeds") != seeds:
@@ -80,7 +80,7 @@ def record_run(run: str | os.PathLike, out_dir: str | os.PathLike, seed: int, ep
             out = Path(out_dir) / f"step_{step:08d}_seed{seed}_ep{j}.rrd"
             summary = record_episode(policy, int(episode_seed), out, task=task,
                                      image_size=image_size,
-                                     name=f"{settings['variant']}-step{step}-seed{seed}")
+                                     name=f"{settings['learner']}-{settings['rewards']}-step{step}-seed{seed}")
             print(f"{out}: {summary['length']} steps, return {summary['return']:.1f}")
             written.append(out)
     return written

@@ -1,6 +1,5 @@
-"""The offline learners `python -m iql train` can run: one row each. A row's variants are the
-`--variant` choices; the records of variant v of learner L name the method L if v == L, else
-L-v (e.g. iql-true-reward)."""
+"""The offline learners `python -m iql train --learner <name>` can run: one row each, with the
+reward sources it trains on (contract.dataset.REWARD_SOURCES; the first is its default)."""
 
 from __future__ import annotations
 
@@ -10,49 +9,31 @@ from iql.config import BCConfig, IQLConfig
 from iql.learner import IQLLearner
 
 LEARNERS: dict[str, LearnerSpec] = {
-    "iql": LearnerSpec(IQLConfig, IQLLearner, {"iql": "otr", "true-reward": "env"}),
-    "bc": LearnerSpec(BCConfig, BCLearner, {"bc": "none"}),
+    "iql": LearnerSpec(IQLConfig, IQLLearner, ("labels", "true")),
+    "bc": LearnerSpec(BCConfig, BCLearner, ("none",)),
 }
 
-# iql.data selects a data set's rewards by these names
-_DATA_REWARDS = {"otr": "iql", "env": "true-reward", "none": "bc"}
+
+def learner_spec(learner: str) -> LearnerSpec:
+    """The registry row of `learner`; ValueError for an unknown one."""
+    if learner not in LEARNERS:
+        raise ValueError(f"unknown learner {learner!r}; expected one of {tuple(LEARNERS)}")
+    return LEARNERS[learner]
 
 
-
-def variants() -> dict[str, str]:
-    """Every variant and the learner it belongs to, in registry order."""
-    return {variant: name for name, spec in LEARNERS.items() for variant in spec.variants}
-
-
-def learner_of(variant: str) -> str:
-    """The learner of `variant`; ValueError for an unknown one."""
-    found = variants()
-    if variant not in found:
-        raise ValueError(f"unknown variant {variant!r}; expected one of {tuple(found)}")
-    return found[variant]
+def check_rewards(learner: str, rewards: str) -> None:
+    """ValueError unless `learner` trains on reward source `rewards`."""
+    accepted = learner_spec(learner).rewards
+    if rewards not in accepted:
+        raise ValueError(f"learner {learner} trains on {', '.join(accepted)} rewards, not "
+                         f"{rewards!r}")
 
 
-def learner_spec(variant: str) -> LearnerSpec:
-    """The registry row of `variant`; ValueError for an unknown one."""
-    return LEARNERS[learner_of(variant)]
-
-
-def method_name(variant: str) -> str:
-    """The method written into the records of `variant`."""
-    learner = learner_of(variant)
-    return learner if variant == learner else f"{learner}-{variant}"
-
-
-def data_variant(variant: str) -> str:
-    """The name under which iql.data loads the rewards `variant` trains on."""
-    return _DATA_REWARDS[learner_spec(variant).variants[variant]]
-
-
-def make_learner(variant: str, hp: object, steps: int, fast_compile: bool = False
+def make_learner(learner: str, hp: object, steps: int, fast_compile: bool = False
                  ) -> OfflineLearner:
-    """The learner of `variant` with hyper-parameters `hp` for a run of `steps` steps."""
-    spec = learner_spec(variant)
+    """`learner` with hyper-parameters `hp` for a run of `steps` steps."""
+    spec = learner_spec(learner)
     if type(hp) is not spec.config:
-        raise TypeError(f"variant {variant!r} needs {spec.config.__name__}, got "
+        raise TypeError(f"learner {learner!r} needs {spec.config.__name__}, got "
                         f"{type(hp).__name__}")
     return spec.make(hp, steps, fast_compile)

@@ -41,9 +41,9 @@ from infra.run import (
     writer_lock,
 )
 from iql import checkpoint, learner
-from iql.config import RunSettings, split_legacy_config
+from iql.config import RunSettings
 from iql.data import OfflineData
-from iql.registry import learner_of, learner_spec, make_learner, method_name
+from iql.registry import make_learner
 from iql.task import task_to_dict
 
 SETTINGS_FILE = "settings.json"
@@ -71,14 +71,14 @@ def env_backend() -> EvalBackend:
                        evaluation.eval_record)
 
 
-def run_settings(variant: str, hp: Any, run: RunSettings, seeds: Sequence[int],
+def run_settings(learner: str, rewards: str, hp: Any, run: RunSettings, seeds: Sequence[int],
                  data: OfflineData, dataset_path: str | os.PathLike | None = None,
-                 task: TaskConfig | None = None, learner_name: str | None = None) -> dict:
+                 task: TaskConfig | None = None) -> dict:
     """Everything that determines a run's results (checked again on resume, except the data
     set's path: its SHA-256 is checked instead)."""
     return {
-        "variant": variant,
-        "learner": learner_name or learner_of(variant),
+        "learner": learner,
+        "rewards": rewards,
         "hyperparameters": dataclasses.asdict(hp),
         "run": run.to_dict(),
         "task": task_to_dict(task or TaskConfig()),
@@ -92,33 +92,12 @@ def run_settings(variant: str, hp: Any, run: RunSettings, seeds: Sequence[int],
     }
 
 
-def upgrade_settings(stored: dict) -> dict:
-    """Settings written before hyper-parameters and run settings were split (one `config`
-    dict, no task: those runs were evaluated on the default task) in today's form."""
-    if "config" not in stored:
-        return stored
-    stored = dict(stored)
-    config = stored.pop("config")
-    variant = config.get("variant", "iql")
-    hp, run = split_legacy_config(config, learner_spec(variant).config)
-    return {**stored, "variant": variant, "learner": learner_of(variant),
-            "hyperparameters": hp, "run": run, "task": task_to_dict(TaskConfig())}
-
-
 def read_run_settings(out: str | os.PathLike) -> dict:
-    """The (upgraded) settings of a run folder; RunError if it has none or they are corrupt."""
-    path = Path(out) / SETTINGS_FILE
-    stored = read_settings(path)
+    """The settings of a run folder; RunError if it has none or they are corrupt."""
+    stored = read_settings(Path(out) / SETTINGS_FILE)
     if stored is None:
         raise RunError(f"{out} is not an IQL run folder (no {SETTINGS_FILE})")
-    return upgrade_settings(stored)
-
-
-def flat_config(out: str | os.PathLike) -> dict:
-    """Hyper-parameters, run settings and variant of a run folder in one dict (the former
-    `settings["config"]`), for reports; either settings layout."""
-    settings = read_run_settings(out)
-    return {**settings["hyperparameters"], **settings["run"], "variant": settings["variant"]}
+    return stored
 
 
 def _checkpoint_meta(path: Path) -> dict:
@@ -144,7 +123,7 @@ def run_status(out: str | os.PathLike, settings: dict) -> Status:
     stored = read_settings(out / SETTINGS_FILE)
     if stored is None:
         raise RunError(f"output folder {out} is not empty and holds no resumable IQL run")
-    check_settings(upgrade_settings(stored), settings, out / SETTINGS_FILE, PROVENANCE_ONLY)
+    check_settings(stored, settings, out / SETTINGS_FILE, PROVENANCE_ONLY)
     if not (out / CHECKPOINT_FILE).is_file():
         return "new"  # this run was started but wrote no checkpoint yet: start it again
     meta = _checkpoint_meta(out / CHECKPOINT_FILE)
@@ -201,7 +180,8 @@ def provenance_machine() -> dict[str, object]:
 
 
 def train(
-    variant: str,
+    learner: str,
+    rewards: str,
     hp: Any,
     run: RunSettings,
     data: OfflineData,
@@ -216,15 +196,16 @@ def train(
     overlap_eval: bool | None = None,
     stop_at: int | None = None,
 ) -> dict:
-    """Train the learner of `variant` (iql.registry) for every seed in one vmapped program,
-    evaluating at `run.eval_steps()` on `task`; see `train_learner`. `settings`, when the
-    caller already built them with `run_settings`, saves hashing the dataset again."""
-    fit = make_learner(variant, hp, run.steps, run.fast_compile)
+    """Train `learner` (iql.registry) on reward source `rewards` (the data must hold them)
+    for every seed in one vmapped program, evaluating at `run.eval_steps()` on `task`; see
+    `train_learner`. `settings`, when the caller already built them with `run_settings`,
+    saves hashing the dataset again."""
+    fit = make_learner(learner, hp, run.steps, run.fast_compile)
     if settings is None:
-        settings = run_settings(variant, hp, run, seeds, data, dataset_path, task)
+        settings = run_settings(learner, rewards, hp, run, seeds, data, dataset_path, task)
     return train_learner(fit, run, data, seeds, out, backend, settings, task=task,
-                         method=method_name(variant), variant=variant, progress=progress,
-                         overlap_eval=overlap_eval, stop_at=stop_at)
+                         method=learner, progress=progress, overlap_eval=overlap_eval,
+                         stop_at=stop_at)
 
 
 def train_learner(
@@ -238,7 +219,6 @@ def train_learner(
     *,
     task: TaskConfig | None = None,
     method: str | None = None,
-    variant: str | None = None,
     progress: bool = True,
     overlap_eval: bool | None = None,
     stop_at: int | None = None,
@@ -273,7 +253,7 @@ def train_learner(
                     int(meta["records_offset"]), meta["records"], meta.get("records_sha256"))
                 return summarize(session.records.read(), seeds)
         return _train_locked(fit, run, data, seeds, session, backend, status, task,
-                             method or fit.name, variant or fit.name, progress,
+                             method or fit.name, progress,
                              overlap_default() if overlap_eval is None else overlap_eval,
                              run.steps if stop_at is None else stop_at)
 
@@ -287,7 +267,7 @@ def overlap_default() -> bool:
 
 def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seeds: list[int],
                   session: Run, backend: EvalBackend, status: Status, task: TaskConfig | None,
-                  method: str, variant: str, progress: bool, overlap: bool,
+                  method: str, progress: bool, overlap: bool,
                   stop_at: int) -> dict:
     out = session.files.root
     ckpt_path = out / CHECKPOINT_FILE
@@ -332,7 +312,7 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
             losses = {k: float(v[i]) for k, v in (metrics or {}).items()}
             records.append(backend.eval_record(
                 method, seed, at, result.returns[i], result.lengths[i],
-                max_steps=int(getattr(result, "max_steps", 500)), variant=variant,
+                max_steps=int(getattr(result, "max_steps", 500)),
                 losses=losses, wall_s=spent["wall_s"], cpu_s=spent["cpu_s"],
                 device=jax.default_backend(), **extra,
                 **(result.other_scale_fields(i) if hasattr(result, "other_scale_fields") else {})))

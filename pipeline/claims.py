@@ -11,7 +11,7 @@ import json
 import math
 import sys
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +20,7 @@ from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import ROOT, results_dir
 from pipeline.aggregate import final_units, group_score
+from pipeline.experiments import load_grid
 from pipeline.stats import at_confidence, binomial_interval, difference_ci, t_interval
 from pipeline.summary_schema import read_summary
 
@@ -421,7 +422,14 @@ def load_claims(path: Path = CLAIMS_FILE) -> tuple[list[dict], dict]:
             raise InputError(f"{path}: claim {c['id']!r}: profiles must be a non-empty list "
                              "of profile names")
     settings = {k: data.get(k, v) for k, v in DEFAULTS.items()}
-    return [one for c in claims for one in expand_regimes(c)], settings
+    declared = load_grid().regimes
+    out = []
+    for c in claims:
+        try:
+            out += expand_regimes(c, declared)
+        except ValueError as error:
+            raise InputError(f"{path}: claim {c['id']!r}: {error}") from None
+    return out, settings
 
 
 def claims_of(claims: list[dict], profile: str) -> list[dict]:
@@ -431,12 +439,22 @@ def claims_of(claims: list[dict], profile: str) -> list[dict]:
     return own or [c for c in claims if "profiles" not in c]
 
 
-def expand_regimes(claim: dict) -> list[dict]:
-    """A claim with `regimes = [...]` stands for one claim per regime: `{regime}` in its
-    string fields (and lists of strings) is replaced, and its id gets `_<regime>`."""
+def expand_regimes(claim: dict, declared: Sequence[str]) -> list[dict]:
+    """A claim with `regimes = [...]` (names of experiments.toml's [[regimes]]) or
+    `regimes = "all"` (every one, in their order) stands for one claim per regime: `{regime}`
+    in its string fields (and lists of strings) is replaced, and its id gets `_<regime>`.
+    ValueError for a regime experiments.toml does not declare."""
     regimes = claim.get("regimes")
     if regimes is None:
         return [claim]
+    if regimes == "all":
+        regimes = list(declared)
+    if not (isinstance(regimes, list) and regimes and all(isinstance(r, str) for r in regimes)):
+        raise ValueError('regimes must be "all" or a non-empty list of regime names')
+    unknown = [r for r in regimes if r not in declared]
+    if unknown:
+        raise ValueError(f"regime {unknown[0]!r} is not a [[regimes]] row of experiments.toml "
+                         f"({', '.join(declared)})")
 
     def fill(value: object, regime: str) -> object:
         if isinstance(value, str):

@@ -21,6 +21,10 @@ from pipeline.profiles import ConfigError, load_profile, nearest, unknown_keys
 EXPERIMENTS_FILE = ROOT / "experiments.toml"
 LEARNER_KINDS = ("offline", "online", "reference")
 LABELLER_KINDS = ("otr", "constant", "env", "none")
+# The reward source (contract.dataset.REWARD_SOURCES) an offline learner trains on with a
+# labeller of each kind: the labels it wrote, the true reward stored with the data, none.
+LABELLER_REWARDS = {"otr": "labels", "constant": "labels", "env": "true", "none": "none"}
+REWARD_SOURCES = ("labels", "true", "none")  # a copy of contract.dataset's (a test checks)
 LABEL_STAGE_KINDS = ("otr", "constant")  # labellers that write labels-<name>.npz
 # The options a [tasks.<name>] row may set and their values: a copy of env/task.py's
 # TASK_OPTIONS (this module may not import env; tests/pipeline/test_grid.py checks they
@@ -101,6 +105,10 @@ class Group:
     dataset: str | None = None
     labeller: str | None = None
     profiles: tuple[str, ...] | None = None  # the profiles that run it (None: every one)
+    rewards: str | None = None  # offline groups: the reward source its labeller gives
+    hyperparameters: tuple[tuple[str, object], ...] = ()  # the learner's, set for this group
+    method: str | None = None  # a regime group: the [methods.<name>] it runs
+    regime: str | None = None  # and the [[regimes]] row it runs on
 
     @property
     def run_dir(self) -> str:
@@ -127,6 +135,8 @@ class Grid:
     learners: dict[str, dict]
     groups: tuple[Group, ...]
     diagnostics: tuple[tuple[str, str], ...] = ()  # (dataset, labeller) labelled only
+    methods: dict[str, dict] = dataclasses.field(default_factory=dict)  # regime methods
+    regimes: tuple[str, ...] = ()  # the [[regimes]] names, in order
 
     def for_profile(self, profile: str | dict) -> Grid:
         """The grid with only the groups that `profile` (a name, or a loaded profile) runs: a
@@ -211,14 +221,95 @@ def _kind(table: dict, where: str, kinds: tuple[str, ...]) -> str:
 # The closed sets of keys of experiments.toml's tables (a task row's options are
 # TASK_OPTIONS and `description`).
 GRID_KEYS = {
-    "": ("tasks", "datasets", "labellers", "learners", "groups", "diagnostics"),
+    "": ("tasks", "datasets", "labellers", "learners", "groups", "methods", "regimes",
+         "diagnostics"),
     "datasets": ("task", "mixture", "source", "learner", "seed_offset", "description"),
     "labellers": ("kind", "demos", "options", "value", "description"),
-    "learners": ("kind", "module", "variants", "description"),
+    "learners": ("kind", "module", "rewards", "description"),
     "groups": ("name", "label", "learner", "dataset", "labeller", "task", "budget",
-               "profiles"),
+               "profiles", "hyperparameters"),
+    "methods": ("label", "learner", "labeller", "hyperparameters", "description"),
+    "regimes": ("name", "label", "dataset", "budget", "methods", "profiles"),
     "diagnostics": ("dataset", "labeller"),
 }
+
+
+def _hyperparameters(value: object, where: str) -> tuple[tuple[str, object], ...]:
+    """A `hyperparameters` table as (name, value) pairs: names of the learner's dataclass
+    fields (checked against its bounds by pipeline.hyperparameters), values numbers, strings,
+    booleans or lists of integers."""
+    if value is None:
+        return ()
+    if not isinstance(value, dict):
+        raise GridError(f"{where}: hyperparameters must be a table of name = value")
+    for name, v in value.items():
+        if not name.isidentifier():
+            raise GridError(f"{where}: hyper-parameter name {name!r} is not a field name")
+        scalar = isinstance(v, bool | int | str) or (isinstance(v, float) and math.isfinite(v))
+        ints = isinstance(v, list) and v and all(isinstance(x, int) and not isinstance(x, bool)
+                                                 for x in v)
+        if not (scalar or ints):
+            raise GridError(f"{where}: hyper-parameter {name} must be a finite number, a "
+                            "string, a boolean or a list of integers")
+    return tuple(value.items())
+
+
+def hyperparameter_arguments(pairs: tuple[tuple[str, object], ...]) -> list[str]:
+    """The learner options that set `pairs` (`--name value`; a boolean as --name/--no-name,
+    a list as a,b,c), as `add_dataclass_options` derives them from the field names."""
+    out: list[str] = []
+    for name, value in pairs:
+        option = "--" + name.replace("_", "-")
+        if isinstance(value, bool):
+            out.append(option if value else "--no-" + option[2:])
+        elif isinstance(value, list):
+            out += [option, ",".join(str(v) for v in value)]
+        else:
+            out += [option, str(value)]
+    return out
+
+
+def expand_regimes(data: dict) -> list[dict]:
+    """The group rows of the regime x method cross product: for each [[regimes]] row (in
+    order) each method it names (default: every [methods.<name>], in order), as group
+    `<method>_<regime>` labelled "<method label>, <regime label>"."""
+    methods = data.get("methods", {})
+    if not isinstance(methods, dict):
+        raise GridError("experiments.toml: [methods] must hold named tables")
+    for name, row in methods.items():
+        _closed(row, "methods", f"experiments.toml methods.{name}")
+        _name_ok(name, f"methods.{name}")
+    rows = data.get("regimes", [])
+    if not isinstance(rows, list):
+        raise GridError("experiments.toml: regimes must be [[regimes]] rows")
+    out = []
+    for i, regime in enumerate(rows):
+        _closed(regime, "regimes", f"experiments.toml regimes[{i}]")
+        name = str(_require(regime, "name", f"regimes[{i}]"))
+        _name_ok(name, f"regimes[{i}]")
+        where = f"regime {name}"
+        chosen = regime.get("methods", list(methods))
+        if not (isinstance(chosen, list) and chosen):
+            raise GridError(f"{where}: methods must be a non-empty list of method names")
+        for m in chosen:
+            if m not in methods:
+                raise GridError(f"{where}: unknown method {m!r}{nearest(str(m), methods)}")
+            method = methods[m]
+            row = {"name": f"{m}_{name}",
+                   "label": f"{_require(method, 'label', f'methods.{m}')}, "
+                            f"{regime.get('label', name)}",
+                   "learner": _require(method, "learner", f"methods.{m}"),
+                   "labeller": _require(method, "labeller", f"methods.{m}"),
+                   "dataset": _require(regime, "dataset", where),
+                   "budget": _require(regime, "budget", where),
+                   "_method": m, "_regime": name}
+            for key in ("profiles",):
+                if key in regime:
+                    row[key] = regime[key]
+            if "hyperparameters" in method:
+                row["hyperparameters"] = method["hyperparameters"]
+            out.append(row)
+    return out
 
 
 def _closed(table: object, section: str, where: str) -> None:
@@ -312,10 +403,14 @@ def parse_grid(data: dict) -> Grid:
     for name, learner in learners.items():
         if _kind(learner, f"learners.{name}", LEARNER_KINDS) == "offline":
             _require(learner, "module", f"learners.{name}")
-            if not learner.get("variants"):
-                raise GridError(f"learners.{name}: an offline learner needs variants")
+            rewards = learner.get("rewards")
+            if not (isinstance(rewards, list) and rewards
+                    and all(r in REWARD_SOURCES for r in rewards)):
+                raise GridError(f"learners.{name}: an offline learner needs rewards, a list "
+                                f"of the reward sources it trains on ({', '.join(REWARD_SOURCES)})")
     groups = []
-    for i, row in enumerate(data.get("groups", [])):
+    explicit = data.get("groups", [])
+    for i, row in enumerate([*explicit, *expand_regimes(data)]):
         where = f"groups[{i}]"
         name = str(_require(row, "name", where))
         _name_ok(name, where)
@@ -332,9 +427,12 @@ def parse_grid(data: dict) -> Grid:
                 raise GridError(f"{where}: unknown dataset {dataset!r}")
             if labeller not in labellers:
                 raise GridError(f"{where}: unknown labeller {labeller!r}")
-            if labellers[labeller]["kind"] not in learners[learner]["variants"]:
+            rewards = LABELLER_REWARDS[labellers[labeller]["kind"]]
+            if rewards not in learners[learner]["rewards"]:
                 raise GridError(f"{where}: learner {learner!r} cannot use a "
-                                f"{labellers[labeller]['kind']!r} labeller")
+                                f"{labellers[labeller]['kind']!r} labeller (it trains on "
+                                f"{', '.join(learners[learner]['rewards'])} rewards, that "
+                                f"labeller gives {rewards})")
             task = datasets[dataset]["task"]
             if "task" in row and row["task"] != task:
                 raise GridError(f"{where}: task {row['task']!r} differs from its dataset's")
@@ -346,10 +444,17 @@ def parse_grid(data: dict) -> Grid:
         if profiles is not None and not (isinstance(profiles, list) and profiles and all(
                 isinstance(x, str) for x in profiles)):
             raise GridError(f"{where}: profiles must be a non-empty list of profile names")
+        hyperparameters = _hyperparameters(row.get("hyperparameters"), where)
+        if hyperparameters and kind != "offline":
+            raise GridError(f"{where}: hyperparameters can be set for offline learners only")
         groups.append(Group(name=name, label=str(row.get("label", name)), learner=learner,
                             kind=kind, task=task, budget=str(_require(row, "budget", where)),
                             dataset=dataset, labeller=labeller,
-                            profiles=None if profiles is None else tuple(profiles)))
+                            profiles=None if profiles is None else tuple(profiles),
+                            rewards=None if labeller is None else
+                            LABELLER_REWARDS[labellers[labeller]["kind"]],
+                            hyperparameters=hyperparameters,
+                            method=row.get("_method"), regime=row.get("_regime")))
     names = [g.name for g in groups]
     if len(set(names)) != len(names):
         raise GridError(f"group names repeat: {sorted({n for n in names if names.count(n) > 1})}")
@@ -364,7 +469,9 @@ def parse_grid(data: dict) -> Grid:
         if labellers[labeller]["kind"] not in LABEL_STAGE_KINDS:
             raise GridError(f"{where}: labeller {labeller!r} writes no labels to diagnose")
         diagnostics.append((str(dataset), str(labeller)))
-    return Grid(tasks, datasets, labellers, learners, tuple(groups), tuple(diagnostics))
+    return Grid(tasks, datasets, labellers, learners, tuple(groups), tuple(diagnostics),
+                methods=dict(data.get("methods", {})),
+                regimes=tuple(str(r["name"]) for r in data.get("regimes", [])))
 
 
 def load_grid(path: Path = EXPERIMENTS_FILE) -> Grid:

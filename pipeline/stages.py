@@ -21,6 +21,7 @@ from pipeline.experiments import (
     GridError,
     Group,
     budget,
+    hyperparameter_arguments,
     replicate_name,
 )
 from pipeline.sources import import_closure
@@ -306,12 +307,13 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
                "--eval-episodes", episodes]
     inputs: tuple[str, ...] = ()
     if g.kind == "offline":
-        variant = learner["variants"][grid.labellers[g.labeller]["kind"]]
         data = labelled_file(grid, profile, g.dataset, g.labeller,  # type: ignore[arg-type]
                              replicate or 0)
         entry = learner["module"]
-        arguments = ["train", "--dataset", data, "--variant", variant, "--seeds", b.seeds,
-                     *cadence, "--no-progress", *stop, "--out", run_dir]
+        arguments = ["train", "--dataset", data, "--learner", g.learner,
+                     "--rewards", str(g.rewards), "--seeds", b.seeds, *cadence,
+                     *hyperparameter_arguments(g.hyperparameters), "--no-progress", *stop,
+                     "--out", run_dir]
         inputs = (data,)
     elif g.kind == "online":
         workers = [] if chunk is None else ["--workers", str(len(chunk))]

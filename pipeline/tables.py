@@ -163,10 +163,6 @@ def regime_control_differences(summary: dict, grid: Grid) -> list[dict]:
             for c in control_differences(summary, method, controls)]
 
 
-REGIME_KINDS = {"otr": "OTR + IQL", "constant": "IQL, constant reward", "env": "IQL, true reward",
-                "none": "BC"}
-
-
 def regime_datasets(grid: Grid, summary: dict) -> list[str]:
     """Datasets whose groups were trained on several dataset replicates (the regimes)."""
     out = []
@@ -179,15 +175,15 @@ def regime_datasets(grid: Grid, summary: dict) -> list[str]:
 
 def regime_cells(summary: dict, grid: Grid) -> dict[str, dict[str, dict]]:
     """{method label: {regime dataset: the group's `final` summary}} of the replicated
-    groups, methods in grid order (OTR labellers by name, controls by kind)."""
+    groups, one row per declared method ([methods.<name>] of experiments.toml; a replicated
+    group outside the methods is a row of its own), in grid order."""
     datasets = regime_datasets(grid, summary)
     cells: dict[str, dict[str, dict]] = {}
     for g in grid.groups:
         s = summary["groups"].get(g.name)
         if g.dataset not in datasets or s is None or "replicates" not in s:
             continue
-        kind = grid.labellers[g.labeller]["kind"]  # type: ignore[index]
-        label = f"OTR + IQL ({g.labeller})" if kind == "otr" else REGIME_KINDS[kind]
+        label = grid.methods[g.method]["label"] if g.method is not None else g.label
         cells.setdefault(label, {})[g.dataset] = s["final"]  # type: ignore[index]
     return cells
 

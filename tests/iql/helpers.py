@@ -19,10 +19,11 @@ OBS_DIM, ACT_DIM = 15, 3
 
 @dataclass(frozen=True)
 class Tiny:
-    """A variant with its hyper-parameters and run settings; other attributes are looked up
-    on the run settings, then on the hyper-parameters."""
+    """A learner and its reward source with its hyper-parameters and run settings; other
+    attributes are looked up on the run settings, then on the hyper-parameters."""
 
-    variant: str
+    learner: str
+    rewards: str
     hp: BCConfig
     run: RunSettings
 
@@ -41,19 +42,21 @@ def tiny_config(**kw) -> Tiny:
     base = dict(hidden_dims=(16, 16), batch_size=32, steps=40, eval_every=20, eval_episodes=2,
                 keep_paths=1, updates_per_call=10, fast_compile=True)
     base.update(kw)
-    variant = base.pop("variant", "iql")
-    hp_cls = learner_spec(variant).config
+    learner = base.pop("learner", "iql")
+    rewards = base.pop("rewards", learner_spec(learner).rewards[0])
+    hp_cls = learner_spec(learner).config
     hp_names = {f.name for f in dataclasses.fields(hp_cls)}
     run_names = {f.name for f in dataclasses.fields(RunSettings)}
     unknown = set(base) - hp_names - run_names - {f.name for f in dataclasses.fields(IQLConfig)}
     assert not unknown, unknown
-    return Tiny(variant, hp_cls(**{k: v for k, v in base.items() if k in hp_names}),
+    return Tiny(learner, rewards, hp_cls(**{k: v for k, v in base.items() if k in hp_names}),
                 RunSettings(**{k: v for k, v in base.items() if k in run_names}))
 
 
 def train_tiny(cfg: Tiny, data, seeds, out, backend, **kw) -> dict:
     """iql.train.train with the parts of `cfg`."""
-    return train.train(cfg.variant, cfg.hp, cfg.run, data, seeds, out, backend, **kw)
+    return train.train(cfg.learner, cfg.rewards, cfg.hp, cfg.run, data, seeds, out, backend,
+                       **kw)
 
 
 def synthetic_arrays(n_episodes: int = 6, length: int = 20, seed: int = 0,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -43,7 +44,9 @@ def _base(dataset, out, **over):
     ({"--steps": str(10**30)}, "--steps must be in [1,"),
     ({"--steps": "ten"}, "not an integer"),
     ({"--eval-every": "0"}, "--eval-every must be in [1,"),
-    ({"--variant": "sac"}, "invalid choice"),
+    ({"--learner": "sac"}, "invalid choice"),
+    ({"--rewards": "otr"}, "invalid choice"),
+    ({"--learner": "bc", "--rewards": "labels"}, "--rewards: learner bc trains on none rewards"),
     ({"--keep-paths-at": "15"}, "not evaluation steps"),
     ({"--stop-at": "15"}, "--stop-at 15 is not an evaluation step"),
     ({"--stop-at": "0"}, "--stop-at must be in [1,"),
@@ -54,7 +57,7 @@ def _base(dataset, out, **over):
     ({"--actor-lr": "inf"}, "--actor-lr must be finite"),
     ({"--hidden": "0,4"}, "entries must be >= 1"),
     ({"--seeds": None}, "required"),
-    ({"--variant": "bc", "--expectile": "0.9"}, "--expectile does not apply to --variant bc"),
+    ({"--learner": "bc", "--expectile": "0.9"}, "--expectile does not apply to --learner bc"),
 ])
 def test_bad_arguments_fail_on_one_line_without_output(tmp_path, capsys, over, message):
     dataset = write_npz(tmp_path / "d.npz", synthetic_arrays(n_episodes=2, length=3))
@@ -65,7 +68,7 @@ def test_bad_arguments_fail_on_one_line_without_output(tmp_path, capsys, over, m
     assert not out.exists()
 
 
-def test_variant_needing_a_missing_field(tmp_path, capsys):
+def test_a_reward_source_the_dataset_lacks(tmp_path, capsys):
     dataset = write_npz(tmp_path / "unlabelled.npz", synthetic_arrays(n_episodes=2, length=3),
                         drop=("rewards",))
     code, err = _run(capsys, *_base(dataset, tmp_path / "out"))
@@ -94,7 +97,7 @@ def test_end_to_end_on_the_real_evaluation(tmp_path):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "iql", *_base(dataset, out), "--hidden", "16,16",
            "--batch-size", "32", "--eval-episodes", "2", "--keep-paths", "1",
-           "--updates-per-call", "10", "--fast-compile", "--variant", "true-reward"]
+           "--updates-per-call", "10", "--fast-compile", "--rewards", "true"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -104,7 +107,9 @@ def test_end_to_end_on_the_real_evaluation(tmp_path):
     records = read_records(out)
     assert [(r["step"], r["seed"]) for r in records] == [(s, k) for s in (0, 10, 20)
                                                          for k in (0, 1)]
-    assert all(r["method"] == "iql-true-reward" and len(r["returns"]) == 2 for r in records)
+    assert all(r["method"] == "iql" and len(r["returns"]) == 2 for r in records)
+    settings = json.loads((out / "settings.json").read_text())
+    assert (settings["learner"], settings["rewards"]) == ("iql", "true")
     assert all(0 < n <= 500 for r in records for n in r["lengths"])
     assert sorted(p.name for p in (out / "paths").iterdir()) == ["step_00000010.npz",
                                                                  "step_00000020.npz"]

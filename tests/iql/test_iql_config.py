@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from iql.config import BCConfig, IQLConfig, RunSettings, split_legacy_config
+from iql.config import BCConfig, IQLConfig, RunSettings
 
 
 def test_defaults_follow_the_reference_settings():
@@ -41,13 +41,6 @@ def test_roundtrip_through_json():
     assert IQLConfig.from_dict(json.loads(json.dumps(c.to_dict()))) == c
     r = RunSettings(steps=30, eval_every=10, keep_paths_at=(10, 30))
     assert RunSettings.from_dict(json.loads(json.dumps(r.to_dict()))) == r
-
-
-def test_legacy_config_is_split():
-    legacy = {**IQLConfig().to_dict(), **RunSettings().to_dict(), "variant": "bc"}
-    hp, run = split_legacy_config(legacy, BCConfig)
-    assert BCConfig.from_dict(hp) == BCConfig()
-    assert RunSettings.from_dict(run) == RunSettings()
 
 
 @pytest.mark.parametrize("cls, kw", [

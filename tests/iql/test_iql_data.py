@@ -17,15 +17,15 @@ def test_reward_rescaling_uses_trajectory_return_range():
     arrays = synthetic_arrays(n_episodes=4, length=5)
     rets = [arrays["rewards"][arrays["episode_ids"] == e].sum() for e in range(4)]
     scale = 1000.0 / (max(rets) - min(rets))
-    d = data_mod.prepare(arrays, "iql", 1000.0)
+    d = data_mod.prepare(arrays, "labels", 1000.0)
     assert d.reward_scale == pytest.approx(scale, rel=1e-5)
     np.testing.assert_allclose(d.rewards, arrays["rewards"] * scale, rtol=1e-5)
-    t = data_mod.prepare(arrays, "true-reward", 1000.0)  # ground-truth field
+    t = data_mod.prepare(arrays, "true", 1000.0)  # ground-truth field
     env_rets = [arrays["env_rewards"][arrays["episode_ids"] == e].sum() for e in range(4)]
     np.testing.assert_allclose(t.rewards,
                                arrays["env_rewards"] * 1000 / (max(env_rets) - min(env_rets)),
                                rtol=1e-5)
-    b = data_mod.prepare(arrays, "bc", 1000.0)
+    b = data_mod.prepare(arrays, "none", 1000.0)
     np.testing.assert_array_equal(b.rewards, 0.0)
 
 
@@ -42,7 +42,7 @@ def test_episode_totals_follow_the_runs_of_episode_ids():
 
 def test_masks_from_terminals_only():
     arrays = synthetic_arrays(n_episodes=2, length=3)
-    d = data_mod.prepare(arrays, "iql", 1000.0)
+    d = data_mod.prepare(arrays, "labels", 1000.0)
     # episode 0 ends on a time-out (keeps bootstrapping), episode 1 on a terminal
     np.testing.assert_array_equal(d.masks, [1, 1, 1, 1, 1, 0])
     assert arrays["timeouts"][2] and not arrays["terminals"][2]
@@ -52,21 +52,21 @@ def test_equal_returns_cannot_be_rescaled():
     arrays = synthetic_arrays(n_episodes=2, length=3)
     arrays["rewards"] = np.ones_like(arrays["rewards"])
     with pytest.raises(ValueError, match="equal"):
-        data_mod.prepare(arrays, "iql", 1000.0)
+        data_mod.prepare(arrays, "labels", 1000.0)
 
 
 def test_load_checks_fields(tmp_path):
     arrays = synthetic_arrays(n_episodes=2, length=3)
     path = write_npz(tmp_path / "unlabelled.npz", arrays, drop=("rewards",))
     with pytest.raises(ValueError, match="rewards"):
-        data_mod.load_npz(path, "iql")
-    assert data_mod.load_npz(path, "bc")["observations"].shape == (6, 15)
-    assert "env_rewards" in data_mod.load_npz(path, "true-reward")
+        data_mod.load_npz(path, "labels")
+    assert data_mod.load_npz(path, "none")["observations"].shape == (6, 15)
+    assert "env_rewards" in data_mod.load_npz(path, "true")
     with pytest.raises(ValueError, match="not found"):
-        data_mod.load_npz(tmp_path / "missing.npz", "iql")
+        data_mod.load_npz(tmp_path / "missing.npz", "labels")
     (tmp_path / "junk.npz").write_text("not a zip")
     with pytest.raises(ValueError, match="cannot read"):
-        data_mod.load_npz(tmp_path / "junk.npz", "iql")
+        data_mod.load_npz(tmp_path / "junk.npz", "labels")
 
 
 def test_checkpoint_roundtrip_is_exact_and_atomic(tmp_path):

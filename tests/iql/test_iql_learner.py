@@ -1,4 +1,4 @@
-"""The update step: target moves by tau, variants, learning, vectorisation, determinism."""
+"""The update step: target moves by tau, learners, learning, vectorisation, determinism."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from tests.iql.helpers import ACT_DIM, OBS_DIM, synthetic_arrays, tiny_config
 
 
 def _data(**kw):
-    return device_data(data_mod.prepare(synthetic_arrays(**kw), "iql", 1000.0))
+    return device_data(data_mod.prepare(synthetic_arrays(**kw), "labels", 1000.0))
 
 
 def _batch(data, n=32):
@@ -58,7 +58,7 @@ def test_value_regresses_onto_target_q_not_online_q():
 
 
 def test_bc_uses_unit_weights_and_only_an_actor():
-    cfg = tiny_config(variant="bc")
+    cfg = tiny_config(learner="bc")
     state = bc.init_state(cfg.setup, 0, OBS_DIM, ACT_DIM)
     assert set(state._fields) == {"actor", "actor_opt", "rng", "step"}
     batch = _batch(_data())._replace(rewards=jnp.full((32,), jnp.nan))  # rewards unused
@@ -112,7 +112,7 @@ def test_learns_the_best_in_data_action_on_a_bandit():
     cfg = tiny_config(hidden_dims=(32, 32), batch_size=128, steps=500, reward_scale=1.0,
                       temperature=30.0, expectile=0.9, actor_lr=3e-3, value_lr=3e-3,
                       critic_lr=3e-3, updates_per_call=500)
-    data = device_data(data_mod.prepare(arrays, "iql", cfg.reward_scale))
+    data = device_data(data_mod.prepare(arrays, "labels", cfg.reward_scale))
     states = learner.init_states(cfg.setup, [0], 4, 3)
     states, metrics = learner.make_train_fn(cfg.setup)(states, data, 500)
     actor = jax.tree_util.tree_map(lambda x: x[0], states.actor)

@@ -20,7 +20,7 @@ SEEDS = [0, 3]
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("rec") / "run"
-    data = data_mod.prepare(synthetic_arrays(), "iql", 1000.0)
+    data = data_mod.prepare(synthetic_arrays(), "labels", 1000.0)
     train_tiny(tiny_config(), data, SEEDS, out, fake_backend(), progress=False)
     return out
 

@@ -12,16 +12,13 @@ import pytest
 from infra.run import RunInUse, writer_lock
 from iql import checkpoint, learner, train
 from iql import data as data_mod
-from iql.config import BCConfig, IQLConfig
+from iql.config import BCConfig
 from tests.iql.helpers import fake_backend, synthetic_arrays, tiny_config, train_tiny
 
 SEEDS = [0, 1, 2]
-IQL_ONLY = {f.name for f in dataclasses.fields(IQLConfig)} - {
-    f.name for f in dataclasses.fields(BCConfig)}
 
-
-def _data(variant="iql"):
-    return data_mod.prepare(synthetic_arrays(), variant, 1000.0)
+def _data(rewards="labels"):
+    return data_mod.prepare(synthetic_arrays(), rewards, 1000.0)
 
 
 def _strip(records):
@@ -42,7 +39,7 @@ def test_records_and_paths(tmp_path):
         (s, k) for s in cfg.eval_steps() for k in SEEDS]
     assert cfg.eval_steps() == (0, 20, 40)
     for r in records:
-        assert r["method"] == "iql" and r["variant"] == "iql"
+        assert r["method"] == "iql" and "variant" not in r
         assert len(r["returns"]) == len(r["lengths"]) == len(r["normalized_returns"]) == 2
         np.testing.assert_allclose(r["normalized_returns"], np.array(r["returns"]) / 5)
         assert r["wall_s"] >= 0
@@ -100,9 +97,9 @@ def test_refuses_foreign_or_different_run_folders(tmp_path):
         train_tiny(cfg, data, [0, 1], tmp_path / "run", fake_backend(), progress=False)
 
 
-def test_bc_variant_runs_without_rewards(tmp_path):
-    cfg = tiny_config(variant="bc", steps=20)
-    train_tiny(cfg, _data("bc"), [5], tmp_path / "bc", fake_backend(), progress=False)
+def test_bc_runs_without_rewards(tmp_path):
+    cfg = tiny_config(learner="bc", steps=20)
+    train_tiny(cfg, _data("none"), [5], tmp_path / "bc", fake_backend(), progress=False)
     records = train.read_records(tmp_path / "bc")
     assert {r["method"] for r in records} == {"bc"}
     assert set(records[-1]["losses"]) == {"actor_loss"}
@@ -129,26 +126,21 @@ def test_kill_before_the_first_checkpoint_restarts_cleanly(tmp_path):
     assert _strip(train.read_records(tmp_path / "a")) == _strip(train.read_records(tmp_path / "b"))
 
 
-def test_run_folders_of_the_former_settings_layout_are_recognised(tmp_path):
-    cfg = tiny_config(variant="bc", steps=20)
+def test_settings_name_the_learner_and_its_reward_source_apart(tmp_path):
+    cfg = tiny_config(learner="bc", steps=20)
     out = tmp_path / "run"
-    train_tiny(cfg, _data("bc"), [0], out, fake_backend(), progress=False)
+    train_tiny(cfg, _data("none"), [0], out, fake_backend(), progress=False)
     settings = json.loads((out / train.SETTINGS_FILE).read_text())
-    legacy = {k: v for k, v in settings.items()
-              if k not in ("hyperparameters", "run", "task", "learner", "variant")}
-    legacy["config"] = {**IQLConfig(**settings["hyperparameters"] | {"hidden_dims": (16, 16)})
-                        .to_dict(), **settings["run"], "variant": "bc"}
-    (out / train.SETTINGS_FILE).write_text(json.dumps(legacy))
-    before = (out / train.RECORDS_FILE).read_text()
-    assert train.run_status(out, train.run_settings("bc", cfg.hp, cfg.run, [0], _data("bc"))) \
-        == "done"
-    train_tiny(cfg, _data("bc"), [0], out, fake_backend(), progress=False)
-    assert (out / train.RECORDS_FILE).read_text() == before
-    flat = json.loads(json.dumps(legacy["config"]))
-    assert train.flat_config(out) == {k: v for k, v in flat.items() if k not in IQL_ONLY}
-    longer = tiny_config(variant="bc", steps=30)
+    assert (settings["learner"], settings["rewards"]) == ("bc", "none")
+    assert "variant" not in settings
+    assert set(settings["hyperparameters"]) == {f.name for f in dataclasses.fields(BCConfig)}
+    # the same data and learner on another reward source is another run: refused
+    other = train.run_settings("bc", "labels", cfg.hp, cfg.run, [0], _data("none"))
+    with pytest.raises(ValueError, match="differing: rewards"):
+        train.run_status(out, other)
+    longer = tiny_config(learner="bc", steps=30)
     with pytest.raises(ValueError, match=r"differing: run\.steps"):
-        train_tiny(longer, _data("bc"), [0], out, fake_backend(), progress=False)
+        train_tiny(longer, _data("none"), [0], out, fake_backend(), progress=False)
 
 
 def test_overlapped_evaluation_writes_what_the_sequential_one_does(tmp_path):
@@ -193,7 +185,7 @@ def test_a_run_stopped_at_a_step_resumes_to_the_same_end(tmp_path):
     out = tmp_path / "cut"
     half = train_tiny(cfg, data, SEEDS, out, fake_backend(), progress=False, stop_at=20)
     assert half["final_step"] == 20
-    settings = train.run_settings(cfg.variant, cfg.hp, cfg.run, SEEDS, data)
+    settings = train.run_settings(cfg.learner, cfg.rewards, cfg.hp, cfg.run, SEEDS, data)
     assert train.run_status(out, settings) == "partial"
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != ".lock"}
     train_tiny(cfg, data, SEEDS, out, fake_backend(), progress=False, stop_at=20)

@@ -28,7 +28,7 @@ description = "a test-only dataset"
 [learners.cqltest]
 kind = "offline"
 module = "cqltest"
-variants = { otr = "cql" }
+rewards = ["labels"]
 description = "a test-only offline learner"
 
 [[groups]]
@@ -110,7 +110,8 @@ def test_replicated_groups_train_on_disjoint_dataset_replicates():
     for r, suffix in enumerate(("", "-r1", "-r2")):
         assert (f"env collect --out data/smoke/square-low-v1{suffix} --seed {300 + r} "
                 in text)
-        assert (f"--dataset data/smoke/square-low-v1{suffix}/labels-otr10.npz --variant iql "
+        assert (f"--dataset data/smoke/square-low-v1{suffix}/labels-otr10.npz --learner iql "
+                f"--rewards labels "
                 f"--seeds 0 --steps 10 --eval-every 5 --eval-episodes 10 --no-progress --out "
                 f"results/smoke/runs/otr10_low/d{r}") in text
     assert "baselines replay sac --seed 402 " in text
@@ -162,7 +163,7 @@ def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(t
     assert (group.learner, group.dataset, group.kind) == ("cqltest", "square-tiny-v0", "offline")
     text = rules_and_commands(grid, load_profile("smoke"))
     assert ("python -m cqltest train --dataset data/smoke/square-tiny-v0/labels-otr10.npz "
-            "--variant cql") in text
+            "--learner cqltest --rewards labels") in text
     assert "data/smoke/square-tiny-v0/experts.npz data/smoke/square-tiny-v0/unlabeled.npz &:" \
         in text
     results = tmp_path / "results"
@@ -255,7 +256,8 @@ def test_constant_and_ablation_labellers_have_stages():
             " --out data/smoke/square-mixed-v1/labels-constant.npz") in text
     assert ("--out data/smoke/square-mixed-v1/labels-otr10-std.npz --standardize --epsilon 0.05"
             " --iterations 500") in text
-    assert "--dataset data/smoke/square-mixed-v1/labels-constant.npz --variant iql" in text
+    assert ("--dataset data/smoke/square-mixed-v1/labels-constant.npz --learner iql "
+            "--rewards labels") in text
 
 
 def test_control_rows_use_paired_or_welch_intervals():

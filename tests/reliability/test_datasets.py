@@ -131,7 +131,7 @@ def _one_line_error(capsys: pytest.CaptureFixture[str]) -> str:
 def test_iql_loader_refuses(good: dict[str, Path], tmp_path: Path, case: str) -> None:
     path = _write_bad(tmp_path, good["unlabeled"], case)
     with pytest.raises(ValueError) as info:
-        iql_data.load_npz(path, "true-reward")
+        iql_data.load_npz(path, "true")
     message = str(info.value)
     assert CASES[case][1] in message and str(path) in message and "\n" not in message
 
@@ -140,12 +140,12 @@ def test_iql_loader_refuses(good: dict[str, Path], tmp_path: Path, case: str) ->
 def test_iql_loader_refuses_non_npz(tmp_path: Path, kind: str) -> None:
     path = _not_npz(tmp_path, kind)
     with pytest.raises(ValueError, match="cannot read") as info:
-        iql_data.load_npz(path, "bc")
+        iql_data.load_npz(path, "none")
     assert str(path) in str(info.value) and "\n" not in str(info.value)
 
 
 def test_iql_masks_and_scale_come_from_checked_data(good: dict[str, Path]) -> None:
-    data = iql_data.load_dataset(good["unlabeled"], "true-reward", 1000.0)
+    data = iql_data.load_dataset(good["unlabeled"], "true", 1000.0)
     assert set(np.unique(data.masks)) <= {0.0, 1.0}
     assert np.isfinite(data.reward_scale) and data.reward_scale > 0
 
@@ -232,7 +232,7 @@ def test_flags_may_be_numbers_of_zero_and_one(good: dict[str, Path], tmp_path: P
     arrays = _arrays(good["unlabeled"])
     arrays["terminals"] = arrays["terminals"].astype(np.float32)
     np.savez(tmp_path / "ok.npz", **arrays)
-    assert iql_data.load_npz(tmp_path / "ok.npz", "bc")["terminals"].dtype == np.float32
+    assert iql_data.load_npz(tmp_path / "ok.npz", "none")["terminals"].dtype == np.float32
 
 
 def test_a_dataset_of_other_dimensions_is_refused_before_anything_is_written(tmp_path, capsys):

@@ -81,14 +81,13 @@ class MeanActionLearner:
 
 
 REGISTRY = {**LEARNERS,
-            "mean-action": LearnerSpec(MeanConfig, MeanActionLearner, {"mean-action": "none"})}
+            "mean-action": LearnerSpec(MeanConfig, MeanActionLearner, ("none",))}
 
 
 def _fit(out: Path, hp: MeanConfig, run: RunSettings, backend=None) -> dict:
-    data = data_mod.prepare(synthetic_arrays(), "bc", 1000.0)
+    data = data_mod.prepare(synthetic_arrays(), "none", 1000.0)
     fit = REGISTRY["mean-action"].make(hp, run.steps)
-    settings = train.run_settings("mean-action", hp, run, SEEDS, data,
-                                  learner_name="mean-action")
+    settings = train.run_settings("mean-action", "none", hp, run, SEEDS, data)
     return train.train_learner(fit, run, data, SEEDS, out, backend or fake_backend(), settings,
                                progress=False)
 
@@ -144,18 +143,18 @@ def test_other_hyperparameters_are_refused_on_resume(tmp_path):
         _fit(tmp_path / "run", MeanConfig(rate=0.2), RUN)
 
 
-def test_one_registry_row_makes_a_command_line_variant(tmp_path, monkeypatch):
+def test_one_registry_row_makes_a_command_line_learner(tmp_path, monkeypatch):
     monkeypatch.setitem(LEARNERS, "mean-action", REGISTRY["mean-action"])
     monkeypatch.setattr(train, "env_backend", fake_backend)
     dataset = write_npz(tmp_path / "d.npz", synthetic_arrays(n_episodes=2, length=5))
     out = tmp_path / "run"
-    argv = ["train", "--dataset", str(dataset), "--variant", "mean-action", "--seeds", "0-1",
+    argv = ["train", "--dataset", str(dataset), "--learner", "mean-action", "--seeds", "0-1",
             "--steps", "8", "--eval-every", "4", "--eval-episodes", "1", "--rate", "0.5",
             "--no-progress", "--out", str(out)]
     assert iql_cli.main(argv) == 0
     records = train.read_records(out)
     assert {r["method"] for r in records} == {"mean-action"} and len(records) == 6
     settings = json.loads((out / "settings.json").read_text())
-    assert settings["learner"] == "mean-action"
+    assert (settings["learner"], settings["rewards"]) == ("mean-action", "none")
     assert settings["hyperparameters"] == {"rate": 0.5, "poison_at": -1}
     assert iql_cli.main([*argv[:-2], "--rate", "nan", "--out", str(tmp_path / "x")]) == 2

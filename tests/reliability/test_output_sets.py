@@ -66,7 +66,7 @@ def test_collect_killed_between_files(tmp_path: Path, monkeypatch, placed: int) 
             assert "\n" not in result
         else:  # readable only if untouched, together with all of its old set
             assert (tmp_path / name).read_bytes() == old[name]
-    for reader in (lambda p: iql_data.load_npz(p, "true-reward"),):
+    for reader in (lambda p: iql_data.load_npz(p, "true"),):
         with pytest.raises(ValueError, match="inconsistent file set"):
             reader(tmp_path / "experts.npz")
 
@@ -128,16 +128,16 @@ def test_otr_label_killed_between_sidecar_and_npz(tmp_path: Path, monkeypatch) -
     collect(tmp_path, seed=0, n_experts=1, n_unlabeled=2, task=TASK)
     experts, data, out = tmp_path / "experts.npz", tmp_path / "unlabeled.npz", tmp_path / "L.npz"
     assert _label(experts, data, out) == 0
-    old = iql_data.load_npz(out, "iql")["rewards"]
+    old = iql_data.load_npz(out, "labels")["rewards"]
     _kill_after(monkeypatch, 1)  # the new L.json is placed, the old L.npz stays
     with pytest.raises(Killed):
         _label(experts, data, out, "--alpha", "2")
     monkeypatch.undo()
     with pytest.raises(ValueError, match="inconsistent file set") as info:
-        iql_data.load_npz(out, "iql")
+        iql_data.load_npz(out, "labels")
     assert str(out) in str(info.value)
     assert _label(experts, data, out, "--alpha", "2") == 0  # regenerated: readable again
-    np.testing.assert_allclose(iql_data.load_npz(out, "iql")["rewards"], old * 2 / 5, rtol=1e-5)
+    np.testing.assert_allclose(iql_data.load_npz(out, "labels")["rewards"], old * 2 / 5, rtol=1e-5)
 
 
 def test_subset_output_is_a_set_too(tmp_path: Path, monkeypatch, capsys) -> None:

@@ -372,7 +372,7 @@ def test_a_finished_iql_run_whose_records_changed_is_refused(tmp_path, spoil):
     from tests.iql.helpers import fake_backend, synthetic_arrays, tiny_config, train_tiny
 
     cfg = tiny_config()
-    data = data_mod.prepare(synthetic_arrays(), "iql", 1000.0)
+    data = data_mod.prepare(synthetic_arrays(), "labels", 1000.0)
     out = tmp_path / "run"
     train_tiny(cfg, data, [0, 1], out, fake_backend(), progress=False)
     records = out / train.RECORDS_FILE

@@ -45,12 +45,12 @@ def _same(ours: list[dict], reference: list[dict]) -> None:
                 assert a[key] == b[key], key
 
 
-@pytest.mark.parametrize("variant", ["iql", "true-reward", "bc"])
-def test_offline_records_are_unchanged(tmp_path, variant):
-    data = data_mod.prepare(synthetic_arrays(), variant, 1000.0)
-    train_tiny(tiny_config(variant=variant), data, [0, 1], tmp_path, fake_backend(),
-               progress=False)
-    _same(_strip(train.read_records(tmp_path)), REFERENCE["records"][f"iql/{variant}"])
+@pytest.mark.parametrize("learner, rewards", [("iql", "labels"), ("iql", "true"), ("bc", "none")])
+def test_offline_records_are_unchanged(tmp_path, learner, rewards):
+    data = data_mod.prepare(synthetic_arrays(), rewards, 1000.0)
+    train_tiny(tiny_config(learner=learner, rewards=rewards), data, [0, 1], tmp_path,
+               fake_backend(), progress=False)
+    _same(_strip(train.read_records(tmp_path)), REFERENCE["records"][f"{learner}/{rewards}"])
 
 
 @pytest.mark.parametrize("method", ["sac", "ddpg"])

@@ -1,0 +1,80 @@
+"""Check the hyper-parameters experiments.toml sets per group against each learner's own
+dataclass (its field names and bounds) before anything runs:
+`python -m pipeline.hyperparameters --profile P` (the first step of `make reproduce`).
+
+An offline learner's package `<module>` lists its learners in `<module>.registry.LEARNERS`
+(as iql.registry does), each with its hyper-parameter dataclass (`config`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import sys
+from collections.abc import Sequence
+
+from infra.cli import InputError, OneLineParser, entry_point
+from pipeline.experiments import Grid, GridError, Group, load_grid
+from pipeline.profiles import load_profile
+
+
+def learner_config(grid: Grid, learner: str) -> type:
+    """The hyper-parameter dataclass of an offline learner of the grid."""
+    module = grid.learners[learner]["module"]
+    try:
+        registry = importlib.import_module(f"{module}.registry").LEARNERS
+    except (ImportError, AttributeError):
+        raise GridError(f"learners.{learner}: {module}.registry.LEARNERS, which names its "
+                        "hyper-parameters, cannot be imported") from None
+    if learner not in registry:
+        raise GridError(f"learners.{learner}: not a learner of {module}.registry "
+                        f"({', '.join(registry)})")
+    return registry[learner].config
+
+
+def check_group(grid: Grid, g: Group) -> None:
+    """GridError naming the group unless its hyper-parameters build its learner's dataclass
+    (known fields, values within their bounds)."""
+    if not g.hyperparameters:
+        return
+    config = learner_config(grid, g.learner)
+    known = {f.name for f in dataclasses.fields(config) if f.init}
+    values = dict(g.hyperparameters)
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise GridError(f"experiments.toml group {g.name}: {unknown[0]!r} is not a "
+                        f"hyper-parameter of {g.learner} ({', '.join(sorted(known))})")
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    try:
+        config(**values)
+    except (TypeError, ValueError) as error:
+        raise GridError(f"experiments.toml group {g.name}: {error}") from None
+
+
+def check_grid(grid: Grid) -> int:
+    """Check every offline group's hyper-parameters; how many groups set some."""
+    groups = [g for g in grid.groups if g.kind == "offline" and g.hyperparameters]
+    for g in groups:
+        check_group(grid, g)
+    return len(groups)
+
+
+@entry_point
+def main(argv: Sequence[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.hyperparameters")
+    parser.add_argument("--profile", required=True)
+    args = parser.parse_args(argv)
+    try:
+        grid = load_grid().for_profile(load_profile(args.profile))
+        n = check_grid(grid)
+    except KeyError as error:
+        raise InputError(error.args[0]) from None
+    except GridError as error:
+        raise InputError(str(error)) from None
+    print(f"hyper-parameters of {n} group(s) of profile {args.profile}: within their "
+          "learners' bounds")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
