@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -19,6 +19,7 @@ import numpy as np
 from env.seeds import BLOCK
 from env.task import ACT_DIM, TASK_OPTIONS, TaskConfig
 from infra.cli import check_fields
+from infra.cli import option_field as _f  # a field with its help and bounds
 from infra.run import check_evaluation_count
 
 METHODS = ("sac", "ddpg")
@@ -37,9 +38,6 @@ def _replay_size(buffer_size: int, steps: int) -> int:
     # are 10x smaller.
     return min(buffer_size, steps)
 
-
-def _f(default: Any, help: str, **bounds: Any) -> Any:  # noqa: A002 - mirrors argparse
-    return field(default=default, metadata={"help": help, **bounds})
 
 
 def _check_auto_or_float(name: str, value: str, low: float, positive: bool) -> None:

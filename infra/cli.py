@@ -120,6 +120,17 @@ positive_int = bounded_int(1)
 seed_int = bounded_int(0, 999, "seed")
 
 
+def option_field(default: Any, help: str, *, low: float | None = None,  # noqa: A002
+                 high: float | None = None, open_low: bool = False, **meta: Any) -> Any:
+    """A dataclass field with its help text and bounds in its metadata, which
+    `add_dataclass_options` (the command line) and `check_fields` (every value) read; extra
+    keys (`aliases`, `choices`, `parse`, `required`, ...) are kept as they are. A field whose
+    default is None names its number type in `kind`."""
+    kind = type(default) if default is not None else float if isinstance(low, float) else int
+    return dataclasses.field(default=default, metadata={
+        "help": help, "low": low, "high": high, "open_low": open_low, "kind": kind, **meta})
+
+
 def option_name(field_name: str) -> str:
     return "--" + field_name.replace("_", "-")
 

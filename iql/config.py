@@ -7,17 +7,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from infra.cli import check_fields
+from infra.cli import option_field as _f  # a field with its help and bounds
 from infra.run import check_evaluation_count
 
 MAX_STEPS = 10**9  # the learners count steps in int32
 
-
-def _f(default: Any, help: str, **bounds: Any) -> Any:  # noqa: A002 - mirrors argparse
-    return field(default=default, metadata={"help": help, **bounds})
 
 
 def _parse_steps_list(text: str) -> tuple[int, ...]:

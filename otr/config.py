@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 
 from infra.cli import check_fields
+from infra.cli import option_field as _f  # a field with its help and bounds
 
 CostName = Literal["cosine", "sqeuclidean"]
 DType = Literal["float32", "float64"]
@@ -27,14 +28,6 @@ MAX_WORKERS = 256
 MAX_PAD_MULTIPLE = 65_536
 
 
-def field(default: Any, help: str, *, low: float | None = None,  # noqa: A002
-          high: float | None = None, open_low: bool = False, **meta: Any) -> Any:
-    """A dataclass field with its help text and the bounds that `infra.cli.check_fields` and
-    the command line (`infra.cli.add_dataclass_options`) read."""
-    kind = type(default) if default is not None else float if isinstance(low, float) else int
-    return dataclasses.field(default=default, metadata={
-        "help": help, "low": low, "high": high, "open_low": open_low, "kind": kind, **meta})
-
 
 @dataclasses.dataclass(frozen=True)
 class OTRConfig:
@@ -45,38 +38,38 @@ class OTRConfig:
     expert, raw observations, no actions).
     """
 
-    alpha: float = field(5.0, "reward scale: r_t = alpha * exp(-beta_eff * c_t)", low=0.0,
+    alpha: float = _f(5.0, "reward scale: r_t = alpha * exp(-beta_eff * c_t)", low=0.0,
                          high=1e6, open_low=True)
-    beta: float = field(1.0, "reward temperature", low=0.0, high=1e6)
-    normalize_beta_by_dim: bool = field(False, "beta_eff = beta / atom dimension (the "
+    beta: float = _f(1.0, "reward temperature", low=0.0, high=1e6)
+    normalize_beta_by_dim: bool = _f(False, "beta_eff = beta / atom dimension (the "
                                                "reference's locomotion variant)")
-    epsilon: float = field(0.01, "absolute entropic regularisation", low=0.0, high=1e6,
+    epsilon: float = _f(0.01, "absolute entropic regularisation", low=0.0, high=1e6,
                            open_low=True)
-    iterations: int = field(100, "Sinkhorn iterations, g then f (the maximum with "
+    iterations: int = _f(100, "Sinkhorn iterations, g then f (the maximum with "
                                  "--tolerance)", low=1, high=MAX_ITERATIONS)
-    tolerance: float | None = field(None, "stop a problem once its L1 column-marginal error is "
+    tolerance: float | None = _f(None, "stop a problem once its L1 column-marginal error is "
                                           "below this (default: a fixed iteration count)",
                                     low=0.0, high=MARGINAL_ERROR_FAIL, open_low=True)
-    check_every: int = field(10, "iterations between marginal-error checks (--tolerance)",
+    check_every: int = _f(10, "iterations between marginal-error checks (--tolerance)",
                              low=1, high=MAX_ITERATIONS)
-    cost: CostName = field("cosine", "1 - cosine similarity (ridge in the denominator, clipped "
+    cost: CostName = _f("cosine", "1 - cosine similarity (ridge in the denominator, clipped "
                                      "to [0, 2]) or squared Euclidean distance",
                            choices=("cosine", "sqeuclidean"))
-    cosine_ridge: float = field(1e-8, "ridge in the cosine denominator", low=0.0, high=1.0)
-    standardize: bool = field(False, "standardise atoms with the experts' per-dimension "
+    cosine_ridge: float = _f(1e-8, "ridge in the cosine denominator", low=0.0, high=1.0)
+    standardize: bool = _f(False, "standardise atoms with the experts' per-dimension "
                                      "mean and std first")
-    use_actions: bool = field(False, "atoms are (s_t, a_t) instead of s_t")
-    absorb_threshold: float = field(25.0, "|log scaling| (nats) above which the stabilised "
+    use_actions: bool = _f(False, "atoms are (s_t, a_t) instead of s_t")
+    absorb_threshold: float = _f(25.0, "|log scaling| (nats) above which the stabilised "
                                           "solver rebuilds its kernel", low=0.0, high=40.0,
                                     open_low=True)
-    chunk_size: int | None = field(None, "(trajectory, expert) pairs solved together "
+    chunk_size: int | None = _f(None, "(trajectory, expert) pairs solved together "
                                          "(default 4 on CPU, 64 on accelerators)",
                                    low=1, high=MAX_CHUNK)
-    workers: int | None = field(None, "chunks solved concurrently (default 2 on CPU, 1 on "
+    workers: int | None = _f(None, "chunks solved concurrently (default 2 on CPU, 1 on "
                                       "accelerators)", low=1, high=MAX_WORKERS)
-    pad_multiple: int = field(1, "round padded lengths up to a multiple of this (reuses "
+    pad_multiple: int = _f(1, "round padded lengths up to a multiple of this (reuses "
                                  "compiled shapes)", low=1, high=MAX_PAD_MULTIPLE)
-    dtype: DType = field("float32", "floating type of the computation",
+    dtype: DType = _f("float32", "floating type of the computation",
                          choices=("float32", "float64"))
 
     def __post_init__(self) -> None:
