@@ -7,17 +7,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from infra.cli import check_fields
+from infra.cli import option_field as _f  # a field with its help and bounds
 from infra.run import check_evaluation_count
 
 MAX_STEPS = 10**9  # the learners count steps in int32
 
-
-def _f(default: Any, help: str, **bounds: Any) -> Any:  # noqa: A002 - mirrors argparse
-    return field(default=default, metadata={"help": help, **bounds})
 
 
 def _parse_steps_list(text: str) -> tuple[int, ...]:
@@ -139,12 +137,3 @@ class RunSettings:
         if d.get("keep_paths_at") is not None:
             d["keep_paths_at"] = tuple(d["keep_paths_at"])
         return cls(**d)
-
-
-def split_legacy_config(config: dict, hp_cls: type) -> tuple[dict, dict]:
-    """(hyper-parameters of `hp_cls`, run settings) of a settings file written before the split
-    (one `config` dict holding both and the variant)."""
-    hp_names = {f.name for f in dataclasses.fields(hp_cls)}
-    run_names = {f.name for f in dataclasses.fields(RunSettings)}
-    return ({k: v for k, v in config.items() if k in hp_names},
-            {k: v for k, v in config.items() if k in run_names})
