@@ -187,7 +187,7 @@ GRID_MK := build/grid/$(P).mk
 # Regenerated on any edit of the project's code (cheap): the specs list the files each
 # stage's command imports, and a spec file changes only when its stage does (the rules file
 # is touched even when unchanged, so make does not regenerate it again).
-$(GRID_MK): experiments.toml profiles.toml $(wildcard $(R)/timing.json) \
+$(GRID_MK): experiments.toml profiles.toml notebooks/inputs.toml $(wildcard $(R)/timing.json) \
 	$(wildcard infra/*.py contract/*.py env/*.py otr/*.py iql/*.py baselines/*.py pipeline/*.py)
 	$(PYTHON_BASE) -m pipeline.grid makefile --profile $(P) --out $@
 	@touch $@
@@ -262,7 +262,8 @@ $(R)/tables/curves.md: $(R)/summary.json pipeline/curves.py pipeline/stats.py pr
 $(R)/tables/comparison_authors.md: $(R)/summary.json pipeline/comparison.py pipeline/tables.py
 	$(PY) -m pipeline.comparison --profile $(P) --task authors
 
-$(R)/notebooks/%.ipynb: notebooks/%.py $(R)/summary.json pipeline/report.py
+$(R)/notebooks/%.ipynb: notebooks/%.py $(R)/summary.json notebooks/inputs.toml pipeline/report.py \
+	pipeline/notebook_inputs.py
 	$(PY) -m pipeline.notebooks $< --profile $(P)
 
 check: setup

@@ -123,15 +123,9 @@ def _collect(args: argparse.Namespace) -> int:
 
 def _output_of(args: argparse.Namespace) -> None:
     """Check that --out is a writable .npz that is not --data or its sidecar."""
-    from infra.fileset import sidecar_of
+    from infra.fileset import check_output_file
 
-    if args.out.suffix != ".npz":
-        usage(f"--out must end in .npz, got {args.out}")
-    data = args.data.resolve()
-    if args.out.resolve() in (data, sidecar_of(data)) or sidecar_of(args.out.resolve()) == data:
-        usage(f"--out {args.out} would overwrite the input --data {args.data}")
-    check_writable(args.out, "--out")
-    check_writable(sidecar_of(args.out), "--out sidecar")
+    check_output_file(args.out, [args.data])
 
 
 def _relabel(args: argparse.Namespace) -> int:

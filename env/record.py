@@ -16,6 +16,7 @@ import numpy as np
 from env.evaluation import SingleEpisode
 from env.expert import ExpertPolicy
 from env.task import TaskConfig
+from infra.atomic import temporary_beside
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
@@ -90,7 +91,7 @@ def record_episode(
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
+    tmp = temporary_beside(out)  # renamed onto `out` once the recording is complete
     episode = SingleEpisode(policy, episode_seed, task)
     sim = episode.sim
     rec = rr.RecordingStream("activetrack", recording_id=f"{name}-{episode_seed}")

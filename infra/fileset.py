@@ -16,14 +16,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
-from infra.atomic import temporary_beside
-from infra.cli import InputError
+from infra.atomic import check_writable, temporary_beside
+from infra.cli import InputError, UsageError
 from infra.jsonl import RecordError, read_json
 
 SET_KEY = "file_set"
@@ -42,6 +42,24 @@ def npz_writer(arrays: dict[str, np.ndarray]) -> Writer:
 def sidecar_of(path: str | Path) -> Path:
     """The JSON sidecar of a data file: X.npz -> X.json."""
     return Path(path).with_suffix(".json")
+
+
+def check_output_file(out: str | Path, inputs: Sequence[str | Path], option: str = "--out",
+                      suffix: str = ".npz") -> Path:
+    """`out` resolved, once it is known to end in `suffix`, to overwrite no input (nor an
+    input's sidecar, nor have an input as its own sidecar) and, with its sidecar, to be
+    writable; UsageError (a bad argument) or OSError (one line naming the path) otherwise."""
+    out = Path(out)
+    if out.suffix != suffix:
+        raise UsageError(f"{option} must end in {suffix}, got {out}")
+    resolved = out.resolve()
+    for given in inputs:
+        source = Path(given).resolve()
+        if resolved in (source, sidecar_of(source)) or sidecar_of(resolved) == source:
+            raise UsageError(f"{option} {out} would overwrite the input {given}")
+    check_writable(out, option)
+    check_writable(sidecar_of(out), f"{option} sidecar")
+    return resolved
 
 
 def file_sha256(path: str | Path) -> str:

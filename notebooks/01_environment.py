@@ -20,8 +20,8 @@ from env.batched import BatchedActiveTrack
 from env.scene import SceneRenderer
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig, reward
-from infra.paths import results_dir
 from pipeline.experiments import load_grid
+from pipeline.notebook_inputs import notebook_inputs
 from pipeline.report import save_figure, save_table
 
 task = TaskConfig()
@@ -78,10 +78,10 @@ scenario_rows
 # Normalised return (return / 500) of every expert demonstration and unlabeled trajectory.
 
 # %%
-dataset = load_grid().group("otr10").dataset  # the headline group's dataset
-stored = results_dir(profile) / "datasets" / dataset
-experts = json.loads((stored / "experts.json").read_text())
-unlabeled = json.loads((stored / "unlabeled.json").read_text())
+files = notebook_inputs(profile, "01_environment")  # notebooks/inputs.toml
+dataset = load_grid().role("headline").dataset
+experts = json.loads(files["headline.experts_sidecar"].read_text())
+unlabeled = json.loads(files["headline.unlabeled_sidecar"].read_text())
 names = [b["name"] for b in unlabeled["behaviour"]]
 groups = list(dict.fromkeys(names))
 scores = np.array(unlabeled["normalized_returns"])

@@ -12,44 +12,37 @@ import json
 import matplotlib
 
 matplotlib.use("Agg")
-import jax.numpy as jnp
 import matplotlib.pyplot as plt
 import numpy as np
 from scipy import stats
 
-from infra.paths import data_dir, results_dir
-from otr.costs import cosine
-from otr.problem import make_problem
-from otr.sinkhorn import Sinkhorn, coupling
-from pipeline.experiments import load_grid
+from otr.config import OTRConfig
+from otr.labelling import pair_coupling
+from pipeline.notebook_inputs import notebook_inputs
 from pipeline.report import save_figure, save_table
 
-headline = load_grid().group("otr10")
-data = np.load(data_dir(profile) / headline.dataset / f"labels-{headline.labeller}.npz")
-experts = np.load(data_dir(profile) / headline.dataset / "experts.npz")
-meta = json.loads((results_dir(profile) / "labels" / headline.dataset
-                   / f"{headline.labeller}.json").read_text())
+files = notebook_inputs(profile, "02_otr_rewards")  # notebooks/inputs.toml
+data = np.load(files["headline.labels"])
+experts = np.load(files["headline.experts"])
+meta = json.loads(files["headline.label_stats"].read_text())
+config = OTRConfig(**meta["config"])  # the labeller's own settings
 ids, exp_ids = data["episode_ids"], experts["episode_ids"]
 
 # %% [markdown]
 # ## One pair: cost matrix and coupling
 # A mediocre trajectory (the one with the median true return) against the expert OTR chose
-# for it.
+# for it, solved with the labeller's settings (cost, epsilon, iterations, atoms).
 
 # %%
 returns = np.bincount(ids, weights=data["env_rewards"])
 episode = int(np.argsort(returns)[len(returns) // 2])
-expert = int(data["expert_index"][episode])
-x = jnp.asarray(data["observations"][ids == episode])[None]
-y = jnp.asarray(experts["observations"][exp_ids == expert])[None]
-cost = cosine(x, y)
-problem = make_problem(cost, jnp.ones(x.shape[:2], bool), jnp.ones(y.shape[:2], bool), 0.01)
-solution = Sinkhorn(iterations=100)(problem)
-plan = np.asarray(coupling(problem, solution.f, solution.g))[0]
+expert = int(data["expert_index"][episode])  # into the experts in order of appearance
+expert_runs = [experts["observations"][exp_ids == e] for e in dict.fromkeys(exp_ids.tolist())]
+cost, plan = pair_coupling(data["observations"][ids == episode], expert_runs, expert, config)
 
 fig, axes = plt.subplots(1, 3, figsize=(14, 4))
-im = axes[0].imshow(np.asarray(cost[0]), aspect="auto", cmap="viridis")
-axes[0].set_title("cosine cost C")
+im = axes[0].imshow(cost, aspect="auto", cmap="viridis")
+axes[0].set_title(f"{config.cost} cost C")
 fig.colorbar(im, ax=axes[0])
 axes[1].imshow(np.log10(plan + 1e-12), aspect="auto", cmap="magma", vmin=-8)
 axes[1].set_title("coupling P* (log10)")
@@ -103,7 +96,7 @@ rows
 # %%
 from pipeline.tables import DIAGNOSTICS_HEADER, diagnostics_rows
 
-summary = json.loads((results_dir(profile) / "summary.json").read_text())
+summary = json.loads(files["summary"].read_text())
 diagnostics = diagnostics_rows(summary)
 save_table(DIAGNOSTICS_HEADER, diagnostics, profile, "label_diagnostics")
 diagnostics

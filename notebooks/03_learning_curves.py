@@ -17,11 +17,12 @@ import numpy as np
 from scipy import stats
 
 from infra.paths import results_dir
+from pipeline.experiments import load_grid
 from pipeline.report import save_figure, save_table
 from pipeline.stats import summarise
 
 summary = json.loads((results_dir(profile) / "summary.json").read_text())
-group = summary["groups"]["otr10"]
+group = summary["groups"][load_grid().roles["headline"]]
 curve = group["curve"]
 steps = np.array(curve["steps"])
 per_seed = np.array(group["curve_per_seed"]) * 500  # return = normalised return × 500

@@ -8,7 +8,6 @@
 profile = "smoke"
 
 # %%
-import json
 
 import matplotlib
 
@@ -21,11 +20,11 @@ from env.expert import ExpertConfig, expert_action
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig
 from infra.jsonl import read_jsonl
-from infra.paths import results_dir
+from pipeline.notebook_inputs import notebook_inputs
 from pipeline.report import save_figure
 
-summary = json.loads((results_dir(profile) / "summary.json").read_text())
-run_dir = results_dir(profile) / summary["groups"]["otr10"]["dir"]
+files = notebook_inputs(profile, "04_tracking_evolution")  # notebooks/inputs.toml
+run_dir = files["headline.run"]
 records = [r for r in read_jsonl(run_dir / "results.jsonl") if "paths_file" in r]
 seed = min(r["seed"] for r in records)
 stages = sorted({r["step"] for r in records if r["seed"] == seed})

@@ -14,11 +14,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from infra.paths import results_dir
+from pipeline.experiments import load_grid
 from pipeline.report import save_figure, save_table
 from pipeline.stats import difference_ci
 
 summary = json.loads((results_dir(profile) / "summary.json").read_text())
-groups = {"10 demos": summary["groups"]["otr10"], "1 demo": summary["groups"]["otr1"]}
+roles = load_grid().roles
+groups = {"10 demos": summary["groups"][roles["headline"]],
+          "1 demo": summary["groups"][roles["one_demo"]]}
 
 # %%
 fig, ax = plt.subplots(figsize=(7, 4))

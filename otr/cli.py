@@ -24,16 +24,14 @@ import numpy as np
 
 from contract.dataset import episode_totals
 from contract.labels import label_diagnostics
-from infra.atomic import check_writable
 from infra.cli import (
     OneLineParser,
-    UsageError,
     add_dataclass_options,
     bounded_float,
     dataclass_from_args,
     entry_point,
 )
-from infra.fileset import sidecar_of
+from infra.fileset import check_output_file, sidecar_of
 from infra.jsonl import read_json
 from otr import io
 from otr.config import MARGINAL_ERROR_FAIL, MARGINAL_ERROR_WARN, OTRConfig
@@ -127,17 +125,7 @@ def convergence(errors: np.ndarray) -> dict[str, Any]:
 
 def check_paths(args: argparse.Namespace) -> Path:
     """The resolved output path, once it is known to be writable and not an input."""
-    out = Path(args.out).resolve()
-    if out.suffix != ".npz":
-        raise UsageError(f"--out must end in .npz, got {args.out}")
-    inputs = (Path(args.experts).resolve(), Path(args.dataset).resolve())
-    if out in inputs or sidecar_of(out) in inputs:
-        raise UsageError(f"--out {args.out} would overwrite an input file")
-    if not out.parent.is_dir():
-        raise InputError(f"output directory {out.parent} does not exist")
-    check_writable(out, "--out")
-    check_writable(sidecar_of(out), "sidecar")
-    return out
+    return check_output_file(args.out, [args.experts, args.dataset])
 
 
 def _correlation(x: np.ndarray, y: np.ndarray) -> dict[str, float | int | None]:

@@ -29,7 +29,7 @@ from otr.atoms import atoms, pad, standardize
 from otr.config import OTRConfig
 from otr.episodes import split
 from otr.problem import LinearProblem, uniform_weights
-from otr.sinkhorn import Sinkhorn, log_domain
+from otr.sinkhorn import Sinkhorn, coupling, log_domain
 from otr.validation import InputError, check_same_dim, check_trajectories
 
 CPU_CHUNK = 4
@@ -186,6 +186,41 @@ def _otr_rewards(
     return RewardOutput(
         np.asarray(best), np.asarray(winner, np.int64), np.asarray(scores), err, n_abs
     )
+
+
+def pair_coupling(
+    trajectory: np.ndarray,
+    experts: Sequence[np.ndarray],
+    expert: int,
+    config: OTRConfig | None = None,
+    trajectory_actions: np.ndarray | None = None,
+    expert_actions: Sequence[np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The cost matrix [T, M] and the optimal coupling of one trajectory against expert
+    `expert`, made as `label_dataset` makes them: the same atoms, standardisation over all
+    the experts, cost and solver settings (for figures of one pair)."""
+    config = config or OTRConfig()
+    xs = atoms([trajectory], None if trajectory_actions is None else [trajectory_actions],
+               config.use_actions, "trajectory")
+    ys = atoms(experts, expert_actions, config.use_actions, "experts")
+    check_same_dim(check_trajectories(xs, "trajectory"), check_trajectories(ys, "experts"),
+                   "trajectory", "experts")
+    x, x_mask = pad(xs, config.dtype, config.pad_multiple)
+    y, y_mask = pad(ys, config.dtype, config.pad_multiple)
+    with _precision(config):
+        x, y = jnp.asarray(x, config.dtype), jnp.asarray(y, config.dtype)
+        x_mask, y_mask = jnp.asarray(x_mask, bool), jnp.asarray(y_mask, bool)
+        if config.standardize:
+            x, y = standardize(x, x_mask, y, y_mask)
+        one = slice(expert, expert + 1)
+        cost, a, b = _chunk_problem(x, x_mask, y[one], y_mask[one], config.cost,
+                                    config.cosine_ridge)
+        problem = LinearProblem(cost, a, b, config.epsilon)
+        out = Sinkhorn(config.iterations, config.tolerance, config.check_every,
+                       config.absorb_threshold)(problem)
+        plan = coupling(problem, out.f, out.g)
+    n, m = len(trajectory), len(experts[expert])
+    return np.asarray(cost[0, :n, :m]), np.asarray(plan[0, :n, :m])
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,6 +17,7 @@ from pathlib import Path
 from infra.paths import ROOT
 from infra.seeds import MAX_SEED, parse_seed_list
 from pipeline.profiles import ConfigError, load_profile, nearest, unknown_keys
+from pipeline.sources import module_constant
 
 EXPERIMENTS_FILE = ROOT / "experiments.toml"
 LEARNER_KINDS = ("offline", "online", "reference")
@@ -25,19 +26,16 @@ LABELLER_KINDS = ("otr", "constant", "env", "none")
 # labeller of each kind: the labels it wrote, the true reward stored with the data, none.
 LABELLER_REWARDS = {"otr": "labels", "constant": "labels", "env": "true", "none": "none"}
 REWARD_SOURCES = ("labels", "true", "none")  # a copy of contract.dataset's (a test checks)
+# The groups that figures, tables and the report single out, each named once in [roles].
+ROLES = {"headline": "the paper's setting: OTR with 10 demonstrations and IQL, the headline "
+                     "dataset",
+         "one_demo": "the same with one demonstration (the demonstration-count comparison)"}
 LABEL_STAGE_KINDS = ("otr", "constant")  # labellers that write labels-<name>.npz
-# The options a [tasks.<name>] row may set and their values: a copy of env/task.py's
-# TASK_OPTIONS (this module may not import env; tests/pipeline/test_grid.py checks they
-# agree). Every stage that runs the environment gets a row's options as --<option> <value>.
-TASK_OPTIONS: dict[str, tuple[str, ...]] = {
-    "trajectory": ("square", "spline", "authors_square"),
-    "start": ("random", "first"),
-    "reward": ("paper", "surrol"),
-    "termination": ("centre", "surrol"),
-    "expert": ("ibvs", "surrol"),
-    "observation": ("replica", "surrol"),
-    "roll": ("level", "surrol"),
-}
+# The options a [tasks.<name>] row may set and their values: env/task.py's TASK_OPTIONS, read
+# from its source (this module may not import env, whose package imports gymnasium). Every
+# stage that runs the environment gets a row's options as --<option> <value>.
+TASK_OPTIONS: dict[str, tuple[str, ...]] = module_constant(  # type: ignore[assignment]
+    "env.task", "TASK_OPTIONS")
 TRAJECTORIES = TASK_OPTIONS["trajectory"]
 DATASET_SOURCES = ("mixture", "replay")  # env collect --mixture | baselines replay <learner>
 # The options of `otr label` a labeller's `options` may set (the stage sets --experts,
@@ -137,6 +135,13 @@ class Grid:
     diagnostics: tuple[tuple[str, str], ...] = ()  # (dataset, labeller) labelled only
     methods: dict[str, dict] = dataclasses.field(default_factory=dict)  # regime methods
     regimes: tuple[str, ...] = ()  # the [[regimes]] names, in order
+    roles: dict[str, str] = dataclasses.field(default_factory=dict)  # role -> group name
+
+    def role(self, name: str) -> Group:
+        """The group that plays role `name` (ROLES); KeyError for an undeclared role."""
+        if name not in self.roles:
+            raise KeyError(f"experiments.toml declares no role {name!r} in [roles]")
+        return self.group(self.roles[name])
 
     def for_profile(self, profile: str | dict) -> Grid:
         """The grid with only the groups that `profile` (a name, or a loaded profile) runs: a
@@ -222,7 +227,7 @@ def _kind(table: dict, where: str, kinds: tuple[str, ...]) -> str:
 # TASK_OPTIONS and `description`).
 GRID_KEYS = {
     "": ("tasks", "datasets", "labellers", "learners", "groups", "methods", "regimes",
-         "diagnostics"),
+         "roles", "diagnostics"),
     "datasets": ("task", "mixture", "source", "learner", "seed_offset", "description"),
     "labellers": ("kind", "demos", "options", "value", "description"),
     "learners": ("kind", "module", "rewards", "description"),
@@ -469,8 +474,19 @@ def parse_grid(data: dict) -> Grid:
         if labellers[labeller]["kind"] not in LABEL_STAGE_KINDS:
             raise GridError(f"{where}: labeller {labeller!r} writes no labels to diagnose")
         diagnostics.append((str(dataset), str(labeller)))
+    roles = data.get("roles", {})
+    if not isinstance(roles, dict):
+        raise GridError("experiments.toml: [roles] must map role names to group names")
+    for role, group in roles.items():
+        if role not in ROLES:
+            raise GridError(f"roles: unknown role {role!r} (known: {', '.join(ROLES)})")
+        if group not in names:
+            raise GridError(f"roles: {role} names {group!r}, which is not a group")
+    missing = [r for r in ROLES if r not in roles]
+    if missing:
+        raise GridError(f"roles: no group plays {missing[0]!r} ({ROLES[missing[0]]})")
     return Grid(tasks, datasets, labellers, learners, tuple(groups), tuple(diagnostics),
-                methods=dict(data.get("methods", {})),
+                roles=dict(roles), methods=dict(data.get("methods", {})),
                 regimes=tuple(str(r["name"]) for r in data.get("regimes", [])))
 
 

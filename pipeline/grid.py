@@ -21,6 +21,7 @@ from pathlib import Path
 from infra.atomic import atomic_open
 from infra.paths import ROOT, results_dir
 from pipeline.experiments import EXPERIMENTS_FILE, Grid, GridError, budget, load_grid
+from pipeline.notebook_inputs import notebook_rules
 from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.stage_spec import StageSpec
 from pipeline.stages import run_stages, stages
@@ -94,6 +95,9 @@ def makefile(grid: Grid, profile: dict, timing: dict | None = None,
     lines.append("")
     for s in all_stages:
         lines += rule(p, s, folder)
+    if profile.get("notebooks", True) and not profile.get("curves_only", False):
+        lines += ["# What each notebook reads (notebooks/inputs.toml)", ""]
+        lines += notebook_rules(grid, profile)
     return "\n".join(lines)
 
 

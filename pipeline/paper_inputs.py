@@ -364,20 +364,21 @@ def stale(profile_name: str) -> list[str]:
 def snippets(profile_name: str) -> dict[str, str]:
     """Every snippet of `profile_name`: file name -> LaTeX text."""
     res = results_dir(profile_name)
-    headline = load_grid().group("otr10")
+    grid = load_grid()
+    headline, one_demo = grid.role("headline"), grid.role("one_demo")
     labels = res / "labels" / str(headline.dataset)
     data = res / "datasets" / str(headline.dataset)
     run = res / headline.run_dir
-    needed = [res / "summary.json", res / "claims.json", labels / "otr10.json",
-              labels / "otr1.json", data / "experts.json", data / "unlabeled.json",
-              run / "settings.json"]
+    needed = [res / "summary.json", res / "claims.json", labels / f"{headline.labeller}.json",
+              res / "labels" / str(one_demo.dataset) / f"{one_demo.labeller}.json",
+              data / "experts.json", data / "unlabeled.json", run / "settings.json"]
     missing = [str(p) for p in needed if not p.exists()]
     if missing:
         raise FileNotFoundError(f"missing results (run make reproduce first): {missing[0]}")
     summary = read_summary(res / "summary.json")
     claims = json.loads((res / "claims.json").read_text())
-    otr10 = json.loads((labels / "otr10.json").read_text())
-    otr1 = json.loads((labels / "otr1.json").read_text())
+    otr10 = json.loads(needed[2].read_text())  # the headline's labels (10 demos)
+    otr1 = json.loads(needed[3].read_text())  # the one-demonstration labels
     experts = json.loads((data / "experts.json").read_text())
     unlabeled = json.loads((data / "unlabeled.json").read_text())
     iql_run = json.loads((run / "settings.json").read_text())

@@ -73,3 +73,18 @@ def import_closure(entry: str, root: Path = ROOT) -> list[str]:
         for module in _imported(path, root):
             todo += [module_file(m, root) for m in (*_parents(module), module)]
     return sorted(str(p.relative_to(root)) for p in seen)
+
+
+def module_constant(module: str, name: str, root: Path = ROOT) -> object:
+    """The value of a top-level constant `name = <literal>` of a project module, read from
+    its source without importing it (for modules whose package imports what the grid's
+    standard-library Python does not have); ValueError if it is not a literal there."""
+    path = module_file(module, root)
+    if path is None:
+        raise ValueError(f"{module!r} is not a module of the project's packages")
+    for node in ast.parse(path.read_text(), filename=str(path)).body:
+        targets = (node.targets if isinstance(node, ast.Assign)
+                   else [node.target] if isinstance(node, ast.AnnAssign) else [])
+        if any(isinstance(t, ast.Name) and t.id == name for t in targets) and node.value:
+            return ast.literal_eval(node.value)
+    raise ValueError(f"{path}: no literal constant {name}")

@@ -129,10 +129,10 @@ def data_stage(grid: Grid, profile: dict, ds: str, replicate: int) -> StageSpec:
                      "--steps", str(profile["replay_steps"]), "--experts", experts,
                      *options, "--out", d]
     keep = f"results/{p}/datasets/{name}"
-    return spec(f"data-{name}", "data", (f"{d}/experts.npz", f"{d}/unlabeled.npz"), (),
-                entry, arguments, clear=(d,),
-                copies=tuple((f"{d}/{part}.json", f"{keep}/{part}.json")
-                             for part in ("experts", "unlabeled")))
+    copies = tuple((f"{d}/{part}.json", f"{keep}/{part}.json") for part in ("experts", "unlabeled"))
+    return spec(f"data-{name}", "data",
+                (f"{d}/experts.npz", f"{d}/unlabeled.npz", *(kept for _, kept in copies)), (),
+                entry, arguments, clear=(d,), copies=copies)
 
 
 def subset_stage(profile: dict, ds: str, replicate: int, best: int) -> StageSpec:
@@ -162,9 +162,9 @@ def label_stage(grid: Grid, profile: dict, ds: str, lab: str, replicate: int) ->
         arguments = ["relabel", "--data", f"{d}/unlabeled.npz",
                      "--constant", str(grid.labellers[lab]["value"]), "--out", target]
         inputs = (f"{d}/unlabeled.npz",)
-    keep = f"results/{p}/labels/{name}"
-    return spec(f"label-{name}-{lab}", "label", (target,), inputs, entry, arguments,
-                copies=((f"{target.removesuffix('.npz')}.json", f"{keep}/{lab}.json"),))
+    stats = (f"{target.removesuffix('.npz')}.json", f"results/{p}/labels/{name}/{lab}.json")
+    return spec(f"label-{name}-{lab}", "label", (target, stats[1]), inputs, entry, arguments,
+                copies=(stats,))
 
 
 def export_stage(profile: dict, ds: str) -> StageSpec:

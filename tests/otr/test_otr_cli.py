@@ -154,8 +154,9 @@ def test_bad_dataset_fails_cleanly(files: dict[str, Path], capsys, case: str) ->
 
 
 def test_bad_expert_file_and_paths(files: dict[str, Path], capsys, tmp_path: Path) -> None:
+    (tmp_path / "file.txt").write_text("x")
     for out, needle in ((files["dataset"], "overwrite"), (tmp_path / "L.txt", ".npz"),
-                        (tmp_path / "no" / "L.npz", "does not exist")):
+                        (tmp_path / "file.txt" / "L.npz", "is not a folder")):
         args = _args(files)
         args[args.index("--out") + 1] = str(out)
         assert cli.main(args) != 0 and needle in capsys.readouterr().err

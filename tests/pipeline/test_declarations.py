@@ -31,21 +31,11 @@ from pipeline.stage_spec import spec_from_json
 from pipeline.stages import stages
 from pipeline.summary import build_summary
 from pipeline.tables import regime_cells, regime_control_rows
+from tests.pipeline.test_grid import EXTRA as GRID_EXTRA
 
-# A learner of its own package with one hyper-parameter, run as a method on a new regime.
-EXTRA = """
-[datasets.square-tiny-v0]
-task = "square"
-mixture = "mixed-v1"
-seed_offset = 7
-description = "a test-only dataset"
-
-[learners.cqltest]
-kind = "offline"
-module = "cqltest"
-rewards = ["labels"]
-description = "a test-only offline learner"
-
+# test_grid's learner of its own package (cqltest) and dataset, with hyper-parameters, run as a
+# method on a new regime.
+EXTRA = GRID_EXTRA + """
 [methods.cql]
 label = "CQL-test"
 learner = "cqltest"
@@ -53,8 +43,8 @@ labeller = "otr10"
 hyperparameters = { alpha = 5.0, layers = [32, 32] }
 
 [[regimes]]
-name = "tiny"
-label = "tiny data"
+name = "small"
+label = "small data"
 dataset = "square-tiny-v0"
 budget = "regime"
 methods = ["otr10", "constant", "cql"]
@@ -103,24 +93,24 @@ def test_a_new_learner_and_regime_flow_through_specs_make_summary_tables_and_cla
         cql_grid, tmp_path):
     _, grid = cql_grid
     profile = load_profile("smoke")  # regime budget: 2 dataset replicates x seed 0
-    assert "tiny" in grid.regimes
-    tiny = [g for g in grid.groups if g.regime == "tiny"]
-    assert [(g.name, g.method, g.label) for g in tiny] == [
-        ("otr10_tiny", "otr10", "OTR + IQL (10 demos), tiny data"),
-        ("constant_tiny", "constant", "IQL, constant reward, tiny data"),
-        ("cql_tiny", "cql", "CQL-test, tiny data")]
-    cql = grid.group("cql_tiny")
+    assert "small" in grid.regimes
+    small = [g for g in grid.groups if g.regime == "small"]
+    assert [(g.name, g.method, g.label) for g in small] == [
+        ("otr10_small", "otr10", "OTR + IQL (10 demos), small data"),
+        ("constant_small", "constant", "IQL, constant reward, small data"),
+        ("cql_small", "cql", "CQL-test, small data")]
+    cql = grid.group("cql_small")
     assert (cql.learner, cql.rewards, cql.hyperparameters) == (
         "cqltest", "labels", (("alpha", 5.0), ("layers", [32, 32])))
     # specs: the learner, its reward source and its hyper-parameters, as arguments
     by_key = {s.key: s for s in stages(grid, profile)}
-    run = by_key["run-cql_tiny-d1"]
+    run = by_key["run-cql_small-d1"]
     assert run.argv[:3] == ("-m", "cqltest", "train")
     assert ("--learner cqltest --rewards labels --seeds 0 --steps 1000 --eval-every 500 "
             "--eval-episodes 10 --alpha 5.0 --layers 32,32 --no-progress") in run.command
     assert run.inputs == ("data/smoke/square-tiny-v0-r1/labels-otr10.npz",)
     assert spec_from_json(run.to_json(), "x") == run
-    assert "run-constant_tiny-d0" in by_key and "run-bc_tiny-d0" not in by_key
+    assert "run-constant_small-d0" in by_key and "run-bc_small-d0" not in by_key
     # make reads the rules and runs the stage's spec
     folder = tmp_path / "rules"
     rules = tmp_path / "rules.mk"
@@ -137,8 +127,8 @@ def test_a_new_learner_and_regime_flow_through_specs_make_summary_tables_and_cla
     assert hyperparameters.check_grid(grid) == 5
     # summary, regime table (one row per method: CQL does not take OTR's cell) and controls
     results = tmp_path / "results"
-    for name, finals in (("otr10_tiny", (0.8, 0.84)), ("constant_tiny", (0.7, 0.72)),
-                         ("cql_tiny", (0.6, 0.62))):
+    for name, finals in (("otr10_small", (0.8, 0.84)), ("constant_small", (0.7, 0.72)),
+                         ("cql_small", (0.6, 0.62))):
         for r, final in enumerate(finals):
             _runs(results / "runs" / name / f"d{r}", [final])
     summary, _ = build_summary("smoke", grid=grid, results=results)
@@ -147,14 +137,14 @@ def test_a_new_learner_and_regime_flow_through_specs_make_summary_tables_and_cla
     assert cells["CQL-test"]["square-tiny-v0"]["mean"] == pytest.approx(0.61)
     rows = [r for r in regime_control_rows(summary, grid) if r[0] == "square-tiny-v0"]
     assert [r[1] for r in rows] == [  # every learner on OTR's labels minus each control
-        "OTR + IQL (10 demos), tiny data − IQL, constant reward, tiny data",
-        "CQL-test, tiny data − IQL, constant reward, tiny data"]
+        "OTR + IQL (10 demos), small data − IQL, constant reward, small data",
+        "CQL-test, small data − IQL, constant reward, small data"]
     # a claim over every declared regime reaches the new one and judges it
     claim = {"id": "cql_beats_constant", "text": "CQL beats a constant reward ({regime})",
              "kind": "greater", "a": "cql_{regime}", "b": "constant_{regime}",
              "regimes": "all", "paper": "-"}
-    mine = [c for c in expand_regimes(claim, grid.regimes) if c["regime"] == "tiny"]
-    assert [c["id"] for c in mine] == ["cql_beats_constant_tiny"]
+    mine = [c for c in expand_regimes(claim, grid.regimes) if c["regime"] == "small"]
+    assert [c["id"] for c in mine] == ["cql_beats_constant_small"]
     verdict = judge(mine[0], summary["groups"])["verdict"]
     assert verdict in ("holds", "does not hold", "inconclusive")
     assert judge(mine[0], summary["groups"])["verdict"] != "no results"

@@ -164,8 +164,9 @@ def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(t
     text = rules_and_commands(grid, load_profile("smoke"))
     assert ("python -m cqltest train --dataset data/smoke/square-tiny-v0/labels-otr10.npz "
             "--learner cqltest --rewards labels") in text
-    assert "data/smoke/square-tiny-v0/experts.npz data/smoke/square-tiny-v0/unlabeled.npz &:" \
-        in text
+    assert ("data/smoke/square-tiny-v0/experts.npz data/smoke/square-tiny-v0/unlabeled.npz "
+            "results/smoke/datasets/square-tiny-v0/experts.json "
+            "results/smoke/datasets/square-tiny-v0/unlabeled.json &:") in text
     results = tmp_path / "results"
     _write_runs(results / "runs" / "otr10", [0.8, 0.82])
     _write_runs(results / "runs" / "cql_tiny", [0.6, 0.61])  # smoke's headline budget

@@ -162,3 +162,24 @@ def test_no_pipeline_module_parses_shell():
     for path in pipeline.glob("*.py"):
         assert "shlex" not in path.read_text(), path.name
     assert sys.executable  # the runner starts commands with this interpreter
+
+
+def test_a_module_constant_is_read_from_its_source_without_importing_it(tmp_path):
+    from env.task import TASK_OPTIONS
+    from pipeline.sources import module_constant
+
+    assert module_constant("env.task", "TASK_OPTIONS") == TASK_OPTIONS
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "__init__.py").write_text("")
+    (tmp_path / "pkg" / "mod.py").write_text("A = {'x': (1, 2)}\nB = make()\n")
+    from pipeline import sources
+
+    sources.project_packages.cache_clear()
+    try:
+        assert module_constant("pkg.mod", "A", tmp_path) == {"x": (1, 2)}
+        with pytest.raises(ValueError):
+            module_constant("pkg.mod", "B", tmp_path)
+        with pytest.raises(ValueError, match="no literal constant C"):
+            module_constant("pkg.mod", "C", tmp_path)
+    finally:
+        sources.project_packages.cache_clear()

@@ -145,7 +145,7 @@ def test_otr_bad_options(data: Path, tmp_path: Path, capsys, no_work, extra, nee
 
 
 def test_otr_bad_paths(data: Path, tmp_path: Path, capsys, no_work) -> None:
-    for out, code, needle in ((data / "unlabeled.npz", 2, "overwrite an input"),
+    for out, code, needle in ((data / "unlabeled.npz", 2, "would overwrite the input"),
                               (data / "experts.json", 2, ".npz"),
                               (tmp_path / "L.txt", 2, ".npz")):
         assert otr_cli.main(_otr_args(data, out)) == code
@@ -153,7 +153,7 @@ def test_otr_bad_paths(data: Path, tmp_path: Path, capsys, no_work) -> None:
     folders = _unwritable(tmp_path)
     folders["read-only folder"] = folders["read-only folder"].parent  # /sys itself
     for where, needle in (("read-only folder", "cannot be written"),
-                          ("in /proc", "does not exist"), ("file as folder", "does not exist")):
+                          ("in /proc", "cannot be written"), ("file as folder", "is not a folder")):
         assert otr_cli.main(_otr_args(data, folders[where] / "L.npz")) == 1
         assert needle in _one_line(capsys)
     (tmp_path / "L.npz").mkdir()

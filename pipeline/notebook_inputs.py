@@ -1,0 +1,101 @@
+"""The files each notebook reads, as notebooks/inputs.toml declares them, resolved for a
+profile: the make rule of a notebook's output depends on them (`notebook_rules`) and the
+notebook opens them through `notebook_inputs`, so what a figure is made from is declared
+once, as showyourwork does for its figures.
+
+Standard library only: pipeline.grid emits the rules with the system Python.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from infra.paths import ROOT
+from pipeline.experiments import Grid, GridError, load_grid
+from pipeline.profiles import load_profile
+from pipeline.stages import dataset_dir, labelled_file, run_stages
+
+INPUTS_FILE = ROOT / "notebooks" / "inputs.toml"
+KINDS = ("dataset", "labels", "run")
+
+
+def declarations(path: Path = INPUTS_FILE) -> dict[str, list[tuple[str, str]]]:
+    """{notebook: [(kind, role), ...]}; GridError naming the file and the entry otherwise."""
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as error:
+        raise GridError(f"{path}: cannot read the notebooks' inputs ({error})") from None
+    out: dict[str, list[tuple[str, str]]] = {}
+    for notebook, table in data.items():
+        reads = table.get("reads") if isinstance(table, dict) else None
+        if not isinstance(reads, list) or set(table) != {"reads"}:
+            raise GridError(f"{path}: [{notebook}] must hold only reads = [...]")
+        pairs = []
+        for item in reads:
+            kind, _, role = str(item).partition(":")
+            if kind not in KINDS or not role:
+                raise GridError(f"{path}: [{notebook}] reads {item!r}: expected <kind>:<role> "
+                                f"with kind one of {', '.join(KINDS)}")
+            pairs.append((kind, role))
+        out[notebook] = pairs
+    return out
+
+
+def resolve(grid: Grid, profile: dict, notebook: str,
+            path: Path = INPUTS_FILE) -> dict[str, str]:
+    """{name: file} that `notebook` reads in `profile` (paths relative to the checkout):
+    `summary`, and per declaration `<role>.experts`, `<role>.unlabeled`,
+    `<role>.experts_sidecar`, `<role>.unlabeled_sidecar` (dataset), `<role>.labels`,
+    `<role>.label_stats` (labels) or `<role>.run` (a folder)."""
+    table = declarations(path)
+    if notebook not in table:
+        raise GridError(f"{path}: no entry for notebook {notebook!r}")
+    p = profile["name"]
+    files = {"summary": f"results/{p}/summary.json"}
+    for kind, role in table[notebook]:
+        try:
+            g = grid.role(role)
+        except KeyError as error:
+            raise GridError(f"{path}: [{notebook}] {error.args[0]}") from None
+        if kind == "dataset":
+            d, keep = dataset_dir(profile, str(g.dataset)), f"results/{p}/datasets/{g.dataset}"
+            files |= {f"{role}.experts": f"{d}/experts.npz",
+                      f"{role}.unlabeled": f"{d}/unlabeled.npz",
+                      f"{role}.experts_sidecar": f"{keep}/experts.json",
+                      f"{role}.unlabeled_sidecar": f"{keep}/unlabeled.json"}
+        elif kind == "labels":
+            files |= {f"{role}.labels": labelled_file(grid, profile, str(g.dataset),
+                                                      str(g.labeller)),
+                      f"{role}.label_stats": f"results/{p}/labels/{g.dataset}/{g.labeller}.json"}
+        else:
+            files[f"{role}.run"] = f"results/{p}/{g.run_dir}"
+    return files
+
+
+def notebook_rules(grid: Grid, profile: dict, path: Path = INPUTS_FILE) -> list[str]:
+    """Make rules (prerequisites only; the Makefile's pattern rule runs the notebook) naming
+    what each notebook reads: its files, and for a run folder the group's run stages. A
+    notebook whose roles the profile does not run gets none (it is not made there)."""
+    runs = {g.name for g in grid.for_profile(profile).groups}
+    lines = []
+    for notebook, reads in declarations(path).items():
+        if any(grid.role(role).name not in runs for _, role in reads):
+            continue
+        needed = []
+        for name, file in resolve(grid, profile, notebook, path).items():
+            if name.endswith(".run"):
+                g = grid.role(name.removesuffix(".run"))
+                needed += [s.targets[0] for s in run_stages(grid, profile, g)]
+            elif name != "summary":  # the pattern rule names the summary
+                needed.append(file)
+        if needed:
+            lines += [f"results/{profile['name']}/notebooks/{notebook}.ipynb: "
+                      f"{' '.join(dict.fromkeys(needed))}", ""]
+    return lines
+
+
+def notebook_inputs(profile: str, notebook: str) -> dict[str, Path]:
+    """The files `notebook` declared, for `profile`, as absolute paths (for notebooks)."""
+    files = resolve(load_grid(), load_profile(profile), notebook)
+    return {name: ROOT / file for name, file in files.items()}
