@@ -4,6 +4,6 @@ Every method is evaluated with the shared protocol of `env.evaluation` and write
 its schema; see `python -m baselines --help`.
 """
 
-from baselines.config import DDPGConfig, RunConfig, SACConfig, default_hyperparameters
+from baselines.config import DDPGConfig, RunSettings, SACConfig, default_hyperparameters
 
-__all__ = ["DDPGConfig", "RunConfig", "SACConfig", "default_hyperparameters"]
+__all__ = ["DDPGConfig", "RunSettings", "SACConfig", "default_hyperparameters"]

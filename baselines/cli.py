@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.config import HYPERPARAMETERS, METHODS, RunConfig
+from baselines.config import HYPERPARAMETERS, METHODS, RunSettings
 from baselines.reference import REFERENCE_POLICIES
 from baselines.run_state import check_runs
 from env.seeds import BLOCK
@@ -46,7 +46,7 @@ def _add_task_args(parser: argparse.ArgumentParser, exclude: tuple[str, ...] = (
     parser.add_argument(
         "--seeds", type=parse_seeds, default=parse_seeds("0-9"), help="e.g. 0-9 or 0,3,5-7"
     )
-    add_dataclass_options(parser.add_argument_group("run settings"), RunConfig, exclude=exclude)
+    add_dataclass_options(parser.add_argument_group("run settings"), RunSettings, exclude=exclude)
 
 
 def build_parser() -> OneLineParser:
@@ -84,7 +84,7 @@ def build_parser() -> OneLineParser:
                         help="env steps the learner trains for")
     replay.add_argument("--experts", type=bounded_int(1, BLOCK, "--experts"), default=10,
                         help=f"expert demonstrations (1-{BLOCK})")
-    add_dataclass_options(replay.add_argument_group("task"), RunConfig, exclude=(
+    add_dataclass_options(replay.add_argument_group("task"), RunSettings, exclude=(
         "steps", "eval_every", "eval_episodes", "torch_threads"))
     replay.add_argument("--out", type=Path, required=True, help="output directory")
 
@@ -101,8 +101,8 @@ def _check_out_dir(out: Path) -> None:
         fail(f"--out {out} exists and is not a directory")
 
 
-def _run_config(args: argparse.Namespace) -> RunConfig:
-    return dataclass_from_args(RunConfig, args)
+def _run_config(args: argparse.Namespace) -> RunSettings:
+    return dataclass_from_args(RunSettings, args)
 
 
 def _train(args: argparse.Namespace) -> int:

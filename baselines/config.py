@@ -173,7 +173,7 @@ def default_hyperparameters(method: str) -> Hyperparameters:
 
 
 @dataclass(frozen=True)
-class RunConfig:
+class RunSettings:
     """Budget, evaluation schedule and task of one training run (not hyper-parameters)."""
 
     steps: int = _f(100_000, "env steps per run (the paper's budget)", low=1, high=_MAX)
@@ -215,7 +215,7 @@ class RunConfig:
         return tuple(steps)
 
 
-def to_dict(config: Hyperparameters | RunConfig) -> dict[str, Any]:
+def to_dict(config: Hyperparameters | RunSettings) -> dict[str, Any]:
     """A JSON-ready dict of a config (tuples become lists)."""
     return {
         k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(config).items()

@@ -18,7 +18,7 @@ import numpy as np
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from baselines.config import RunConfig, default_hyperparameters, to_dict
+from baselines.config import RunSettings, default_hyperparameters, to_dict
 from baselines.sb3_runs import build_model
 from baselines.training_env import TrainingEpisodes, make_training_env
 from env.collect import expert_demonstrations, stack_episodes, write_dataset
@@ -71,7 +71,7 @@ def replay_history(method: str, seed: int, steps: int, task: TaskConfig
     """Train `method` for `steps` env steps and return its completed episodes as flat arrays
     (with episode seeds) and a description of how they were made."""
     hp = default_hyperparameters(method)
-    run = RunConfig(steps=steps, eval_every=steps, max_episode_steps=task.max_steps,
+    run = RunSettings(steps=steps, eval_every=steps, max_episode_steps=task.max_steps,
                     **{name: getattr(task, name) for name in TASK_OPTIONS})
     recorder = TransitionRecorder(make_training_env(task))
     model = build_model(method, hp, run, seed, env=DummyVecEnv([lambda: Monitor(recorder)]))

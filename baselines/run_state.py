@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from baselines.config import Hyperparameters, RunConfig, default_hyperparameters, to_dict
+from baselines.config import Hyperparameters, RunSettings, default_hyperparameters, to_dict
 from env.task import TASK_OPTIONS
 from infra.jsonl import RecordError, read_json
 from infra.run import AFRESH, RunError, RunFiles, Status, check_settings, read_settings
@@ -90,7 +90,7 @@ def read_summary(path: Path) -> dict[str, Any]:
     return summary
 
 
-def run_settings(method: str, seed: int, hp: Hyperparameters, run: RunConfig) -> dict[str, Any]:
+def run_settings(method: str, seed: int, hp: Hyperparameters, run: RunSettings) -> dict[str, Any]:
     """Everything that determines a run's results, as stored with its checkpoints."""
     # Task options at today's defaults are left out, so settings of runs stored before the
     # options existed still match.
@@ -132,9 +132,8 @@ def run_status(paths: RunPaths, settings: dict[str, Any]) -> Status:
     return "partial"
 
 
-def check_runs(
-    method: str, seeds: Sequence[int], run: RunConfig, out: Path, hp: Hyperparameters | None = None
-) -> dict[int, Status]:
+def check_runs(method: str, seeds: Sequence[int], run: RunSettings, out: Path,
+               hp: Hyperparameters | None = None) -> dict[int, Status]:
     """Status of every seed's run; raises RunError before anything is written."""
     hp = hp or default_hyperparameters(method)
     return {

@@ -28,7 +28,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from baselines import checkpoint
-from baselines.config import Hyperparameters, RunConfig, default_hyperparameters
+from baselines.config import Hyperparameters, RunSettings, default_hyperparameters
 from baselines.config import sb3_machine_info as machine_info
 from baselines.evaluation import evaluate, sb3_policy
 from baselines.run_state import (
@@ -61,7 +61,7 @@ def report(line: str) -> None:
     print(line, flush=True)
 
 
-def build_model(method: str, hp: Hyperparameters, run: RunConfig, seed: int,
+def build_model(method: str, hp: Hyperparameters, run: RunSettings, seed: int,
                 env: VecEnv | None = None) -> OffPolicyAlgorithm:
     """A fresh SB3 model on its own training env (or `env`), seeded with the run seed, on the
     CPU.
@@ -98,7 +98,7 @@ def _progress_line(record: dict, total: int) -> str:
 def train_run(
     method: str,
     seed: int,
-    run: RunConfig,
+    run: RunSettings,
     out: Path,
     hp: Hyperparameters | None = None,
     progress: Progress = report,
@@ -124,7 +124,7 @@ def train_run(
 
 
 def _train_locked(
-    method: str, seed: int, run: RunConfig, out: Path, hp: Hyperparameters, paths: RunPaths,
+    method: str, seed: int, run: RunSettings, out: Path, hp: Hyperparameters, paths: RunPaths,
     settings: dict[str, Any], progress: Progress, on_checkpoint: Callable[[int], None] | None,
     stop_at: int,
 ) -> dict[str, Any]:  # fmt: skip
@@ -204,7 +204,7 @@ def _train_locked(
 
 
 def _finish(
-    paths: RunPaths, settings: dict[str, Any], run: RunConfig, clock: Clock, out: Path
+    paths: RunPaths, settings: dict[str, Any], run: RunSettings, clock: Clock, out: Path
 ) -> dict[str, Any]:
     records = Records(paths.records).read()
     steps = [r["step"] for r in records]
@@ -261,7 +261,7 @@ def tie_to_parent(parent_pid: int, poll_s: float = 1.0) -> None:
 
 
 def _train_process(
-    method: str, seed: int, run: RunConfig, out: Path, hp: Hyperparameters | None,
+    method: str, seed: int, run: RunSettings, out: Path, hp: Hyperparameters | None,
     progress: Progress, parent_pid: int, stop_at: int | None = None,
 ) -> None:  # fmt: skip
     """Body of one seed's process: exit status 0 done (or stopped at `stop_at`), 1 failed,
@@ -287,7 +287,7 @@ def _interrupt(signum: int, frame: object) -> None:
 def train_seeds(
     method: str,
     seeds: Sequence[int],
-    run: RunConfig,
+    run: RunSettings,
     out: Path,
     workers: int = 2,
     hp: Hyperparameters | None = None,
@@ -310,7 +310,7 @@ def train_seeds(
 
 
 def _train_seeds_locked(
-    method: str, seeds: Sequence[int], run: RunConfig, out: Path, workers: int,
+    method: str, seeds: Sequence[int], run: RunSettings, out: Path, workers: int,
     hp: Hyperparameters | None, progress: Progress, stop_at: int | None = None,
 ) -> dict[int, dict[str, Any] | Exception]:  # fmt: skip
     results: dict[int, dict[str, Any] | Exception] = {}

@@ -8,7 +8,7 @@ import time
 
 import torch
 
-from baselines.config import Hyperparameters, RunConfig, default_hyperparameters
+from baselines.config import Hyperparameters, RunSettings, default_hyperparameters
 from baselines.config import sb3_machine_info as machine_info
 from baselines.sb3_runs import build_model
 
@@ -18,7 +18,7 @@ def measure_speed(
     steps: int = 3000,
     seed: int = 0,
     hp: Hyperparameters | None = None,
-    run: RunConfig | None = None,
+    run: RunSettings | None = None,
 ) -> dict:
     """Time `steps` training env steps (one update each) after the `learning_starts` warm-up.
 
@@ -26,7 +26,7 @@ def measure_speed(
     figure depends on what else the machine is doing.
     """
     hp = hp or default_hyperparameters(method)
-    run = run or RunConfig()
+    run = run or RunSettings()
     torch.set_num_threads(run.torch_threads)
     budget = dataclasses.replace(run, steps=hp.learning_starts + steps)
     model = build_model(method, hp, budget, seed)

@@ -29,7 +29,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from baselines.config import RunConfig, default_hyperparameters  # noqa: E402
+from baselines.config import RunSettings, default_hyperparameters  # noqa: E402
 from baselines.config import sb3_machine_info as machine_info  # noqa: E402
 from baselines.sb3_runs import build_model  # noqa: E402
 
@@ -54,7 +54,7 @@ def _inclusive(stats: pstats.Stats, name: str, fragment: str) -> float:
 
 def profile(method: str, steps: int) -> dict:
     hp = default_hyperparameters(method)
-    run = dataclasses.replace(RunConfig(), steps=hp.learning_starts + steps)
+    run = dataclasses.replace(RunSettings(), steps=hp.learning_starts + steps)
     model = build_model(method, hp, run, seed=0)
     model.learn(hp.learning_starts)
     profiler = cProfile.Profile()
@@ -77,7 +77,7 @@ def profile(method: str, steps: int) -> dict:
 def timed(method: str, steps: int, threads: int) -> float:
     """Environment steps per second of `steps` training steps with `threads` torch threads."""
     hp = default_hyperparameters(method)
-    run = dataclasses.replace(RunConfig(), steps=hp.learning_starts + steps,
+    run = dataclasses.replace(RunSettings(), steps=hp.learning_starts + steps,
                               torch_threads=threads)
     model = build_model(method, hp, run, seed=0)
     model.learn(hp.learning_starts)
@@ -96,7 +96,7 @@ def sbx_model(method: str, steps: int):
     from baselines.training_env import make_vec_env
 
     hp = default_hyperparameters(method)
-    run = dataclasses.replace(RunConfig(), steps=hp.learning_starts + steps)
+    run = dataclasses.replace(RunSettings(), steps=hp.learning_starts + steps)
     common = dict(learning_rate=hp.learning_rate, buffer_size=min(hp.buffer_size, run.steps),
                   learning_starts=hp.learning_starts, batch_size=hp.batch_size, tau=hp.tau,
                   gamma=hp.gamma, train_freq=hp.train_freq, gradient_steps=hp.gradient_steps,

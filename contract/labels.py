@@ -11,6 +11,9 @@
 
 from __future__ import annotations
 
+import math
+import warnings
+
 import numpy as np
 from scipy import stats
 
@@ -24,11 +27,16 @@ def constant_labels(arrays: dict[str, np.ndarray], value: float) -> dict[str, np
     return out
 
 
-def _correlation(x: np.ndarray, y: np.ndarray) -> dict[str, float | None]:
+def correlation(x: np.ndarray, y: np.ndarray) -> dict[str, float | None]:
+    """Pearson and Spearman correlation of x and y; None where it is undefined (fewer than
+    three points, a constant side, or a non-finite result)."""
     if x.size < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
         return {"pearson": None, "spearman": None}
-    return {"pearson": float(stats.pearsonr(x, y)[0]),
-            "spearman": float(stats.spearmanr(x, y)[0])}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        values = (stats.pearsonr(x, y)[0], stats.spearmanr(x, y)[0])
+    pearson, spearman = (float(v) if math.isfinite(v) else None for v in values)
+    return {"pearson": pearson, "spearman": spearman}
 
 
 def label_diagnostics(rewards: np.ndarray, env_rewards: np.ndarray, episode_ids: np.ndarray,
@@ -52,8 +60,8 @@ def label_diagnostics(rewards: np.ndarray, env_rewards: np.ndarray, episode_ids:
         true = np.mean([np.std(env[s] * true_scale) for s in full])
         spread = float(ours / true) if true > 0 else None
     return {
-        "per_step": _correlation(rewards, env),
-        "per_episode_return": _correlation(returns, true_returns),
+        "per_step": correlation(rewards, env),
+        "per_episode_return": correlation(returns, true_returns),
         "return_on_length_r2": r2_on_length(returns),
         "true_return_on_length_r2": r2_on_length(true_returns),
         "within_episode_spread_vs_true": spread,

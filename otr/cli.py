@@ -12,10 +12,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 import time
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -23,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from contract.dataset import episode_totals
-from contract.labels import label_diagnostics
+from contract.labels import correlation, label_diagnostics
 from infra.cli import (
     OneLineParser,
     add_dataclass_options,
@@ -129,18 +127,7 @@ def check_paths(args: argparse.Namespace) -> Path:
 
 
 def _correlation(x: np.ndarray, y: np.ndarray) -> dict[str, float | int | None]:
-    from scipy import stats
-
-    def clean(value: float) -> float | None:
-        return float(value) if math.isfinite(value) else None
-
-    if x.size < 2 or np.ptp(x) == 0 or np.ptp(y) == 0:
-        return {"pearson": None, "spearman": None, "n": int(x.size)}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        pearson = stats.pearsonr(x, y)[0]
-        spearman = stats.spearmanr(x, y)[0]
-    return {"pearson": clean(pearson), "spearman": clean(spearman), "n": int(x.size)}
+    return {**correlation(x, y), "n": int(x.size)}
 
 
 def label(args: argparse.Namespace) -> dict[str, Any]:

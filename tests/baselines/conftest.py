@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from baselines.config import DDPGConfig, RunConfig, SACConfig
+from baselines.config import DDPGConfig, RunSettings, SACConfig
 
 TINY_HP = {
     "sac": SACConfig(net_arch=(32, 32), batch_size=32, learning_starts=30),
     "ddpg": DDPGConfig(net_arch=(32, 32), batch_size=32, learning_starts=30),
 }
-TINY_RUN = RunConfig(steps=80, eval_every=20, eval_episodes=3, max_episode_steps=25)
+TINY_RUN = RunSettings(steps=80, eval_every=20, eval_episodes=3, max_episode_steps=25)
 
 
 @pytest.fixture

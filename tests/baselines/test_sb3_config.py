@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from stable_baselines3 import DDPG, SAC
 
-from baselines.config import DDPGConfig, RunConfig, SACConfig, default_hyperparameters
+from baselines.config import DDPGConfig, RunSettings, SACConfig, default_hyperparameters
 from baselines.sb3_runs import build_model
 
 
@@ -24,7 +24,7 @@ def test_defaults_are_sb3_defaults(config, algorithm):
 
 
 def test_ddpg_noise_and_architectures_reach_sb3():
-    run = RunConfig(steps=5000)
+    run = RunSettings(steps=5000)
     ddpg = build_model("ddpg", DDPGConfig(), run, seed=0)
     assert ddpg.action_noise is not None
     np.testing.assert_allclose(ddpg.action_noise._sigma, [0.1, 0.1, 0.1])
@@ -39,9 +39,9 @@ def test_ddpg_noise_and_architectures_reach_sb3():
 
 
 def test_eval_steps_include_zero_and_the_last_step():
-    assert RunConfig(steps=100, eval_every=40).eval_steps() == (0, 40, 80, 100)
-    assert RunConfig(steps=100_000, eval_every=10_000).eval_steps()[-2:] == (90_000, 100_000)
-    assert len(RunConfig().eval_steps()) == 11
+    assert RunSettings(steps=100, eval_every=40).eval_steps() == (0, 40, 80, 100)
+    assert RunSettings(steps=100_000, eval_every=10_000).eval_steps()[-2:] == (90_000, 100_000)
+    assert len(RunSettings().eval_steps()) == 11
 
 
 @pytest.mark.parametrize(
@@ -49,7 +49,7 @@ def test_eval_steps_include_zero_and_the_last_step():
 )
 def test_run_config_rejects_bad_values(bad):
     with pytest.raises(ValueError):
-        RunConfig(**bad)
+        RunSettings(**bad)
 
 
 def test_hyperparameters_are_frozen_and_validated():

@@ -10,7 +10,7 @@ import numpy as np
 from stable_baselines3.common.env_checker import check_env
 
 import env
-from baselines.config import RunConfig
+from baselines.config import RunSettings
 from baselines.sb3_runs import build_model
 from baselines.training_env import TRAIN_SEED_BASE, make_training_env
 from env.seeds import evaluation_seeds
@@ -52,7 +52,7 @@ def test_training_env_pickles_mid_episode():
 def test_timeouts_are_stored_as_non_terminal(tiny_hp):
     hp = tiny_hp["sac"]  # 30 random-action warm-up steps, then SAC's own actions
     max_steps = 12
-    model = build_model("sac", hp, RunConfig(steps=100, max_episode_steps=max_steps), seed=0)
+    model = build_model("sac", hp, RunSettings(steps=100, max_episode_steps=max_steps), seed=0)
     model.learn(90)
     rb = model.replay_buffer
     dones, timeouts = rb.dones[: rb.pos, 0], rb.timeouts[: rb.pos, 0]

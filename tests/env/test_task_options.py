@@ -182,7 +182,7 @@ def test_authors_task_oracle_and_trivial_policies():
 
 
 def test_options_travel_with_the_dataset(tmp_path):
-    from baselines.config import RunConfig
+    from baselines.config import RunSettings
     from env.collect import collect
     from iql.task import resolve_task, task_to_dict
 
@@ -201,7 +201,7 @@ def test_options_travel_with_the_dataset(tmp_path):
         "trajectory", "max_steps", "square", "spline", "cube_height", "cube_side",
         "pan_tilt_rate", "insertion_rate", "roll_gain", "view_limit", "misorientation_weight",
         "n_distractors", "distractor_clearance", "path_clearance", "distractor_area"}
-    run = RunConfig(trajectory="authors_square", reward="surrol", observation="surrol")
+    run = RunSettings(trajectory="authors_square", reward="surrol", observation="surrol")
     assert run.task().options()["observation"] == "surrol"
 
 

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from baselines import cli as baselines_cli
-from baselines.config import RunConfig, SACConfig
+from baselines.config import RunSettings, SACConfig
 from baselines.run_state import RunPaths, check_runs
 from baselines.sb3_runs import train_run
 from infra.jsonl import read_jsonl
@@ -162,7 +162,7 @@ def test_iql_divergence_stops_with_valid_records(tmp_path, fake_env, capfd):
 
 # ------------------------------------------------------------------------------ SB3
 
-SB3_RUN = RunConfig(steps=40, eval_every=20, eval_episodes=2, max_episode_steps=20)
+SB3_RUN = RunSettings(steps=40, eval_every=20, eval_episodes=2, max_episode_steps=20)
 SB3_HP = SACConfig(learning_starts=10, net_arch=(16, 16), batch_size=16)
 
 
@@ -301,7 +301,7 @@ def test_sb3_workers_die_with_their_parent_and_runs_resume(tmp_path):
     time.sleep(0.5)
     assert [p.stat().st_size for p in records] == sizes  # nobody writes any more
     run = SACConfig(learning_starts=10, net_arch=(8,), batch_size=8)
-    status = check_runs("sac", [0, 1], RunConfig(steps=400, eval_every=200, eval_episodes=1,
+    status = check_runs("sac", [0, 1], RunSettings(steps=400, eval_every=200, eval_episodes=1,
                                                  max_episode_steps=20), out, run)
     assert set(status.values()) <= {"partial", "new"}
     again = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=120)
