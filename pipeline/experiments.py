@@ -414,8 +414,14 @@ def parse_grid(data: dict) -> Grid:
                 raise GridError(f"learners.{name}: an offline learner needs rewards, a list "
                                 f"of the reward sources it trains on ({', '.join(REWARD_SOURCES)})")
     groups = []
-    explicit = data.get("groups", [])
-    for i, row in enumerate([*explicit, *expand_regimes(data)]):
+    explicit = list(data.get("groups", []))
+    expanded = expand_regimes(data)
+    # the regime groups follow the last explicit group trained on one of their datasets
+    # (table order: the groups sharing data stay together), or come last
+    shared = {row["dataset"] for row in expanded}
+    at = max((i + 1 for i, row in enumerate(explicit)
+              if isinstance(row, dict) and row.get("dataset") in shared), default=len(explicit))
+    for i, row in enumerate([*explicit[:at], *expanded, *explicit[at:]]):
         where = f"groups[{i}]"
         name = str(_require(row, "name", where))
         _name_ok(name, where)
