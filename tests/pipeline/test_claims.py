@@ -11,6 +11,14 @@ STEPS = [0, 1000, 2000, 3000, 4000, 5000]
 RNG = np.random.default_rng(0)
 
 
+@pytest.fixture(autouse=True)
+def _same_draws():
+    """Every test draws the same numbers, whichever tests ran before it in this process
+    (pytest-xdist hands each worker its own share and order)."""
+    global RNG
+    RNG = np.random.default_rng(0)
+
+
 def group(finals, rise=0.0, full=1.0, seeds=None, steps=STEPS, noise=0.005):
     """A group summary whose per-seed curve ends at `finals` and rose by `rise` over its
     last 20 % of steps (0: flat from the first evaluation on)."""
@@ -355,7 +363,9 @@ def test_table2_claims_judge_the_table2_profile_only():
 
 def test_table2_rules_fail_trivial_policies(refs):
     sac, ddpg = group(spread(0.85, n=5)), group(spread(0.70, n=5))
-    constant = group(spread(0.80, n=3))
+    # three seeds: a flat curve's gain interval is wide (t with 2 df), so the clear-cut
+    # case's control is flat to within evaluation noise of 0.001
+    constant = group(spread(0.80, n=3), noise=0.001)
     base = {**refs, "sac": sac, "ddpg": ddpg, "constant": constant}
     cases = {**trivial(refs), "a copy of the constant reward": group(
         constant["final_per_seed"], seeds=constant["seeds"])}
