@@ -176,10 +176,10 @@ clean:
 # ---------------------------------------------------------------------------------------
 # The pipeline: data -> OTR labels -> runs -> summary -> notebooks -> claims.
 # Its stages follow from experiments.toml (the grid) and profiles.toml (budgets):
-# pipeline/grid.py resolves each into a spec file under build/grid/$(P)/ (rewritten only
-# when that stage changes) and writes build/grid/$(P).mk, whose rules hold only each
-# stage's dependencies (inputs, the project files its command loads, its spec) and one
-# command, `python -m pipeline.stage <spec>`. Run stages finish with an untracked stamp
+# pipeline/stages.py resolves each into a spec, which pipeline/grid.py writes to a file under
+# build/grid/$(P)/ (rewritten only when that stage changes), beside build/grid/$(P).mk,
+# whose rules hold only each stage's dependencies (inputs, the project files its command
+# loads, its spec) and one command, `python -m pipeline.stage <spec>`. Run stages finish with an untracked stamp
 # under build/stamps/$(P)/, so a fresh clone reruns every stage; a run interrupted in this
 # checkout resumes from its checkpoint.
 

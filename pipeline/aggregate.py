@@ -3,7 +3,7 @@
 A *group* is one method under one setting (e.g. OTR+IQL with 10 demos): every `*.jsonl`
 file under its directory is read, and records are keyed by (dataset replicate, seed, step).
 A group trained on several independently generated datasets keeps replicate r's runs in the
-subfolder `d<r>/` of its directory (pipeline.grid); any other folder (e.g. a seed chunk)
+subfolder `d<r>/` of its directory (pipeline.stages); any other folder (e.g. a seed chunk)
 belongs to replicate 0, or to the `d<r>/` folder above it.
 """
 

@@ -77,7 +77,7 @@ def load_profile(name: str, path: Path = PROFILES_FILE) -> dict:
 
 def check_values(table: dict, profiles: dict, where: str) -> None:
     """ConfigError for a profile setting of the wrong type or out of its range (budgets are
-    checked where they are read, by pipeline.grid.budget)."""
+    checked where they are read, by pipeline.experiments.budget)."""
     for key, (low, high) in PROFILE_INTS.items():
         value = table.get(key)
         if key in table and (not isinstance(value, int) or isinstance(value, bool)

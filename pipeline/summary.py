@@ -1,6 +1,6 @@
 """Collect every group of the experiment grid into results/<profile>/summary.json.
 
-The groups, their labels and run folders come from experiments.toml (pipeline.grid). Wall
+The groups, their labels and run folders come from experiments.toml (pipeline.experiments). Wall
 times, which differ from run to run, go to timing.json beside the summary, so the summary of
 a profile is the same file whenever its runs give the same records.
 """
