@@ -106,7 +106,8 @@ unit-fast: setup
 # committed runs re-aggregated must give the stored summary, and the stored verdicts must
 # follow from it); the report built from them, whose generated inputs must equal the
 # committed ones. The committed extended runs must give the stored extended summary and
-# curves table.
+# curves table. The committed table2 runs (a resumable profile, run in sittings) must be
+# what today's commands would resume (pipeline/verify_runs.py).
 test-stored: tex
 	@if [ -f results/stored/standard/summary.json ]; then \
 		$(PY) -m pipeline.recheck --profile standard $(RECHECK) && \
@@ -122,6 +123,8 @@ test-stored: tex
 		$(PY) -m pipeline.check --profile extended --summary build/extended-summary.json && \
 		$(PY) -m pipeline.curves --profile extended --check; \
 	else echo "no stored extended results: skipping their checks"; fi
+	@if [ -d results/table2/runs ]; then $(PY) -m pipeline.verify_runs --profile table2; \
+	else echo "no committed table2 runs: nothing to verify"; fi
 
 # The Ray launcher on LAUNCH_PROFILE (default tiny; LAUNCH_GROUPS: the groups it runs, with
 # the stages that make their inputs; empty: every group), in a copy of this working tree

@@ -17,7 +17,7 @@ import numpy as np
 
 from baselines.config import HYPERPARAMETERS, METHODS, RunSettings
 from baselines.reference import REFERENCE_POLICIES
-from baselines.run_state import check_runs
+from baselines.run_state import check_runs, verify_runs
 from env.seeds import BLOCK
 from infra.atomic import check_writable
 from infra.cli import (
@@ -67,6 +67,10 @@ def build_parser() -> OneLineParser:
         one.add_argument("--stop-at", type=bounded_int(1, 10**9, "--stop-at"), default=None,
                          help="stop after the evaluation at this env step (an evaluation "
                               "step before --steps); the runs stay partial and resume there")
+        one.add_argument("--check", action="store_true",
+                         help="train nothing: check that --out holds these runs (their "
+                              "settings, and records matching their checkpoints or summaries) "
+                              "or nothing, and say where each stands")
         add_dataclass_options(one.add_argument_group(f"{method.upper()} hyper-parameters"),
                               HYPERPARAMETERS[method])
 
@@ -112,6 +116,11 @@ def _train(args: argparse.Namespace) -> int:
     if args.stop_at is not None and args.stop_at not in run.eval_steps():
         raise UsageError(f"--stop-at {args.stop_at} is not an evaluation step of --steps "
                          f"{run.steps} --eval-every {run.eval_every}")
+    if args.check:
+        for seed, (state, step) in verify_runs(args.method, args.seeds, run, args.out,
+                                               hp).items():
+            print(f"{args.out} {args.method} seed {seed}: {state} at step {step} of {run.steps}")
+        return 0
     status = check_runs(args.method, args.seeds, run, args.out, hp)
     from baselines.sb3_runs import WorkerFailed, train_seeds
 

@@ -20,7 +20,7 @@ from typing import Any
 from baselines.config import Hyperparameters, RunSettings, default_hyperparameters, to_dict
 from env.task import TASK_OPTIONS
 from infra.jsonl import RecordError, read_json
-from infra.run import AFRESH, RunError, RunFiles, Status, check_settings, read_settings
+from infra.run import AFRESH, Records, RunError, RunFiles, Status, check_settings, read_settings
 
 STATE = "state.json"
 
@@ -140,3 +140,30 @@ def check_runs(method: str, seeds: Sequence[int], run: RunSettings, out: Path,
         seed: run_status(RunPaths.of(out, method, seed), run_settings(method, seed, hp, run))
         for seed in seeds
     }
+
+
+def verify_runs(method: str, seeds: Sequence[int], run: RunSettings, out: Path,
+                hp: Hyperparameters | None = None) -> dict[int, tuple[Status, int]]:
+    """(status, step) of every seed's run in `out` once its settings are these and its
+    records are what it wrote (a finished run: the digest its summary keeps; a partial one:
+    the record its checkpoint ends on); RunError naming the file otherwise. Writes nothing:
+    what a committed run must pass before a later sitting resumes it."""
+    hp = hp or default_hyperparameters(method)
+    out_status = {}
+    for seed in seeds:
+        paths = RunPaths.of(out, method, seed)
+        status = run_status(paths, run_settings(method, seed, hp, run))
+        step = 0
+        if status == "done":
+            summary = read_summary(paths.summary)
+            digest = summary.get("records_sha256")
+            if digest is not None and Records(paths.records).digest() != digest:
+                raise RunError(f"{paths.records} is not what the finished run wrote")
+            step = int(run.steps)
+        elif status == "partial":
+            state = read_state(paths.checkpoints)
+            Records(paths.records).verify_finished(int(state["records_offset"]),
+                                                   [state["record"]], None)
+            step = int(state["step"])
+        out_status[seed] = (status, step)
+    return out_status

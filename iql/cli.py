@@ -61,6 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
             add_dataclass_options(group, spec.config, exclude=tuple(seen))
         seen |= fields
     t.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    t.add_argument("--check", action="store_true",
+                   help="train nothing: check that --out holds this run (its settings, and "
+                        "records matching its checkpoint) or nothing, and say where it stands")
     t.add_argument("--stop-at", type=bounded_int(1, MAX_STEPS, "--stop-at"), default=None,
                    help="stop after the evaluation at this step (an evaluation step before "
                         "--steps); the run stays partial and resumes from there")
@@ -119,6 +122,13 @@ def cmd_train(args: argparse.Namespace) -> int:
                          "was written")
     settings = train_mod.run_settings(args.learner, rewards, hp, run, seeds, data, args.dataset,
                                       task)
+    if args.check:
+        try:
+            status, step = train_mod.verify_run(args.out, settings)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        print(f"{args.out}: {status} at step {step} of {run.steps}")
+        return 0
     status = train_mod.run_status(args.out, settings)
     try:
         backend = train_mod.env_backend()

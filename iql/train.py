@@ -130,6 +130,20 @@ def run_status(out: str | os.PathLike, settings: dict) -> Status:
     return "done" if meta["step"] >= settings["run"]["steps"] else "partial"
 
 
+def verify_run(out: str | os.PathLike, settings: dict) -> tuple[Status, int]:
+    """(status, step) of the run in `out` once its settings are these and its records are
+    what its checkpoint says it wrote (RunError naming the file otherwise); writes nothing.
+    What a committed run must pass before a later sitting resumes it."""
+    out = Path(out)
+    status = run_status(out, settings)
+    if status == "new":
+        return status, 0
+    meta = _checkpoint_meta(out / CHECKPOINT_FILE)
+    Records(out / RECORDS_FILE).verify_finished(
+        int(meta["records_offset"]), meta["records"], meta.get("records_sha256"))
+    return status, int(meta["step"])
+
+
 def device_data(data: OfflineData) -> learner.Batch:
     """The whole data set as device arrays."""
     return learner.Batch(

@@ -107,3 +107,21 @@ def test_speed_measurement_runs_after_warm_up():
     result = measure_speed("ddpg", steps=20)
     assert result["steps"] == 20 and result["updates"] == 20
     assert result["env_steps_per_s"] > 0 and result["machine"]["torch_threads"] == 1
+
+
+def test_verify_runs_confirms_committed_sb3_runs_and_refuses_changed_ones(tmp_path):
+    from baselines.run_state import verify_runs
+    from baselines.sb3_runs import train_run
+    from infra.run import RunError
+    from tests.baselines.conftest import TINY_HP, TINY_RUN
+
+    assert verify_runs("sac", [0], TINY_RUN, tmp_path, TINY_HP["sac"]) == {0: ("new", 0)}
+    train_run("sac", 0, TINY_RUN, tmp_path, TINY_HP["sac"], progress=lambda line: None,
+              stop_at=40)
+    assert verify_runs("sac", [0], TINY_RUN, tmp_path, TINY_HP["sac"]) == {0: ("partial", 40)}
+    train_run("sac", 0, TINY_RUN, tmp_path, TINY_HP["sac"], progress=lambda line: None)
+    assert verify_runs("sac", [0], TINY_RUN, tmp_path, TINY_HP["sac"]) == {0: ("done", 80)}
+    records = tmp_path / "sac" / "seed0.jsonl"
+    records.write_text(records.read_text()[:-40])
+    with pytest.raises(RunError, match="not what the finished run wrote"):
+        verify_runs("sac", [0], TINY_RUN, tmp_path, TINY_HP["sac"])

@@ -226,3 +226,13 @@ def test_the_next_stages_are_those_whose_earlier_stages_are_done(tmp_path):
     keys = {s.stage.key for s in ready(stage_states(load_grid(), profile, tmp_path))}
     assert keys == {"run-otr10-seeds-0", "run-otr10-seeds-1-to100", "run-sac-seeds-0-to150",
                     "run-zero"}
+
+
+def test_verify_runs_checks_each_committed_run_once_with_its_full_budget_command():
+    from pipeline.verify_runs import runs_to_verify
+
+    todo = runs_to_verify("table2")
+    assert todo, "table2 has committed runs"
+    assert all(s.stop_at is None and not s.once and (ROOT / s.run_dir).is_dir() for s in todo)
+    assert len({s.run_dir for s in todo}) == len(todo)
+    assert all("--stop-at" not in s.argv for s in todo)

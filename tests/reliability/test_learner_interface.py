@@ -158,3 +158,31 @@ def test_one_registry_row_makes_a_command_line_learner(tmp_path, monkeypatch):
     assert (settings["learner"], settings["rewards"]) == ("mean-action", "none")
     assert settings["hyperparameters"] == {"rate": 0.5, "poison_at": -1}
     assert iql_cli.main([*argv[:-2], "--rate", "nan", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_check_confirms_a_committed_run_and_refuses_a_changed_one(tmp_path, monkeypatch,
+                                                                  capsys):
+    """`iql train --check`: the folder holds this run with the records its checkpoint names;
+    writes nothing and trains nothing."""
+    monkeypatch.setitem(LEARNERS, "mean-action", REGISTRY["mean-action"])
+    monkeypatch.setattr(train, "env_backend", fake_backend)
+    dataset = write_npz(tmp_path / "d.npz", synthetic_arrays(n_episodes=2, length=5))
+    out = tmp_path / "run"
+    argv = ["train", "--dataset", str(dataset), "--learner", "mean-action", "--seeds", "0-1",
+            "--steps", "8", "--eval-every", "4", "--eval-episodes", "1", "--no-progress",
+            "--out", str(out)]
+    assert iql_cli.main([*argv, "--check"]) == 0  # nothing there yet
+    assert "new at step 0 of 8" in capsys.readouterr().out and not out.exists()
+    assert iql_cli.main([*argv, "--stop-at", "4"]) == 0
+    capsys.readouterr()
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != ".lock"}
+    assert iql_cli.main([*argv, "--check"]) == 0
+    assert "partial at step 4 of 8" in capsys.readouterr().out
+    assert {p: p.read_bytes() for p in before} == before
+    assert iql_cli.main([*argv[:-2], "--rate", "0.2", "--out", str(out), "--check"]) == 1
+    assert "differing: hyperparameters.rate" in capsys.readouterr().err
+    records = out / "results.jsonl"
+    records.write_text(records.read_text().replace('"seed": 1', '"seed": 7', 1))
+    assert iql_cli.main([*argv, "--check"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "results.jsonl" in err[0]
