@@ -30,7 +30,7 @@ from infra.seeds import parse_seed_list
 from pipeline.aggregate import group_score
 from pipeline.experiments import load_grid
 from pipeline.profiles import PROFILES_FILE, load_profile
-from pipeline.report import latex_escape
+from pipeline.report import latex_escape, latex_tabular
 from pipeline.summary_schema import read_summary
 from pipeline.tables import PAPER_TABLE2
 
@@ -180,11 +180,9 @@ def iql_settings(settings: dict) -> dict:
     return {**settings["hyperparameters"], **settings["run"]}
 
 
-def tabular(header: Sequence[str], rows: Iterable[Sequence[str]], spec: str) -> str:
-    lines = [rf"\begin{{tabular}}{{{spec}}}", r"\toprule", " & ".join(header) + r" \\",
-             r"\midrule"]
-    lines += [" & ".join(row) + r" \\" for row in rows]
-    return "\n".join([*lines, r"\bottomrule", r"\end{tabular}"]) + "\n"
+def tabular(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
+    """A table of LaTeX cells (pipeline.report.latex_tabular: wrapped, never shrunk)."""
+    return "\n".join(latex_tabular(list(header), [list(r) for r in rows])) + "\n"
 
 
 def longtable(header: Sequence[str], rows: Iterable[Sequence[str]], spec: str,
@@ -251,7 +249,7 @@ def profiles_table(path: Path = PROFILES_FILE) -> str:
     rows.append(["evaluation episodes", *(str(p["eval_episodes"]) for p in profiles.values())])
     rows.append(["expected minutes", *(f"$\\approx${fmt_int(p['expected_minutes'])}"
                                        for p in profiles.values())])
-    return tabular(["budget", *profiles], rows, "l" * (len(profiles) + 1))
+    return tabular(["budget", *profiles], rows)
 
 
 def _value_text(v: object) -> str:
@@ -266,7 +264,7 @@ def _value_text(v: object) -> str:
 
 def settings_table(settings: dict, keys: Sequence[str]) -> str:
     rows = [[latex_escape(k), _value_text(settings[k])] for k in keys if k in settings]
-    return tabular(["setting", "value"], rows, "ll")
+    return tabular(["setting", "value"], rows)
 
 
 IQL_KEYS = ("hidden_dims", "init_gain", "actor_lr", "value_lr", "critic_lr", "batch_size",
@@ -295,7 +293,7 @@ def baseline_table(runs: Path) -> str:
         if any(k in c for c in columns.values()):
             rows.append([latex_escape(k)] + [_value_text(c[k]) if k in c else "--"
                                              for c in columns.values()])
-    return tabular(["setting", "SAC", "DDPG"], rows, "lll")
+    return tabular(["setting", "SAC", "DDPG"], rows)
 
 
 TASK_MODES_FILE = ROOT / "results" / "task_modes" / "trivial.json"  # `make task-modes`
@@ -337,7 +335,7 @@ def task_modes_table(path: Path = TASK_MODES_FILE) -> str:
                          f"{fmt(st[f'{other}_mean'])} ({other})", fmt(st["full_length"], 2),
                          f"{st['mean_length']:.0f}"])
     return tabular(["mode", "policy", "return (own scale)", "other scale", "full length",
-                    "length"], rows, "llllll")
+                    "length"], rows)
 
 
 def write(path: Path, text: str) -> None:

@@ -27,11 +27,57 @@ def latex_escape(text: str) -> str:
     for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"),
                  ("#", r"\#"), ("±", r"$\pm$"), ("σ", r"$\sigma$"), ("ρ", r"$\rho$"),
                  ("−", "$-$"), ("–", "--"), ("×", r"$\times$"), ("≥", r"$\geq$"),
-                 ("≤", r"$\leq$"), ("≈", r"$\approx$"), ("·", r"$\cdot$"), ("²", r"$^2$")):
+                 ("≤", r"$\leq$"), ("≈", r"$\approx$"), ("·", r"$\cdot$"), ("²", r"$^2$"),
+                 ("<", r"$<$"), (">", r"$>$")):
         text = text.replace(a, b)
     if any(ord(c) > 127 for c in text):
         raise ValueError(f"no LaTeX form for the non-ASCII characters of {text!r}")
     return text
+
+
+# Characters of table text (padding included) that fit the report's line at its table
+# sizes (\small, \scriptsize) without wrapping; a wider table wraps its columns instead of
+# being scaled down (pipeline.paper_check fails a build with a table wider than its line).
+LINE_CHARACTERS = 100
+PADDING_CHARACTERS = 3  # the space between two columns, in characters
+
+
+TYPEWRITER = 1.15  # a \texttt character is about this many text characters wide
+
+
+def _visible(cell: str) -> float:
+    """About how many text characters wide a LaTeX cell prints (commands and braces not
+    counted, typewriter text counted wider)."""
+    import re
+
+    mono = sum(len(m) for m in re.findall(r"\\texttt\{([^}]*)\}", cell))
+    text = re.sub(r"\\[a-zA-Z]+\*?", "", cell)
+    return len(text.replace("{", "").replace("}", "").replace("$", "")) + (TYPEWRITER - 1) * mono
+
+
+def latex_tabular(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    """The lines of a booktabs table of LaTeX cells at its natural width when that fits the
+    line, or else as a tabularx across the line whose columns wrap, each as wide as its
+    longest cell asks (so no table is shrunk to fit)."""
+    columns = list(zip(header, *rows, strict=True))
+    widths = [max(_visible(str(c)) for c in column) for column in columns]
+    # a column is never narrower than its longest word (which cannot wrap)
+    floors = [max(_visible(word) for c in column for word in str(c).split() or [""])
+              for column in columns]
+    room = LINE_CHARACTERS - PADDING_CHARACTERS * len(widths)
+    if sum(widths) <= room:
+        begin, end = r"\begin{tabular}{" + "l" * len(header) + "}", r"\end{tabular}"
+    else:
+        spare = max(room - sum(floors), 0.0)
+        wish = sum(w - f for w, f in zip(widths, floors, strict=True))
+        weights = [f + (spare * (w - f) / wish if wish else 0.0)
+                   for w, f in zip(widths, floors, strict=True)]
+        shares = [len(widths) * w / sum(weights) for w in weights]
+        spec = "".join(rf">{{\raggedright\arraybackslash\hsize={f:.3f}\hsize}}X"
+                       for f in shares)
+        begin, end = r"\begin{tabularx}{\linewidth}{" + spec + "}", r"\end{tabularx}"
+    return [begin, r"\toprule", " & ".join(header) + r" \\", r"\midrule",
+            *(" & ".join(str(c) for c in row) + r" \\" for row in rows), r"\bottomrule", end]
 
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:
@@ -47,10 +93,8 @@ def save_table(
     out = results_dir(profile) / "tables"
     cells = [[str(c) for c in row] for row in rows]
     md = markdown_table(header, cells)
-    tex = [r"\begin{tabular}{" + "l" * len(header) + "}", r"\toprule",
-           " & ".join(latex_escape(h) for h in header) + r" \\", r"\midrule"]
-    tex += [" & ".join(latex_escape(c) for c in row) + r" \\" for row in cells]
-    tex += [r"\bottomrule", r"\end{tabular}"]
+    tex = latex_tabular([latex_escape(h) for h in header],
+                        [[latex_escape(c) for c in row] for row in cells])
     paths = []
     for ext, lines in (("md", md), ("tex", tex)):
         path = out / f"{name}.{ext}"
