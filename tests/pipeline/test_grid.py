@@ -12,8 +12,9 @@ from infra.jsonl import append_jsonl
 from infra.paths import ROOT
 from pipeline.check import TOLERANCES, compare
 from pipeline.experiments import EXPERIMENTS_FILE, GridError, budget, load_grid, parse_grid
-from pipeline.grid import makefile, run_costs, write_makefile
+from pipeline.grid import makefile, write_makefile
 from pipeline.profiles import load_profile
+from pipeline.schedule import run_costs
 from pipeline.stages import stages
 from pipeline.summary import build_summary
 from pipeline.tables import comparison_rows
