@@ -24,7 +24,8 @@ R := results/$(P)
 prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1) $(2))
 
 .PHONY: help setup setup-ray setup-gpu test test-full test-stored test-launch unit unit-fast lint data bench bench-scale \
-	task-modes clean reproduce reproduce-inputs reproduce-outputs check status store recordings tex paper paper-build
+	task-modes clean reproduce reproduce-inputs reproduce-outputs check status sitting store recordings tex paper \
+	paper-build
 
 help:
 	@echo "make setup   - create .venv from environment.lock and check the Vulkan renderer"
@@ -43,6 +44,8 @@ help:
 	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
 	@echo "make status [PROFILE=...] - run stages done, partial and to run; the time left"
+	@echo "make sitting PROFILE=table2 UNTIL=HH:MM - run a resumable profile's stages till then,"
+	@echo "               committing each finished stage's run folder"
 	@echo "make store [PROFILE=...]  - accept results/PROFILE as the stored reference (standard: also the README's claims block)"
 	@echo "make recordings [PROFILE=...] - rerun .rrd files of the expert and of OTR+IQL"
 	@echo "make paper [PROFILE=...] - the LaTeX report from results/PROFILE -> results/PROFILE/paper/report.pdf"
@@ -276,6 +279,12 @@ check: setup
 # fresh clone of committed runs counts them), and the time left at the measured rates.
 status: setup
 	$(PY) -m pipeline.status --profile $(P)
+
+# One sitting of a resumable profile (pipeline/sitting.py): its stages, two at a time, each
+# committed as it finishes; UNTIL (HH:MM) is when the last one should end.
+sitting: | setup
+	@test -n "$(UNTIL)" || { echo "error: make sitting needs UNTIL=HH:MM" >&2; exit 2; }
+	$(PY) -m pipeline.sitting --profile $(P) --until $(UNTIL) --commit
 
 store: setup
 	mkdir -p results/stored/$(P) && cp $(R)/summary.json results/stored/$(P)/summary.json

@@ -1,0 +1,128 @@
+"""One sitting of a resumable profile: `python -m pipeline.sitting --profile table2 --until
+12:50 [--jobs 2] [--commit]` (`make sitting PROFILE=table2 UNTIL=12:50`).
+
+It keeps `--jobs` run stages going, each as `make PROFILE=P <its target>` at low priority
+(make brings its inputs and the stage before it up to date), choosing among the stages that
+can start (pipeline.status: their earlier stages done) the longest whose estimate, times
+`--pace`, ends before `--until`. With `--commit`, each stage that finishes is committed at
+once, its run folder alone (`git commit -- <run folder>`), so a sitting cut short loses at
+most the stages still running, which the next sitting resumes from their last committed
+checkpoint. It starts nothing once no stage fits, waits for those running, and exits 1 if
+one failed (its make output is in build/sitting/<profile>/<stage>.log).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+
+from infra.cli import InputError, OneLineParser, UsageError, bounded_int, entry_point
+from infra.paths import ROOT
+from pipeline.experiments import GridError, load_grid
+from pipeline.profiles import load_profile
+from pipeline.status import DONE, StageState, ready, stage_states
+
+POLL_SECONDS = 20
+
+
+def pick(states: Sequence[StageState], running: set[str], minutes_left: float, slots: int,
+         pace: float = 1.0) -> list[StageState]:
+    """The next stages to start: those that can start and are not running, longest first,
+    whose estimate (minutes, times `pace`; a stage without one counts as too long) ends
+    within `minutes_left`, at most `slots` of them."""
+    fits = [s for s in ready(states) if s.stage.key not in running
+            and s.seconds_left is not None and s.seconds_left * pace / 60 <= minutes_left]
+    return fits[:max(slots, 0)]
+
+
+def deadline(text: str, now: dt.datetime) -> dt.datetime:
+    """Today's (or, if already past, tomorrow's) HH:MM in local time; UsageError otherwise."""
+    try:
+        at = dt.datetime.combine(now.date(), dt.time.fromisoformat(text))
+    except ValueError:
+        raise UsageError(f"--until {text!r}: expected HH:MM") from None
+    return at if at > now else at + dt.timedelta(days=1)
+
+
+def commit(run_dir: str, message: str) -> str:
+    """Commit one run folder alone; git's last line."""
+    subprocess.run(["git", "add", "--", run_dir], cwd=ROOT, check=True)
+    done = subprocess.run(["git", "commit", "-q", "-m", message, "--", run_dir], cwd=ROOT,
+                          capture_output=True, text=True)
+    if done.returncode != 0 and "nothing" not in done.stdout + done.stderr:
+        raise InputError(f"git commit of {run_dir} failed: {done.stderr.strip()[-200:]}")
+    return message
+
+
+def make_env() -> dict[str, str]:
+    """This environment without a parent make's jobserver (each stage is a make of its own)."""
+    return {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+
+
+@entry_point
+def main(argv: Sequence[str] | None) -> int:
+    parser = OneLineParser(prog="python -m pipeline.sitting")
+    parser.add_argument("--profile", required=True)
+    parser.add_argument("--until", required=True, help="HH:MM by which every stage it "
+                                                       "starts should have finished")
+    parser.add_argument("--jobs", type=bounded_int(1, 64, "--jobs"), default=2,
+                        help="stages at once (default 2)")
+    parser.add_argument("--pace", type=float, default=1.0,
+                        help="factor on the status estimates (below 1 where they run long)")
+    parser.add_argument("--commit", action="store_true",
+                        help="commit each finished stage's run folder at once")
+    args = parser.parse_args(argv)
+    if not 0 < args.pace <= 10:
+        raise UsageError("--pace must be in (0, 10]")
+    try:
+        profile = load_profile(args.profile)
+        grid = load_grid()
+    except KeyError as error:
+        raise InputError(error.args[0]) from None
+    except GridError as error:
+        raise InputError(str(error)) from None
+    if not profile.get("resumable", False):
+        raise UsageError(f"profile {args.profile} is not resumable: run make reproduce")
+    end = deadline(args.until, dt.datetime.now())
+    logs = ROOT / "build" / "sitting" / args.profile
+    logs.mkdir(parents=True, exist_ok=True)
+    running: dict[str, tuple[subprocess.Popen, StageState]] = {}
+    failed: list[str] = []
+    while True:
+        for key, (process, state) in list(running.items()):
+            if process.poll() is None:
+                continue
+            del running[key]
+            now_done = {s.stage.key: s.state for s in stage_states(grid, profile)}
+            if process.returncode != 0 or now_done.get(key) != DONE:
+                failed.append(key)
+                print(f"error: {key} failed (log {logs / key}.log)", file=sys.stderr)
+            elif args.commit:
+                print(commit(str(state.stage.run_dir), f"{args.profile}: "
+                             f"{key.removeprefix('run-')}"), flush=True)
+        left = (end - dt.datetime.now()).total_seconds() / 60
+        if not failed:
+            for state in pick(stage_states(grid, profile), set(running), left,
+                              args.jobs - len(running), args.pace):
+                log = (logs / f"{state.stage.key}.log").open("w")
+                process = subprocess.Popen(
+                    ["nice", "-n", "15", "make", "--no-print-directory",
+                     f"PROFILE={args.profile}", state.stage.targets[0]],
+                    cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=make_env())
+                running[state.stage.key] = (process, state)
+                print(f"started {state.stage.key} (estimate "
+                      f"{state.seconds_left * args.pace / 60:.0f} min)", flush=True)
+        if not running:
+            break
+        time.sleep(POLL_SECONDS)
+    todo = [s for s in stage_states(grid, profile) if s.state != DONE]
+    print(f"sitting over: {len(todo)} run stages left (make status PROFILE={args.profile})")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
