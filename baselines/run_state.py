@@ -142,6 +142,18 @@ def check_runs(method: str, seeds: Sequence[int], run: RunSettings, out: Path,
     }
 
 
+def finished_summary(paths: RunPaths) -> dict[str, Any]:
+    """The summary of a finished run, once its records are what it wrote (the digest the
+    summary keeps); RunError naming the records file otherwise."""
+    summary = read_summary(paths.summary)
+    digest = summary.get("records_sha256")
+    if digest is not None and Records(paths.records).digest() != digest:
+        raise RunError(f"{paths.records} is not what the finished run wrote (emptied, cut "
+                       f"or edited since); restore it from version control, or delete "
+                       f"{paths.summary} and the records to train it again")
+    return summary
+
+
 def verify_runs(method: str, seeds: Sequence[int], run: RunSettings, out: Path,
                 hp: Hyperparameters | None = None) -> dict[int, tuple[Status, int]]:
     """(status, step) of every seed's run in `out` once its settings are these and its
@@ -155,10 +167,7 @@ def verify_runs(method: str, seeds: Sequence[int], run: RunSettings, out: Path,
         status = run_status(paths, run_settings(method, seed, hp, run))
         step = 0
         if status == "done":
-            summary = read_summary(paths.summary)
-            digest = summary.get("records_sha256")
-            if digest is not None and Records(paths.records).digest() != digest:
-                raise RunError(f"{paths.records} is not what the finished run wrote")
+            finished_summary(paths)
             step = int(run.steps)
         elif status == "partial":
             state = read_state(paths.checkpoints)

@@ -33,6 +33,7 @@ from baselines.config import sb3_machine_info as machine_info
 from baselines.evaluation import evaluate, sb3_policy
 from baselines.run_state import (
     RunPaths,
+    finished_summary,
     method_lock,
     read_state,
     read_summary,
@@ -130,12 +131,7 @@ def _train_locked(
 ) -> dict[str, Any]:  # fmt: skip
     status = run_status(paths, settings)  # again, now that no one else can change it
     if status == "done":
-        summary = read_summary(paths.summary)
-        digest = summary.get("records_sha256")
-        if digest is not None and Records(paths.records).digest() != digest:
-            raise RunError(f"{paths.records} is not what the finished run wrote (emptied, cut "
-                           f"or edited since); restore it from version control, or delete "
-                           f"{paths.summary} and the records to train it again")
+        summary = finished_summary(paths)
         progress(f"{method} seed {seed}: finished, skipped ({paths.summary})")
         checkpoint.drop_training_state(paths.checkpoints)
         return summary

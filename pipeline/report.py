@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -48,8 +49,6 @@ TYPEWRITER = 1.15  # a \texttt character is about this many text characters wide
 def _visible(cell: str) -> float:
     """About how many text characters wide a LaTeX cell prints (commands and braces not
     counted, typewriter text counted wider)."""
-    import re
-
     mono = sum(len(m) for m in re.findall(r"\\texttt\{([^}]*)\}", cell))
     text = re.sub(r"\\[a-zA-Z]+\*?", "", cell)
     return len(text.replace("{", "").replace("}", "").replace("$", "")) + (TYPEWRITER - 1) * mono
