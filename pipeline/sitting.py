@@ -4,17 +4,21 @@
 It keeps `--jobs` run stages going, each as `make PROFILE=P <its target>` at low priority
 (make brings its inputs and the stage before it up to date), choosing among the stages that
 can start (pipeline.status: their earlier stages done) the longest whose estimate, times
-`--pace`, ends before `--until`. With `--commit`, each stage that finishes is committed at
-once, its run folder alone (`git commit -- <run folder>`), so a sitting cut short loses at
-most the stages still running, which the next sitting resumes from their last committed
-checkpoint. It starts nothing once no stage fits, waits for those running, and exits 1 if
-one failed (its make output is in build/sitting/<profile>/<stage>.log).
+`--pace`, ends before `--until`. With `--commit`, each run folder is committed alone
+(`git commit -- <run folder>`) once its last stage finishes; a finished earlier stage whose
+later stage is still to come is held back, so that its resume state (SB3's replay buffer,
+about 10 MB) does not enter the history, and is committed when the sitting ends without
+the later stage. A sitting cut short thus keeps every finished stage, and the next sitting
+resumes from the last committed checkpoint. It starts nothing once no stage fits, waits
+for those running, and exits 1 if one failed (its make output is in
+build/sitting/<profile>/<stage>.log).
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -58,6 +62,12 @@ def commit(run_dir: str, message: str) -> str:
     return message
 
 
+def later_stage_pending(state: StageState, states: Sequence[StageState]) -> bool:
+    """Whether another stage writing the same run folder is not done yet."""
+    return any(s.stage.run_dir == state.stage.run_dir and s.stage.key != state.stage.key
+               and s.state != DONE for s in states)
+
+
 def make_env() -> dict[str, str]:
     """This environment without a parent make's jobserver (each stage is a make of its own)."""
     return {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
@@ -92,18 +102,42 @@ def main(argv: Sequence[str] | None) -> int:
     logs.mkdir(parents=True, exist_ok=True)
     running: dict[str, tuple[subprocess.Popen, StageState]] = {}
     failed: list[str] = []
+    held: dict[str, list[str]] = {}
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    try:
+        return sit(args, grid, profile, end, logs, running, failed, held)
+    finally:
+        busy = {str(state.stage.run_dir) for _, state in running.values()}
+        for run_dir, keys in held.items():
+            if run_dir in busy:
+                print(f"not committed: {run_dir} ({', '.join(keys)}; its next stage was "
+                      "interrupted, so commit it by hand after make status)", file=sys.stderr)
+            else:
+                print(commit(run_dir, f"{args.profile}: {', '.join(keys)}"), flush=True)
+
+
+def sit(args, grid, profile, end: dt.datetime, logs, running: dict, failed: list[str],
+        held: dict[str, list[str]]) -> int:
+    """The sitting's loop; `held` collects finished stages whose commit waits."""
     while True:
         for key, (process, state) in list(running.items()):
             if process.poll() is None:
                 continue
             del running[key]
-            now_done = {s.stage.key: s.state for s in stage_states(grid, profile)}
+            states = stage_states(grid, profile)
+            now_done = {s.stage.key: s.state for s in states}
             if process.returncode != 0 or now_done.get(key) != DONE:
                 failed.append(key)
                 print(f"error: {key} failed (log {logs / key}.log)", file=sys.stderr)
             elif args.commit:
-                print(commit(str(state.stage.run_dir), f"{args.profile}: "
-                             f"{key.removeprefix('run-')}"), flush=True)
+                run_dir = str(state.stage.run_dir)
+                keys = held.pop(run_dir, []) + [key.removeprefix("run-")]
+                if later_stage_pending(state, states):
+                    held[run_dir] = keys
+                    print(f"finished {key}; its commit waits for the run's next stage",
+                          flush=True)
+                else:
+                    print(commit(run_dir, f"{args.profile}: {', '.join(keys)}"), flush=True)
         left = (end - dt.datetime.now()).total_seconds() / 60
         if not failed:
             for state in pick(stage_states(grid, profile), set(running), left,

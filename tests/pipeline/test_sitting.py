@@ -39,3 +39,17 @@ def test_the_deadline_is_the_next_such_time():
 def test_a_profile_that_is_not_resumable_is_refused(capsys):
     assert sitting.main(["--profile", "tiny", "--until", "12:00"]) == 2
     assert "not resumable" in capsys.readouterr().err
+
+
+def test_a_finished_stage_waits_for_its_runs_later_stage_only():
+    def spec_state(key, run_dir, state):
+        spec = StageSpec(key=key, kind="run", targets=(f"{key}.done",), inputs=(),
+                         argv=("-m", "x"), entry="x", group="g", seeds=(0,), run_dir=run_dir)
+        return StageState(spec, 0, 100, -1, state, 0)
+
+    first, second = spec_state("r1", "runs/r", "done"), spec_state("r2", "runs/r", "to run")
+    other = spec_state("s1", "runs/s", "done")
+    assert sitting.later_stage_pending(first, [first, second, other])
+    assert not sitting.later_stage_pending(other, [first, second, other])
+    done_second = spec_state("r2", "runs/r", "done")
+    assert not sitting.later_stage_pending(done_second, [first, done_second])
