@@ -110,7 +110,9 @@ unit-fast: setup
 # follow from it); the report built from them, whose generated inputs must equal the
 # committed ones. The committed extended runs must give the stored extended summary and
 # curves table. The committed table2 runs (a resumable profile, run in sittings) must be
-# what today's commands would resume (pipeline/verify_runs.py).
+# what today's commands would resume (pipeline/verify_runs.py); once all are done and stored,
+# they must give the stored table2 summary, claims, curves, verdicts beside the standard
+# profile's and README block.
 test-stored: tex
 	@if [ -f results/stored/standard/summary.json ]; then \
 		$(PY) -m pipeline.recheck --profile standard $(RECHECK) && \
@@ -128,6 +130,14 @@ test-stored: tex
 	else echo "no stored extended results: skipping their checks"; fi
 	@if [ -d results/table2/runs ]; then $(PY) -m pipeline.verify_runs --profile table2; \
 	else echo "no committed table2 runs: nothing to verify"; fi
+	@if [ -f results/stored/table2/summary.json ]; then \
+		$(PY) -m pipeline.summary --profile table2 --out build/table2-summary.json && \
+		$(PY) -m pipeline.check --profile table2 --summary build/table2-summary.json && \
+		$(PY) -m pipeline.claims --profile table2 --check && \
+		$(PY) -m pipeline.curves --profile table2 --check && \
+		$(PY) -m pipeline.verdict_change --profile table2 --check && \
+		$(PY) -m pipeline.readme --profile table2 --check; \
+	else echo "no stored table2 results (its stages are not all done): skipping their checks"; fi
 
 # The Ray launcher on LAUNCH_PROFILE (default tiny; LAUNCH_GROUPS: the groups it runs, with
 # the stages that make their inputs; empty: every group), in a copy of this working tree
@@ -221,7 +231,8 @@ endif
 # A curves-only profile (profiles.toml `curves_only`) stops at its summary and its learning
 # curves read against another profile's budgets (pipeline/curves.py).
 # A profile with `notebooks = false` (table2) writes the authors' comparison table instead
-# of the notebooks; one with `curves_against` also its curves read at that profile's budget.
+# of the notebooks; one with `curves_against` also its curves read at that profile's budget
+# and its verdicts beside that profile's for the same rules.
 ifneq ($(filter reproduce reproduce-inputs reproduce-outputs,$(MAKECMDGOALS)),)
 CURVES_ONLY := $(call prof,curves_only,false)
 WITH_NOTEBOOKS := $(call prof,notebooks,True)
@@ -234,7 +245,7 @@ else
 REPRODUCE_INPUTS = $(GRID_RUN_INPUTS) $(GRID_EXPORTS)
 REPRODUCE_OUTPUTS = $(R)/claims.md $(GRID_EXPORTS) \
 	$(if $(filter True,$(WITH_NOTEBOOKS)),$(NOTEBOOK_OUTPUTS),$(R)/tables/comparison_authors.md) \
-	$(if $(CURVES_AGAINST),$(R)/tables/curves.md)
+	$(if $(CURVES_AGAINST),$(R)/tables/curves.md $(R)/tables/verdicts_against_$(CURVES_AGAINST).md)
 endif
 
 # The groups' hyper-parameters are checked against their learners first
@@ -268,6 +279,10 @@ $(R)/tables/curves.md: $(R)/summary.json pipeline/curves.py pipeline/stats.py pr
 $(R)/tables/comparison_authors.md: $(R)/summary.json pipeline/comparison.py pipeline/tables.py
 	$(PY) -m pipeline.comparison --profile $(P) --task authors
 
+# Each claim beside the same rule's verdict on the shorter profile's claims (curves_against).
+$(R)/tables/verdicts_against_%.md: $(R)/claims.md results/%/claims.json pipeline/verdict_change.py
+	$(PY) -m pipeline.verdict_change --profile $(P) --against $*
+
 $(R)/notebooks/%.ipynb: notebooks/%.py $(R)/summary.json notebooks/inputs.toml pipeline/report.py \
 	pipeline/notebook_inputs.py
 	$(PY) -m pipeline.notebooks $< --profile $(P)
@@ -288,7 +303,7 @@ sitting: | setup
 
 store: setup
 	mkdir -p results/stored/$(P) && cp $(R)/summary.json results/stored/$(P)/summary.json
-	@if [ "$(P)" = standard ]; then $(PY) -m pipeline.readme --profile standard; fi
+	$(PY) -m pipeline.readme --profile $(P) --if-block
 
 # Rerun recordings (not committed): the expert and OTR+IQL (10 demos, seed 0) at the first,
 # middle and last evaluation, on the first three evaluation episodes of seed 0.

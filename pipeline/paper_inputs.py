@@ -8,6 +8,7 @@
 * iql_settings.tex    -- the IQL hyper-parameters the OTR+IQL run used (its settings.json)
 * otr_settings.tex    -- the OTR labelling settings (the labelling sidecar)
 * baseline_settings.tex -- the SAC and DDPG hyper-parameters (the runs' summary files)
+* table2_claims.tex   -- the claims table of the table2 profile, where it has been run
 
 With `--check` it writes nothing and exits 1 if a stored snippet differs from the results.
 """
@@ -72,7 +73,9 @@ def group_values(name: str, group: dict) -> list[str]:
     ]
 
 
-def claim_values(claims: Sequence[dict]) -> list[str]:
+def claim_values(claims: Sequence[dict], counts_key: str = "claims") -> list[str]:
+    """Each claim's verdict, estimate, CI and score under its id, and the verdict counts
+    under `counts_key`."""
     lines = []
     counts = {v: 0 for v in VERDICT_MACROS}
     for c in claims:
@@ -84,12 +87,12 @@ def claim_values(claims: Sequence[dict]) -> list[str]:
             lines.append(entry(c["id"], "ci", fmt_ci(c["ci_low"], c["ci_high"])))
         if c.get("score") is not None:
             lines.append(entry(c["id"], "score", fmt(c["score"], 1)))
-    lines += [entry("claims", "n", str(len(claims))),
-              entry("claims", "holds", str(counts["holds"])),
-              entry("claims", "fails", str(counts["does not hold"])),
-              entry("claims", "unsure", str(counts["inconclusive"])),
-              entry("claims", "apart", str(counts["not comparable"])),
-              entry("claims", "equivalent", str(counts["equivalent"]))]
+    lines += [entry(counts_key, "n", str(len(claims))),
+              entry(counts_key, "holds", str(counts["holds"])),
+              entry(counts_key, "fails", str(counts["does not hold"])),
+              entry(counts_key, "unsure", str(counts["inconclusive"])),
+              entry(counts_key, "apart", str(counts["not comparable"])),
+              entry(counts_key, "equivalent", str(counts["equivalent"]))]
     return lines
 
 
@@ -298,17 +301,18 @@ def baseline_table(runs: Path) -> str:
 
 TASK_MODES_FILE = ROOT / "results" / "task_modes" / "trivial.json"  # `make task-modes`
 CURVES_FILE = ROOT / "results" / "extended" / "tables" / "curves.json"  # PROFILE=extended
+TABLE2 = "table2"  # the profile at the paper's Table 2 budget, run in sittings
 
 
-def curves_values(path: Path = CURVES_FILE) -> list[str]:
-    """Per group of the extended profile's curves (pipeline/curves.py), read at the standard
-    budget: \\val{curves-<group>}{atstd|last|laststep|change|peak|peakstep|verdict|n}; none
-    when the extended profile has not been run."""
+def curves_values(path: Path = CURVES_FILE, prefix: str = "curves") -> list[str]:
+    """Per group of a long profile's curves (pipeline/curves.py), read at the standard
+    budget: \\val{<prefix>-<group>}{atstd|last|laststep|change|peak|peakstep|verdict|n}; none
+    when that profile has not been run."""
     if not path.is_file():
         return []
     lines = []
     for row in json.loads(path.read_text())["rows"]:
-        key = f"curves-{row['group']}"
+        key = f"{prefix}-{row['group']}"
         change = row["change"]
         ci = "" if change[1] is None else " " + fmt_ci(change[1], change[2])
         lines += [entry(key, "atstd", fmt(row["at_short"][0])),
@@ -320,6 +324,35 @@ def curves_values(path: Path = CURVES_FILE) -> list[str]:
                   entry(key, "verdict", row["verdict"]),
                   entry(key, "n", str(row["n"]))]
     return lines
+
+
+TABLE2_CAPTION = (
+    r"The claims of the \texttt{table2} profile (the authors' task at the paper's Table~2 "
+    r"budget), judged by the rules committed before its runs. Intervals are 95\,\%: $t$ over "
+    r"training seeds (paired by seed where both groups share them) for returns and "
+    r"differences, Clopper--Pearson over the final evaluation episodes for a full-length "
+    r"fraction. \textsuperscript{H}: the verdict also survives a Holm--Bonferroni correction "
+    r"across this table's claims. ``Also passed by'': control groups that pass the same rule "
+    r"in the claimed method's place.")
+
+
+def table2_snippets(res: Path) -> tuple[list[str], dict[str, str]]:
+    """The table2 profile's values (`table2-<group>` for its groups, its claims under their
+    ids with counts under `claims-table2`, `table2curves-<group>` for its curves read at the
+    standard budget) and its claims table; nothing where it has not been run."""
+    claims_path = res / "claims.json"
+    if not claims_path.is_file():
+        return [], {}
+    summary = read_summary(res / "summary.json")
+    claims = json.loads(claims_path.read_text())
+    values = []
+    for name in sorted(summary["groups"]):
+        values += group_values(f"{TABLE2}-{name}", summary["groups"][name])
+    values += claim_values(claims, counts_key=f"claims-{TABLE2}")
+    values += curves_values(res / "tables" / "curves.json", prefix=f"{TABLE2}curves")
+    table = claims_table(claims).replace(CLAIMS_CAPTION, TABLE2_CAPTION).replace(
+        r"\label{tab:claims}", r"\label{tab:claims-table2}")
+    return values, {"table2_claims.tex": table}
 
 
 def task_modes_table(path: Path = TASK_MODES_FILE) -> str:
@@ -392,8 +425,10 @@ def snippets(profile_name: str) -> dict[str, str]:
     values.append(entry("iql", "transitions", fmt_int(iql_run["n_transitions"])))
     values += iql_speed_values(run, load_profile("paper"))
     values += curves_values()
+    table2_values, table2_files = table2_snippets(results_dir(TABLE2))
+    values += table2_values
 
-    return {
+    return {**table2_files,
         "values.tex": "\n".join(values) + "\n",
         "claims.tex": claims_table(claims),
         "profiles.tex": profiles_table(),

@@ -1,8 +1,11 @@
-"""Keep the README's results block equal to the stored standard claims table.
+"""Keep the README's results blocks equal to the profiles' claims tables.
 
-`python -m pipeline.readme` rewrites the text between the README's `<!-- results:begin -->`
-and `<!-- results:end -->` markers from results/<profile>/claims.md; `--check` exits 1 if
-the README differs from what it would write (run by `make test`).
+`python -m pipeline.readme --profile P` rewrites the text between the README's
+`<!-- results:P:begin -->` and `<!-- results:P:end -->` markers from results/P/claims.md
+and, where the profile has one, its verdicts beside a shorter profile's
+(results/P/tables/verdicts_against_*.md, pipeline.verdict_change); `--check` exits 1 if the
+README differs from what it would write (run by `make test`); `--if-block` does nothing for
+a profile the README has no block for.
 """
 
 from __future__ import annotations
@@ -15,29 +18,51 @@ from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import ROOT, results_dir
 
 README = ROOT / "README.md"
-BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 SPECIFICITY = "## Which controls pass the same rule"
 
 
-def results_block(claims_md: str, profile: str) -> str:
-    """The claims table of claims.md (its title dropped) with a pointer to its source."""
-    lines = claims_md.strip().splitlines()
-    if SPECIFICITY in lines:  # the specificity table stays in claims.md (linked)
-        lines = lines[:lines.index(SPECIFICITY)]
-        lines = [*lines[:len(lines) - (lines[-1] == "")], "", "Which controls pass the same "
-                 f"rules: [`results/{profile}/claims.md`](results/{profile}/claims.md)."]
-    body = [line for line in lines if not line.startswith("# ")]
+def markers(profile: str) -> tuple[str, str]:
+    """The comment lines that open and close `profile`'s block."""
+    return f"<!-- results:{profile}:begin -->", f"<!-- results:{profile}:end -->"
+
+
+def results_block(claims_md: str, profile: str, beside: dict[str, str] | None = None) -> str:
+    """The claims table of claims.md (its title dropped) with a pointer to its source; for a
+    profile judged beside a shorter one (`beside`: shorter profile -> its verdicts_against
+    Markdown table), those tables instead, with a pointer to the full claims table."""
     source = f"results/{profile}/claims.md"
-    return "\n".join([BEGIN, f"*Generated from [`{source}`]({source}) by "
-                      "`python -m pipeline.readme`; do not edit by hand.*", *body, END])
+    if beside:
+        body = [f"Every verdict with its interval and note: [`{source}`]({source})."]
+        for against, table in beside.items():
+            path = f"results/{profile}/tables/verdicts_against_{against}.md"
+            body += ["", f"Each claim beside the same rule on the `{against}` profile's runs "
+                     f"([`{path}`]({path})):", "", *table.strip().splitlines()]
+        source = "the files linked here"
+    else:
+        lines = claims_md.strip().splitlines()
+        if SPECIFICITY in lines:  # the specificity table stays in claims.md (linked)
+            lines = lines[:lines.index(SPECIFICITY)]
+            lines = [*lines[:len(lines) - (lines[-1] == "")], "", "Which controls pass the "
+                     f"same rules: [`{source}`]({source})."]
+        body = [line for line in lines if not line.startswith("# ")]
+        source = f"[`{source}`]({source})"
+    begin, end = markers(profile)
+    return "\n".join([begin, f"*Generated from {source} by "
+                      f"`python -m pipeline.readme --profile {profile}`; do not edit by "
+                      "hand.*", *body, end])
 
 
-def updated(readme: str, block: str) -> str:
-    """`readme` with its results block replaced by `block`."""
-    if readme.count(BEGIN) != 1 or readme.count(END) != 1:
-        raise ValueError(f"README must hold exactly one {BEGIN} ... {END} block")
-    head, rest = readme.split(BEGIN)
-    _, tail = rest.split(END)
+def has_block(readme: str, profile: str) -> bool:
+    return all(m in readme for m in markers(profile))
+
+
+def updated(readme: str, block: str, profile: str) -> str:
+    """`readme` with `profile`'s results block replaced by `block`."""
+    begin, end = markers(profile)
+    if readme.count(begin) != 1 or readme.count(end) != 1:
+        raise ValueError(f"README must hold exactly one {begin} ... {end} block")
+    head, rest = readme.split(begin)
+    _, tail = rest.split(end)
     return head + block + tail
 
 
@@ -46,13 +71,25 @@ def main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.readme")
     parser.add_argument("--profile", default="standard")
     parser.add_argument("--check", action="store_true", help="only compare; exit 1 if stale")
+    parser.add_argument("--if-block", action="store_true",
+                        help="do nothing if the README has no block for the profile")
     parser.add_argument("--readme", type=Path, default=README)
     args = parser.parse_args(argv)
-    claims = results_dir(args.profile) / "claims.md"
+    text = args.readme.read_text()
+    if args.if_block and not has_block(text, args.profile):
+        print(f"{args.readme.name}: no results block for {args.profile}")
+        return 0
+    res = results_dir(args.profile)
+    claims = res / "claims.md"
     if not claims.is_file():
         raise InputError(f"{claims} does not exist (run make reproduce first)")
-    text = args.readme.read_text()
-    new = updated(text, results_block(claims.read_text(), args.profile))
+    beside = {path.stem.removeprefix("verdicts_against_"): path.read_text()
+              for path in sorted((res / "tables").glob("verdicts_against_*.md"))}
+    try:
+        new = updated(text, results_block(claims.read_text(), args.profile, beside),
+                      args.profile)
+    except ValueError as error:
+        raise InputError(f"{args.readme}: {error}") from None
     if args.check:
         if new != text:
             raise InputError(f"{args.readme} is out of date with {claims} "

@@ -85,19 +85,24 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> l
             *("| " + " | ".join(str(c) for c in row) + " |" for row in rows)]
 
 
+def table_texts(header: Sequence[str], rows: Sequence[Sequence[object]]) -> dict[str, str]:
+    """A table's files by extension: Markdown ("md") and a booktabs tabular ("tex")."""
+    cells = [[str(c) for c in row] for row in rows]
+    md = markdown_table(header, cells)
+    tex = latex_tabular([latex_escape(h) for h in header],
+                        [[latex_escape(c) for c in row] for row in cells])
+    return {"md": "\n".join(md) + "\n", "tex": "\n".join(tex) + "\n"}
+
+
 def save_table(
     header: Sequence[str], rows: Sequence[Sequence[object]], profile: str, name: str
 ) -> list[Path]:
     """Save a table as results/<profile>/tables/<name>.{md,tex} (booktabs tabular)."""
     out = results_dir(profile) / "tables"
-    cells = [[str(c) for c in row] for row in rows]
-    md = markdown_table(header, cells)
-    tex = latex_tabular([latex_escape(h) for h in header],
-                        [[latex_escape(c) for c in row] for row in cells])
     paths = []
-    for ext, lines in (("md", md), ("tex", tex)):
+    for ext, text in table_texts(header, rows).items():
         path = out / f"{name}.{ext}"
         with atomic_open(path, "w") as handle:
-            handle.write("\n".join(lines) + "\n")
+            handle.write(text)
         paths.append(path)
     return paths

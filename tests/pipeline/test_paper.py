@@ -121,14 +121,19 @@ def test_readme_block_is_replaced_and_checked(tmp_path, monkeypatch):
     from pipeline import readme
 
     claims = "# Claims (profile `p`)\n\n| claim | verdict |\n|---|---|\n| x | **holds** |\n"
+    begin, end = readme.markers("p")
     block = readme.results_block(claims, "p")
-    assert block.startswith(readme.BEGIN) and block.endswith(readme.END)
+    assert block.startswith(begin) and block.endswith(end)
     assert "| x | **holds** |" in block and "# Claims" not in block
-    text = f"intro\n{readme.BEGIN}\nSTALE\n{readme.END}\nrest\n"
-    new = readme.updated(text, block)
+    text = f"intro\n{begin}\nSTALE\n{end}\nrest\n"
+    new = readme.updated(text, block, "p")
     assert new.startswith("intro\n") and new.endswith("\nrest\n") and "STALE" not in new
     with pytest.raises(ValueError, match="exactly one"):
-        readme.updated("no markers", block)
+        readme.updated("no markers", block, "p")
+    # a profile judged beside a shorter one shows that table, with the claims linked
+    beside = readme.results_block(claims, "p", {"short": "| claim | short |\n|---|---|\n"})
+    assert "| claim | short |" in beside and "| x | **holds** |" not in beside
+    assert "results/p/claims.md" in beside and "verdicts_against_short.md" in beside
     # the CLI: --check fails on a stale README, passes once rewritten
     results = tmp_path / "results" / "p"
     results.mkdir(parents=True)
@@ -141,6 +146,8 @@ def test_readme_block_is_replaced_and_checked(tmp_path, monkeypatch):
     assert readme.main([*args, "--check"]) == 1
     assert readme.main(args) == 0
     assert readme.main([*args, "--check"]) == 0
+    assert readme.main(["--profile", "other", "--readme", str(path), "--if-block"]) == 0
+    assert readme.main(["--profile", "other", "--readme", str(path), "--check"]) == 1
 
 
 def test_iql_speed_values_extrapolate_the_paper_budget(tmp_path):
@@ -169,11 +176,38 @@ def test_wrapped_and_multiply_defined_warnings_are_reported(built):
     assert "LaTeX reports multiply-defined labels" in found
 
 
+def without_absent_parts(tex: str) -> str:
+    """`tex` without the first branch of each \\IfFileExists{path} whose path (from the
+    repository root) does not exist: the parts the report leaves out for a profile not run."""
+    out, at = [], 0
+    for match in re.finditer(r"\\IfFileExists\{([^}]+)\}\{", tex):
+        if match.start() < at:
+            continue
+        out.append(tex[at:match.end()])
+        depth, end = 1, match.end()
+        while depth:
+            depth += {"{": 1, "}": -1}.get(tex[end], 0)
+            end += 1
+        if (ROOT / match.group(1)).exists():
+            out.append(tex[match.end():end])
+        at = end
+    return "".join(out) + tex[at:]
+
+
+def test_only_parts_for_missing_files_are_left_out():
+    tex = (r"a \val{x}{y} \IfFileExists{README.md}{b {\val{k}{m}}}{} "
+           r"\IfFileExists{no/such.json}{c \val{t}{u}}{d} e")
+    kept = without_absent_parts(tex)
+    assert r"\val{k}{m}" in kept and r"\val{x}{y}" in kept and " e" in kept
+    assert r"\val{t}{u}" not in kept and "{d}" in kept
+
+
 def test_every_value_the_report_uses_is_generated():
-    """Each \\val{key}{field} of report.tex is defined in the committed standard inputs."""
+    """Each \\val{key}{field} of report.tex is defined in the committed standard inputs,
+    except in parts the report leaves out for a profile that has not been run."""
     values = (ROOT / "results" / "standard" / "paper" / "values.tex").read_text()
     defined = set(re.findall(r"csname val@([^@]+)@([^\\]+)\\endcsname", values))
-    tex = strip_comments(REPORT_TEX.read_text())  # comments may name \\val
+    tex = without_absent_parts(strip_comments(REPORT_TEX.read_text()))  # comments may name \\val
     used = set(re.findall(r"\\val\{([^}]+)\}\{([^}]+)\}", tex))
     assert used and used <= defined, sorted(used - defined)
 
