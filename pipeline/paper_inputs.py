@@ -33,7 +33,7 @@ from pipeline.experiments import load_grid
 from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.report import latex_escape, latex_tabular
 from pipeline.summary_schema import read_summary
-from pipeline.tables import PAPER_TABLE2
+from pipeline.tables import PAPER_TABLE2, regime_control_differences
 
 GROUP_FIELDS = ("mean", "std", "ci", "iqm", "seeds", "steps", "full", "length")
 VERDICT_MACROS = {"holds": r"\holds", "does not hold": r"\fails", "inconclusive": r"\unsure",
@@ -103,8 +103,18 @@ def paper_score_values(summary: dict) -> list[str]:
     for name, value in PAPER_TABLE2.items():
         score = group_score(summary["groups"], value, task="authors")
         if score is not None:
-            lines.append(entry("paper", f"{name}score", fmt(score, 0)))
+            lines += [entry("paper", f"{name}score", fmt(score, 0)),
+                      entry("paper", f"{name}place", score_place(score))]
     return lines
+
+
+def score_place(score: float) -> str:
+    """Where a score lies on the zero-action (0) to oracle (100) range, in words."""
+    if score < 0:
+        return "below standing still"
+    if score > 100:
+        return "above the oracle"
+    return "in the lower half of that range" if score < 50 else "in the upper half of that range"
 
 
 def otr_values(name: str, sidecar: dict) -> list[str]:
@@ -120,6 +130,32 @@ def otr_values(name: str, sidecar: dict) -> list[str]:
     if corr:
         lines += [entry(name, "pearsonstep", fmt(corr["per_step"]["pearson"], 2)),
                   entry(name, "spearmanep", fmt(corr["per_episode_return"]["spearman"], 2))]
+    return lines
+
+
+REGIME_CONTROLS = {"constant": "constant", "none": "bc", "env": "true"}  # labeller kind -> key
+
+
+def regime_values(summary: dict, grid) -> list[str]:
+    """OTR+IQL minus each control on every regime dataset (dataset-seed units), for the
+    text: \\val{regimes-<constant|bc|true>}{diffs} lists each difference with its regime,
+    {above} and {below} count the regimes whose 95 % CI lies above or below zero, and {n}
+    the regimes."""
+    by: dict[str, list[tuple[str, float, float | None, float | None]]] = {}
+    for c in regime_control_differences(summary, grid):
+        if "replicates" not in summary["groups"][c["method"]]:
+            continue  # the headline groups on a regime's dataset: training-seed units
+        kind = grid.labellers[grid.group(c["control"]).labeller]["kind"]
+        by.setdefault(REGIME_CONTROLS[kind], []).append((c["dataset"], *c["difference"]))
+    lines = []
+    for key, rows in by.items():
+        diffs = ", ".join(f"{d:+.3f} ({latex_escape(str(name))})" for name, d, _, _ in rows)
+        above = sum(low is not None and low > 0 for _, _, low, _ in rows)
+        below = sum(high is not None and high < 0 for _, _, _, high in rows)
+        lines += [entry(f"regimes-{key}", "diffs", diffs),
+                  entry(f"regimes-{key}", "above", str(above)),
+                  entry(f"regimes-{key}", "below", str(below)),
+                  entry(f"regimes-{key}", "n", str(len(rows)))]
     return lines
 
 
@@ -421,6 +457,7 @@ def snippets(profile_name: str) -> dict[str, str]:
     values += paper_score_values(summary)
     values += otr_values("otrten", otr10) + otr_values("otrone", otr1)
     values += data_values(experts, unlabeled)
+    values += regime_values(summary, grid)
     values += profile_values(load_profile(profile_name))
     values.append(entry("iql", "transitions", fmt_int(iql_run["n_transitions"])))
     values += iql_speed_values(run, load_profile("paper"))

@@ -243,3 +243,25 @@ def test_the_comparison_stage_writes_the_authors_table_with_the_papers_scores(tm
     otr = next(r for r in rows if r.startswith("| OTR + IQL (10 demos)"))
     assert "0.81 ± 0.08 (250k steps); score 42" in otr
     assert comparison.main(["--profile", "standard", "--task", "nope"]) == 1
+
+
+def test_score_places_are_worded_from_the_number():
+    assert paper_inputs.score_place(-3) == "below standing still"
+    assert paper_inputs.score_place(41) == "in the lower half of that range"
+    assert paper_inputs.score_place(50) == "in the upper half of that range"
+    assert paper_inputs.score_place(101) == "above the oracle"
+
+
+def test_regime_values_count_the_regimes_each_difference_clears():
+    from pipeline.experiments import load_grid
+    from pipeline.summary_schema import read_summary
+
+    grid = load_grid()
+    summary = read_summary(ROOT / "results" / "standard" / "summary.json")
+    values = dict(re.findall(r"val@(regimes-[a-z]+@[a-z]+)\\endcsname\{([^}]*)\}",
+                             "\n".join(paper_inputs.regime_values(summary, grid))))
+    for key in ("constant", "bc", "true"):
+        n = int(values[f"regimes-{key}@n"])
+        assert n == len(grid.regimes)
+        assert values[f"regimes-{key}@diffs"].count("(") == n
+        assert int(values[f"regimes-{key}@above"]) + int(values[f"regimes-{key}@below"]) <= n
