@@ -96,9 +96,12 @@ def stray_record(cells: np.ndarray, runs: list[tuple[int, int]], steps: list[int
     return None
 
 
-def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupResults:
+def load_group(name: str, directory: str | Path, max_steps: int = 500,
+               learner: str | None = None) -> GroupResults:
     """Read every record under `directory`. A missing (seed, step) cell, a record read twice
-    (in one file or two) or a malformed record is a ValueError naming the files."""
+    (in one file or two), a malformed record or, given `learner`, a record whose `method`
+    names another policy (a run folder of another learner copied in) is a ValueError naming
+    the files."""
     directory = Path(directory)
     files = sorted(directory.rglob("*.jsonl"))
     records: list[tuple[int, dict]] = []
@@ -108,6 +111,9 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500) -> GroupR
         for number, r in enumerate(read_jsonl(path), 1):
             where = f"{path}:{number}"
             _check_record(r, where)
+            if learner is not None and r.get("method") != learner:
+                raise ValueError(f"{name}: {where} is a record of {r.get('method')!r}, not of "
+                                 f"the group's learner {learner!r}; remove the stray file")
             key = (replicate, int(r["seed"]), int(r["step"]))
             if key in origin:
                 raise ValueError(f"{name}: dataset replicate {key[0]} seed {key[1]} step "

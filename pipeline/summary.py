@@ -67,7 +67,7 @@ def build_summary(profile: str, grid: Grid | None = None,
         if not directory.is_dir() or not any(directory.rglob("*.jsonl")):
             missing.append(g.name)
             continue
-        loaded = load_group(g.name, directory)
+        loaded = load_group(g.name, directory, learner=g.learner)
         problems = budget_problems(g, loaded, budgets)
         if problems:
             incomplete[g.name] = "; ".join(problems)

@@ -66,3 +66,16 @@ def test_dataset_level_difference_pairs_replicates(tmp_path):
     d, low, high, how = difference_ci(xa, xb, ia, ib)
     assert how == "paired t" and d == pytest.approx(0.09)
     assert low < 0.09 < high  # three paired differences 0.10, 0.09, 0.08
+
+
+def test_a_record_of_another_learner_is_refused(tmp_path):
+    _write(tmp_path / "seeds-0-0" / "results.jsonl", (0,), 0.5)
+    path = tmp_path / "seeds-1-1" / "results.jsonl"
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({"seed": 1, "step": 0, "lengths": [500], "method": "sac",
+                                "normalized_returns": [0.5]}) + "\n")
+    with pytest.raises(ValueError, match="record of None, not of the group's learner 'sac'"):
+        load_group("g", tmp_path, learner="sac")  # the first file names no method
+    with pytest.raises(ValueError, match="record of 'sac', not of the group's learner 'iql'"):
+        load_group("g", tmp_path / "seeds-1-1", learner="iql")
+    assert load_group("g", tmp_path / "seeds-1-1", learner="sac").seeds == [1]
