@@ -45,6 +45,7 @@ class CurveRow:
     units: str  # what a curve's independent units are
     n: int
     short_steps: int  # the shorter profile's budget for this group
+    read_at: int  # the evaluation read as "at the shorter budget": that step or the next one
     last_step: int
     at_short: tuple[float, float, float]  # mean, CI low, CI high
     peak: tuple[float, int]  # the mean curve's maximum and its step
@@ -80,16 +81,17 @@ def verdict(change: tuple[float, float, float]) -> str:
 
 def curve_row(name: str, label: str, kind: str, group: dict, short_steps: int,
               short_final: dict | None) -> CurveRow:
-    """Read one group's curve at `short_steps` (which must be one of its evaluation steps)."""
+    """Read one group's curve at `short_steps`, or at its first evaluation after it where the
+    longer profile does not evaluate at that step (an evaluation cadence coarser than the
+    shorter budget)."""
     steps = list(group["curve"]["steps"])
-    if short_steps not in steps:
-        raise InputError(f"group {name}: the shorter budget {short_steps} is not one of its "
-                         f"evaluation steps {steps}")
-    if steps[-1] <= short_steps:
-        raise InputError(f"group {name}: its curve ends at {steps[-1]}, not past the shorter "
-                         f"budget {short_steps}")
+    later = [s for s in steps if s >= short_steps]
+    if not later or later[0] >= steps[-1]:
+        raise InputError(f"group {name}: its curve ends at {steps[-1]}, with no evaluation "
+                         f"at or after the shorter budget {short_steps} before its last")
+    read_at = later[0]
     curves, units = unit_curves(group)
-    j = steps.index(short_steps)
+    j = steps.index(read_at)
     mean_curve = curves.mean(0)
     change = _mean_ci(curves[:, -1] - curves[:, j])
     final = None
@@ -97,7 +99,7 @@ def curve_row(name: str, label: str, kind: str, group: dict, short_steps: int,
         f = short_final["final"]
         final = (f["mean"], math.nan if f["mean_ci_low"] is None else f["mean_ci_low"],
                  math.nan if f["mean_ci_high"] is None else f["mean_ci_high"])
-    return CurveRow(name, label, kind, units, curves.shape[0], short_steps, steps[-1],
+    return CurveRow(name, label, kind, units, curves.shape[0], short_steps, read_at, steps[-1],
                     _mean_ci(curves[:, j]), (float(mean_curve.max()),
                                              int(steps[int(mean_curve.argmax())])),
                     _mean_ci(curves[:, -1]), change, verdict(change), final)
@@ -178,7 +180,10 @@ def row_record(row: CurveRow) -> dict:
 
 def table_cells(row: CurveRow) -> list[str]:
     axis = "grad." if row.kind == "offline" else "env."
-    return [row.label, f"{row.n} {row.units}", f"{row.short_steps:,} {axis}",
+    budget_cell = f"{row.short_steps:,} {axis}"
+    if row.read_at != row.short_steps:
+        budget_cell += f" (read at {row.read_at:,})"
+    return [row.label, f"{row.n} {row.units}", budget_cell,
             _interval(row.at_short), f"{row.peak[0]:.3f} ({row.peak[1]:,})",
             f"{_interval(row.last)} at {row.last_step:,}", _interval(row.change), row.verdict,
             "–" if row.short_final is None else _interval(row.short_final)]
@@ -189,7 +194,9 @@ def caption(profile: str, against: str) -> str:
             "Normalised return, mean [95 % t CI] over the units named per row (dataset seeds: "
             "each dataset replicate's mean over its training seeds). The change from the "
             "shorter budget to the last evaluation is paired over those units; 'no change "
-            "shown' means its interval holds 0 (or fewer than two units). The last column is "
+            "shown' means its interval holds 0 (or fewer than two units). Where the longer "
+            "profile does not evaluate at the shorter budget, its first evaluation after it "
+            "is read instead (named in the budget column). The last column is "
             f"the {against} profile's own final score, from runs whose schedules (IQL's "
             "cosine-decayed actor rate) end at the shorter budget.")
 

@@ -66,11 +66,16 @@ def test_one_unit_is_never_a_change(tmp_path):
     assert curves.row_record(row)["change"][1] is None  # no bound: valid JSON
 
 
-def test_the_budget_must_be_an_evaluation_step_inside_the_curve(tmp_path):
-    g = _group(tmp_path, "a", [(0.1, 0.5, 0.6, 0.7)] * 2)
-    with pytest.raises(InputError, match="not one of its evaluation steps"):
-        curves.curve_row("a", "A", "offline", g, 1500, None)
-    with pytest.raises(InputError, match="not past the shorter budget"):
+def test_a_budget_between_evaluations_is_read_at_the_next_one(tmp_path):
+    g = _group(tmp_path, "a", [(0.1, 0.5, 0.6, 0.7), (0.1, 0.5, 0.62, 0.7)])
+    row = curves.curve_row("a", "A", "offline", g, 1500, None)
+    assert row.read_at == 2000 and row.at_short[0] == pytest.approx(0.615)  # seed 1: +0.01
+    assert curves.table_cells(row)[2] == "1,500 grad. (read at 2,000)"
+    exact = curves.curve_row("a", "A", "offline", g, 2000, None)
+    assert exact.read_at == 2000 and curves.table_cells(exact)[2] == "2,000 grad."
+    with pytest.raises(InputError, match="no evaluation at or after the shorter budget"):
+        curves.curve_row("a", "A", "offline", g, 2500, None)  # only the last one after it
+    with pytest.raises(InputError, match="no evaluation at or after the shorter budget"):
         curves.curve_row("a", "A", "offline", g, 3000, None)
 
 
