@@ -143,7 +143,7 @@ def difference_rows(summary: dict, rows: list[CurveRow], grid: Grid) -> list[dic
                           key=lambda g: CONTROL_ORDER[kind[g.name]])
         for a in (g for g in on_it if kind[g.name] == "otr"):
             ua, what = unit_curves(summary["groups"][a.name])
-            j = list(summary["groups"][a.name]["curve"]["steps"]).index(by_name[a.name].short_steps)
+            j = list(summary["groups"][a.name]["curve"]["steps"]).index(by_name[a.name].read_at)
             for b in controls:
                 ub, _ = unit_curves(summary["groups"][b.name])
                 sa, sb = summary["groups"][a.name], summary["groups"][b.name]
