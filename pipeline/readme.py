@@ -27,7 +27,7 @@ def markers(profile: str) -> tuple[str, str]:
 
 
 def results_block(claims_md: str, profile: str, beside: dict[str, str] | None = None) -> str:
-    """The claims table of claims.md (its title dropped) with a pointer to its source; for a
+    """The claims table of claims.md (its text left in claims.md) with a pointer to it; for a
     profile judged beside a shorter one (`beside`: shorter profile -> its verdicts_against
     Markdown table), those tables instead, with a pointer to the full claims table."""
     source = f"results/{profile}/claims.md"
@@ -38,18 +38,18 @@ def results_block(claims_md: str, profile: str, beside: dict[str, str] | None = 
             body += ["", f"Each claim beside the same rule on the `{against}` profile's runs "
                      f"([`{path}`]({path})):", "", *table.strip().splitlines()]
         source = "the files linked here"
-    else:
+    else:  # the claims table alone; its explanation and the specificity table stay linked
         lines = claims_md.strip().splitlines()
-        if SPECIFICITY in lines:  # the specificity table stays in claims.md (linked)
+        if SPECIFICITY in lines:
             lines = lines[:lines.index(SPECIFICITY)]
-            lines = [*lines[:len(lines) - (lines[-1] == "")], "", "Which controls pass the "
-                     f"same rules: [`{source}`]({source})."]
-        body = [line for line in lines if not line.startswith("# ")]
+        body = [line for line in lines if line.startswith("|")]
+        body += ["", f"How each verdict is computed, and which controls pass the same rules: "
+                 f"[`{source}`]({source})."]
         source = f"[`{source}`]({source})"
     begin, end = markers(profile)
     return "\n".join([begin, f"*Generated from {source} by "
                       f"`python -m pipeline.readme --profile {profile}`; do not edit by "
-                      "hand.*", *body, end])
+                      "hand.*", "", *body, end])
 
 
 def has_block(readme: str, profile: str) -> bool:
