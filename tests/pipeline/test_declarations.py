@@ -82,9 +82,9 @@ def cql_grid(tmp_path, monkeypatch):
     return data, parse_grid(data)
 
 
-def _runs(directory, finals, steps=(0, 500, 1000)):
+def _runs(directory, finals, method, steps=(0, 500, 1000)):
     for seed, final in enumerate(finals):
-        records = [eval_record("m", seed, step, np.full(10, final * 500 * (k + 1) / len(steps)),
+        records = [eval_record(method, seed, step, np.full(10, final * 500 * (k + 1) / len(steps)),
                                [500] * 10) for k, step in enumerate(steps)]
         append_jsonl(directory / f"seed{seed}.jsonl", records)
 
@@ -130,7 +130,7 @@ def test_a_new_learner_and_regime_flow_through_specs_make_summary_tables_and_cla
     for name, finals in (("otr10_small", (0.8, 0.84)), ("constant_small", (0.7, 0.72)),
                          ("cql_small", (0.6, 0.62))):
         for r, final in enumerate(finals):
-            _runs(results / "runs" / name / f"d{r}", [final])
+            _runs(results / "runs" / name / f"d{r}", [final], grid.group(name).learner)
     summary, _ = build_summary("smoke", grid=grid, results=results)
     cells = regime_cells(summary, grid)
     assert cells["OTR + IQL (10 demos)"]["square-tiny-v0"]["mean"] == pytest.approx(0.82)

@@ -151,9 +151,9 @@ def test_unknown_profile_is_one_error(tmp_path):
         write_makefile("nope", tmp_path / "x.mk")
 
 
-def _write_runs(directory, finals, steps=(0, 1000, 2000)):
+def _write_runs(directory, finals, method, steps=(0, 1000, 2000)):
     for seed, final in enumerate(finals):
-        records = [eval_record("m", seed, step, np.full(10, final * 500 * (k + 1) / len(steps)),
+        records = [eval_record(method, seed, step, np.full(10, final * 500 * (k + 1) / len(steps)),
                                [500] * 10) for k, step in enumerate(steps)]
         append_jsonl(directory / f"seed{seed}.jsonl", records)
 
@@ -169,8 +169,8 @@ def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(t
             "results/smoke/datasets/square-tiny-v0/experts.json "
             "results/smoke/datasets/square-tiny-v0/unlabeled.json &:") in text
     results = tmp_path / "results"
-    _write_runs(results / "runs" / "otr10", [0.8, 0.82])
-    _write_runs(results / "runs" / "cql_tiny", [0.6, 0.61])  # smoke's headline budget
+    _write_runs(results / "runs" / "otr10", [0.8, 0.82], "iql")
+    _write_runs(results / "runs" / "cql_tiny", [0.6, 0.61], "cqltest")  # smoke's headline budget
     summary, timing = build_summary("smoke", grid=grid, results=results)
     assert set(summary["groups"]) == {"otr10", "cql_tiny"}
     assert summary["groups"]["cql_tiny"]["label"] == "CQL-test on tiny"

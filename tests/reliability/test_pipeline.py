@@ -23,10 +23,10 @@ def one_line_error(capsys) -> str:
     return err
 
 
-def _runs(directory, finals, steps=(0, 100)):
+def _runs(directory, finals, steps=(0, 100), method="iql"):
     for seed, final in enumerate(finals):
         append_jsonl(directory / f"seed{seed}.jsonl",
-                     [eval_record("m", seed, s, np.full(2, final * 500), [500, 500])
+                     [eval_record(method, seed, s, np.full(2, final * 500), [500, 500])
                       for s in steps])
 
 
