@@ -373,7 +373,8 @@ TABLE2_CAPTION = (
 
 
 def table2_snippets(res: Path) -> tuple[list[str], dict[str, str]]:
-    """The table2 profile's values (`table2-<group>` for its groups, its claims under their
+    """The table2 profile's values (`table2-<group>` for its groups, with `hours`: the
+    wall-clock its runs' records add up to, and `table2`{hours} for all; its claims under their
     ids with counts under `claims-table2`, `table2curves-<group>` for its curves read at the
     standard budget) and its claims table; nothing where it has not been run."""
     claims_path = res / "claims.json"
@@ -384,6 +385,13 @@ def table2_snippets(res: Path) -> tuple[list[str], dict[str, str]]:
     values = []
     for name in sorted(summary["groups"]):
         values += group_values(f"{TABLE2}-{name}", summary["groups"][name])
+    timing = res / "timing.json"
+    if timing.is_file():
+        walls = {g: sum(per_seed.values()) for g, per_seed in
+                 json.loads(timing.read_text())["wall_s_per_seed"].items()}
+        values += [entry(f"{TABLE2}-{g}", "hours", fmt(w / 3600, 1)) for g, w in walls.items()
+                   if g in summary["groups"]]
+        values.append(entry(TABLE2, "hours", fmt(sum(walls.values()) / 3600, 1)))
     values += claim_values(claims, counts_key=f"claims-{TABLE2}")
     values += curves_values(res / "tables" / "curves.json", prefix=f"{TABLE2}curves")
     table = claims_table(claims).replace(CLAIMS_CAPTION, TABLE2_CAPTION).replace(
