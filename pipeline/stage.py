@@ -2,6 +2,9 @@
 
 The stage does its own bookkeeping around its command, so that make, the recheck and the
 Ray launcher run it the same way:
+0. it takes the stage's lock (build/locks/<key>.lock under the checkout, an exclusive
+   flock the system drops when the process ends): a second start of the same stage in the
+   same checkout, from another make or the launcher, is one error and touches nothing;
 1. unless its `marker` says an interrupted run of this checkout is to resume, it empties
    its `clear` folders (and the entries of `strays` other than the d<r>/ replicate folders);
 2. it writes its marker, runs its command with this interpreter, and stops with the
@@ -16,6 +19,8 @@ Standard library only.
 
 from __future__ import annotations
 
+import fcntl
+import os
 import re
 import shutil
 import subprocess
@@ -75,11 +80,41 @@ def copy_atomically(source: Path, target: Path) -> None:
         shutil.copyfileobj(src, out)
 
 
+LOCKS = Path("build") / "locks"  # under the checkout: one lock file per stage key
+
+
+class StageBusy(InputError):
+    """The same stage is already running in this checkout."""
+
+
+def take_lock(spec: StageSpec, root: Path) -> int:
+    """An open descriptor holding the stage's exclusive lock; StageBusy if another process
+    holds it."""
+    path = root / LOCKS / f"{spec.key}.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise StageBusy(f"stage {spec.key} is already running in this checkout (lock "
+                        f"{path}); wait for it to end or stop it") from None
+    return fd
+
+
 def execute(spec: StageSpec, root: Path | None = None, python: str = sys.executable,
             stdout: object = None) -> int:
     """Run the stage with its bookkeeping (paths relative to `root`, the checkout by
-    default); the command's exit status (0 when it succeeded)."""
+    default) under its lock; the command's exit status (0 when it succeeded)."""
     root = root or ROOT
+    lock = take_lock(spec, root)
+    try:
+        return _run(spec, root, python, stdout)
+    finally:
+        os.close(lock)
+
+
+def _run(spec: StageSpec, root: Path, python: str, stdout: object) -> int:
     marker = None if spec.marker is None else root / spec.marker
     if marker is None or not marker.exists():
         clear_outputs(spec, root)

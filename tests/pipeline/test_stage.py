@@ -183,3 +183,21 @@ def test_a_module_constant_is_read_from_its_source_without_importing_it(tmp_path
             module_constant("pkg.mod", "C", tmp_path)
     finally:
         sources.project_packages.cache_clear()
+
+
+def test_a_second_start_of_a_running_stage_is_refused_and_touches_nothing(tmp_path):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "partial.txt").write_text("the running start's output")
+    spec = _spec(clear=("out",), stamp="stamps/x.done")
+    held = stage_module.take_lock(spec, tmp_path)  # as the running start holds it
+    try:
+        with pytest.raises(stage_module.StageBusy, match="run-x is already running"):
+            execute(spec, root=tmp_path)
+        assert (tmp_path / "out" / "partial.txt").exists()
+        assert not (tmp_path / "stamps/x.done").exists()
+        other = _spec(key="run-y", clear=("elsewhere",))  # another stage is not held up
+        assert execute(other, root=tmp_path) == 0
+    finally:
+        os.close(held)
+    assert execute(spec, root=tmp_path) == 0  # the lock went with its holder
+    assert (tmp_path / "stamps/x.done").is_file()
