@@ -246,7 +246,8 @@ CLAIMS_CAPTION = (
     r"claimed method's place.")
 
 
-def claims_table(claims: Sequence[dict]) -> str:
+def claims_table(claims: Sequence[dict], caption: str = CLAIMS_CAPTION,
+                 label: str = "tab:claims") -> str:
     rows = []
     for c in claims:
         ours = "n/a" if c["ours"] is None else fmt(c["ours"])
@@ -261,7 +262,7 @@ def claims_table(claims: Sequence[dict]) -> str:
     return longtable(["claim", "paper", "ours [95\\,\\% CI]", "score", "verdict",
                       "also passed by"], rows,
                      r"p{0.22\linewidth}p{0.2\linewidth}p{0.16\linewidth}rlp{0.12\linewidth}",
-                     CLAIMS_CAPTION, "tab:claims")
+                     caption, label)
 
 
 def profiles_table(path: Path = PROFILES_FILE) -> str:
@@ -394,8 +395,7 @@ def table2_snippets(res: Path) -> tuple[list[str], dict[str, str]]:
         values.append(entry(TABLE2, "hours", fmt(sum(walls.values()) / 3600, 1)))
     values += claim_values(claims, counts_key=f"claims-{TABLE2}")
     values += curves_values(res / "tables" / "curves.json", prefix=f"{TABLE2}curves")
-    table = claims_table(claims).replace(CLAIMS_CAPTION, TABLE2_CAPTION).replace(
-        r"\label{tab:claims}", r"\label{tab:claims-table2}")
+    table = claims_table(claims, TABLE2_CAPTION, "tab:claims-table2")
     return values, {"table2_claims.tex": table}
 
 
