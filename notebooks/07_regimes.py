@@ -56,8 +56,8 @@ dataset_rows(summary)
 
 # %% [markdown]
 # ## Method × regime
-# Final normalised return, mean [95 % t CI over dataset seeds] (one training seed per
-# dataset replicate in the standard profile).
+# Final normalised return, mean [95 % t CI over dataset seeds]; in the standard profile each
+# replicate trains its own seed and is evaluated on its own episodes (`distinct_seeds`).
 
 # %%
 header, rows = regime_rows(summary, grid)

@@ -160,16 +160,18 @@ def _shift(group: dict, by: float) -> None:
 
 
 def test_a_reversed_small_effect_passes_the_numbers_but_fails_the_verdicts():
-    """OTR − constant on the mixed data is +0.005: moving OTR down by 0.015 reverses it while
-    every number stays within the training allowance; the verdict check catches it."""
+    """OTR − constant on the authors' task is +0.017: moving OTR down and the constant reward
+    up by 0.0105 each reverses it while every number stays within the training allowance; the
+    verdict check catches it."""
     from infra.jsonl import read_json
     from infra.paths import stored_dir
     from pipeline.check import verdict_failures
 
     stored = read_json(stored_dir("standard") / "summary.json")
     ours = copy.deepcopy(stored)
-    _shift(ours["groups"]["otr10_mixed"], -0.015)
+    _shift(ours["groups"]["otr10_authors"], -0.0105)
+    _shift(ours["groups"]["constant_authors"], 0.0105)
     assert compare(ours, stored, tolerances()) == []  # within the numeric allowances
     failures = verdict_failures(ours, stored, "standard")
-    assert any("otr_beats_constant_mixed" in f for f in failures), failures
+    assert "claim otr_beats_constant_authors: verdict 'does not hold', stored 'holds'" in failures
     assert verdict_failures(copy.deepcopy(stored), stored, "standard") == []
