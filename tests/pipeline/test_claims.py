@@ -67,7 +67,7 @@ def trivial(refs):
 
 def test_every_claim_of_the_file_has_a_test_here():
     tested = {"reaches_500_steps", "otr_score", "demos_marginal", "otr_vs_sac", "sac_vs_ddpg",
-              "early_high_performance"}
+              "early_high_performance", "otr_beats_constant_headline"}
     tested |= {f"{c}_{r}" for c in ("otr_beats_constant", "otr_beats_bc", "otr_near_true")
                for r in REGIMES}
     tested |= set(AUTHORS) | set(TABLE2)
@@ -275,6 +275,20 @@ def test_authors_claims_judge_like_their_square_counterparts(refs):
                 assert expected != HOLDS, (claim_id, name)
 
 
+def test_headline_otr_must_beat_the_constant_reward(refs):
+    """On the headline data: trivial policies and a copy of the constant reward fail the rule;
+    a clear gain over it holds; the true reward in OTR's place is judged beside it."""
+    constant = group(spread(0.90, n=3, sd=0.01))
+    base = {**refs, "constant": constant}
+    cases = {**trivial(refs), "a copy of the constant reward": group(
+        constant["final_per_seed"], seeds=constant["seeds"])}
+    for name, g in cases.items():
+        assert verdict("otr_beats_constant_headline", {**base, "otr10": g}) != HOLDS, name
+    result = judge(CLAIMS["otr_beats_constant_headline"],
+                   {**base, "otr10": group(spread(0.95, sd=0.003))})
+    assert result["verdict"] == HOLDS and set(result["also"]) == {"true_reward"}
+
+
 def test_authors_otr_must_beat_constant_and_bc(refs):
     constant, bc = group(spread(0.70, n=5)), group(spread(0.60, n=5))
     for claim_id in ("otr_beats_constant_authors", "otr_beats_bc_authors"):
@@ -408,7 +422,7 @@ def test_the_same_rule_is_judged_with_each_control_in_the_methods_place(refs):
     result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": good})
     assert result["verdict"] == HOLDS
     assert result["also"]["zero"] == FAILS  # the zero action in OTR's place
-    assert set(result["also"]) == {"zero", "bc", "true_reward"}
+    assert set(result["also"]) == {"zero", "bc", "constant", "true_reward"}
     # a true-reward control as good as OTR passes the same rule: the table says so
     strong = {**refs, "otr10": good, "true_reward": group(spread(0.95), full=1.0)}
     result = judge(CLAIMS["reaches_500_steps"], strong)

@@ -219,7 +219,8 @@ def test_runs_are_listed_longest_first_after_their_inputs():
     for g in grid.for_profile(profile).groups:
         b = budget(profile, g.budget)
         if g.kind == "offline" and b.datasets > 1:
-            walls[g.name] = {f"d{r}/{s}": 1.0 for r in range(b.datasets) for s in b.seed_list}
+            walls[g.name] = {f"d{r}/{s}": 1.0 for r in range(b.datasets)
+                             for s in b.replicate_seeds(r)}
     walls["bc"] = {s: 5000.0 for s in walls["bc"]}
     walls["sac"] = {s: 1500.0 for s in walls["sac"]}  # 3 seeds: 4500 s in all
     steps = {g.name: budget(profile, g.budget).steps for g in grid.for_profile(profile).groups}
@@ -419,14 +420,16 @@ def test_otr_label_options_of_the_grid_are_otrs():
 
 
 def test_distinct_seeds_give_each_dataset_replicate_seeds_of_its_own():
-    """tiny's regime budgets set distinct_seeds: replicate r trains seed r (so its evaluation
-    episodes are its own too); standard's do not (yet): every replicate trains seed 0."""
+    """The regime budgets set distinct_seeds: replicate r trains seed r (so its evaluation
+    episodes are its own too); the extended profile's do not: every replicate trains seed 0."""
     tiny = {s.key: s for s in stages(load_grid(), load_profile("tiny")) if s.group}
     assert "--seeds 0 " in tiny["run-constant_mixed-d0"].command
     assert "--seeds 1 " in tiny["run-constant_mixed-d1"].command
     assert tiny["run-constant_mixed-d1"].seeds == (1,)
     standard = {s.key: s for s in stages(load_grid(), load_profile("standard")) if s.group}
-    assert "--seeds 0 " in standard["run-constant_low-d2"].command
+    assert "--seeds 2 " in standard["run-constant_low-d2"].command
+    extended = {s.key: s for s in stages(load_grid(), load_profile("extended")) if s.group}
+    assert {s.seeds for k, s in extended.items() if k.startswith("run-constant_low-d")} == {(0,)}
     b = budget({**load_profile("tiny"), "budgets": {"r": {
         "seeds": "0-1", "steps": 10, "eval_every": 5, "datasets": 3,
         "distinct_seeds": True}}}, "r")

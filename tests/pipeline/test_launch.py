@@ -50,7 +50,8 @@ def test_plan_covers_every_stage_and_seed_once_in_dependency_order():
     assert [k for k in keys if not k.startswith("run-")] == non_runs
     for g in grid.groups:
         mine = [t for t in tasks if t.group == g.name]
-        seeds = budget(profile, g.budget).seed_list
+        b = budget(profile, g.budget)
+        seeds = b.seed_list
         if g.kind == "reference":
             assert len(mine) == 1 and not mine[0].chunked and mine[0].cpus == 1
             continue
@@ -59,7 +60,9 @@ def test_plan_covers_every_stage_and_seed_once_in_dependency_order():
         assert len(mine) == replicates * len(chunks)
         assert all(t.chunked == (len(chunks) > 1) for t in mine)
         covered = sorted(int(s) for t in mine for s in _seeds_of(t.stage.command))
-        assert covered == sorted(seeds * replicates)
+        # each replicate's own seeds (distinct_seeds) or the budget's for every replicate
+        replicate_ids = range(replicates) if replicates > 1 else [None]
+        assert covered == sorted(s for r in replicate_ids for s in b.replicate_seeds(r))
         if replicates > 1 and len(chunks) > 1:
             assert {t.unit for t in mine} == {f"{g.name}-d{r}" for r in range(replicates)}
         for t in mine:
