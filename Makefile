@@ -273,7 +273,9 @@ $(R)/summary.json: $(GRID_RUN_STAMPS) $(GRID_GROUPS_FILE) $(SUMMARY_SOURCES)
 $(R)/claims.md: $(R)/summary.json paper/claims.toml pipeline/claims.py pipeline/stats.py
 	$(PY) -m pipeline.claims --profile $(P) > /dev/null
 
-$(R)/tables/curves.md: $(R)/summary.json pipeline/curves.py pipeline/stats.py profiles.toml
+# The curves read the shorter profile's stored summary too (its own final per group).
+$(R)/tables/curves.md: $(R)/summary.json pipeline/curves.py pipeline/stats.py profiles.toml \
+	$(if $(CURVES_AGAINST),$(wildcard results/stored/$(CURVES_AGAINST)/summary.json))
 	$(PY) -m pipeline.curves --profile $(P)
 
 $(R)/tables/comparison_authors.md: $(R)/summary.json pipeline/comparison.py pipeline/tables.py
