@@ -357,7 +357,7 @@ def claims_markdown(results: list[dict], profile: str) -> str:
         "the final evaluation episodes for a full-length fraction. The units are training",
         "seeds for groups trained on one dataset (no dataset variance in the interval) and",
         "dataset seeds for the regime groups: each replicate is generated independently",
-        "and, where the profile sets `distinct_seeds` (standard, paper), also trains its own",
+        "and, where the profile's regime budgets set `distinct_seeds`, also trains its own",
         "seed and is evaluated on its own episodes. A still-climbing group (plateau test)",
         "blocks only the verdict that more of its training could overturn, and every verdict",
         "that reads a group the plateau test does not find flat says so (\"not plateaued\").",
