@@ -1,8 +1,10 @@
 """Resumable checkpoints of one SB3 run, written at every evaluation.
 
 A checkpoint is three files named by its step (the SB3 model zip, the pickled replay buffer,
-and the pickled training env with every RNG state) plus `state.json`, which names them and
-is written last: replacing `state.json` atomically commits the checkpoint. Restoring it
+and the pickled training env with every RNG state), for a run that standardises its
+observations a fourth (`normalizer.json`: the running statistics as plain numbers, kept with
+the finished model, which needs them to act), plus `state.json`, which names them and is
+written last: replacing `state.json` atomically commits the checkpoint. Restoring it
 continues training exactly as if the run had not been interrupted.
 """
 
@@ -16,9 +18,12 @@ from typing import Any
 import numpy as np
 import torch
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from baselines.run_state import STATE, read_state
 from infra.atomic import atomic_open, save_json
+from infra.jsonl import read_json
 from infra.run import load_or_fail
 
 
@@ -42,6 +47,42 @@ def _set_rng_state(model: OffPolicyAlgorithm, state: dict[str, Any]) -> None:
     model.action_space.np_random.bit_generator.state = state["action_space"]
 
 
+def normalizer_state(env: VecNormalize) -> dict[str, Any]:
+    """The running statistics and settings of a VecNormalize, as plain JSON numbers (float64
+    round-trips exactly through JSON)."""
+    return {"mean": env.obs_rms.mean.tolist(), "var": env.obs_rms.var.tolist(),
+            "count": float(env.obs_rms.count), "clip_obs": float(env.clip_obs),
+            "epsilon": float(env.epsilon)}
+
+
+def with_normalizer(venv: VecEnv, state: dict[str, Any]) -> VecNormalize:
+    """`venv` standardised by the statistics of `normalizer_state` (still updated while it
+    trains)."""
+    env = VecNormalize(venv, norm_obs=True, norm_reward=False, clip_obs=state["clip_obs"],
+                       epsilon=state["epsilon"])
+    rms = RunningMeanStd(shape=env.obs_rms.mean.shape)
+    rms.mean = np.asarray(state["mean"], dtype=np.float64)
+    rms.var = np.asarray(state["var"], dtype=np.float64)
+    rms.count = float(state["count"])
+    if rms.mean.shape != env.obs_rms.mean.shape or rms.var.shape != rms.mean.shape:
+        raise ValueError(f"normaliser statistics of shape {rms.mean.shape}, the env's "
+                         f"observations have {env.obs_rms.mean.shape}")
+    env.obs_rms = rms
+    return env
+
+
+def read_normalizer(path: Path) -> dict[str, Any]:
+    """A checkpoint's normaliser statistics; RunError naming the file if they are corrupt."""
+    def read() -> dict[str, Any]:
+        state = read_json(path)
+        if not isinstance(state, dict) or set(state) != {"mean", "var", "count", "clip_obs",
+                                                          "epsilon"}:
+            raise ValueError("not a checkpoint's normaliser statistics")
+        return state
+
+    return load_or_fail(path, "checkpoint normaliser", read)
+
+
 def save(directory: Path, model: OffPolicyAlgorithm, state: dict[str, Any]) -> None:
     """Write a checkpoint of `model` at `state["step"]` and commit `state` with it.
 
@@ -53,8 +94,12 @@ def save(directory: Path, model: OffPolicyAlgorithm, state: dict[str, Any]) -> N
         model.save(handle)
     with atomic_open(directory / f"{tag}.replay.pkl") as handle:
         model.save_replay_buffer(handle)
+    env = model.get_env()
+    if isinstance(env, VecNormalize):  # its pickle would drop the env it wraps
+        save_json(directory / f"{tag}.normalizer.json", normalizer_state(env))
+        env = env.venv
     with atomic_open(directory / f"{tag}.extra.pkl") as handle:
-        extra = {"env": model.get_env(), "rng": _rng_state(model)}
+        extra = {"env": env, "rng": _rng_state(model)}
         pickle.dump(extra, handle, protocol=pickle.HIGHEST_PROTOCOL)
     save_json(directory / STATE, {**state, "tag": tag})
     for path in directory.glob("step*"):
@@ -83,9 +128,20 @@ def load(directory: Path, algorithm: type[OffPolicyAlgorithm]) -> tuple[OffPolic
         return extra
 
     extra = load_or_fail(extra_pkl, "checkpoint env and RNG states", read_extra)
-    model.set_env(extra["env"], force_reset=False)
+    env = extra["env"]
+    normalizer = directory / f"{tag}.normalizer.json"
+    if normalizer.exists():
+        env = with_normalizer(env, read_normalizer(normalizer))
+    model.set_env(env, force_reset=False)
     _set_rng_state(model, extra["rng"])
     return model, state
+
+
+def normalizer_path(directory: Path) -> Path | None:
+    """The normaliser statistics of the committed checkpoint, None for a run without."""
+    state = read_state(directory)
+    path = None if state is None else directory / f"{state['tag']}.normalizer.json"
+    return path if path is not None and path.exists() else None
 
 
 def model_path(directory: Path) -> Path | None:

@@ -89,7 +89,7 @@ def build_parser() -> OneLineParser:
     replay.add_argument("--experts", type=bounded_int(1, BLOCK, "--experts"), default=10,
                         help=f"expert demonstrations (1-{BLOCK})")
     add_dataclass_options(replay.add_argument_group("task"), RunSettings, exclude=(
-        "steps", "eval_every", "eval_episodes", "torch_threads"))
+        "steps", "eval_every", "eval_episodes", "torch_threads", "final_episodes"))
     replay.add_argument("--out", type=Path, required=True, help="output directory")
 
     speed = sub.add_parser("speed", help="measure training env steps per second")
@@ -167,7 +167,8 @@ def _reference(args: argparse.Namespace) -> int:
     for name in args.policies:
         scores = []
         for seed in args.seeds:
-            record = write_reference(name, seed, args.out, run.eval_episodes, run.task())
+            record = write_reference(name, seed, args.out, run.eval_episodes, run.task(),
+                                     run.final_episodes)
             scores.append(np.mean(record["normalized_returns"]))
         print(
             f"{name}: normalised return {np.mean(scores):.3f} ± {np.std(scores):.3f} over "

@@ -9,18 +9,17 @@ replay buffer is capped at the run's step budget, which changes nothing but its 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
-from env.seeds import BLOCK
+from env.seeds import BLOCK, FINAL_OFFSET
 from env.task import ACT_DIM, TASK_OPTIONS, TaskConfig
-from infra.cli import check_fields
+from infra.cli import check_fields, settings_fields
 from infra.cli import option_field as _f  # a field with its help and bounds
-from infra.run import check_evaluation_count
+from infra.run import check_evaluation_count, check_final_episodes
 
 METHODS = ("sac", "ddpg")
 ACTIVATIONS = ("relu", "tanh")
@@ -84,9 +83,26 @@ class OffPolicyConfig:
     activation: str = _f("relu", "hidden activation", choices=ACTIVATIONS)
     n_critics: int = _f(2, "critics (clipped double Q)", low=1, high=10)
     handle_timeout_termination: bool = _f(True, "bootstrap through time-limit truncations")
+    # Observation normalisation (SB3's VecNormalize: running mean and variance of the
+    # training observations, frozen for evaluation; rewards are left as they are). Off by
+    # default, as in SB3; the DEX configuration of experiments.toml turns it on.
+    normalize_observations: bool = _f(False, "standardise observations by their running "
+                                             "mean and variance", omit_at_default=True)
+    observation_clip: float = _f(5.0, "clip of the standardised observations", low=0.0,
+                                 high=1e6, open_low=True, omit_at_default=True)
+    observation_epsilon: float = _f(1e-8, "added to the running variance (1e-4: a std "
+                                          "floor of 0.01)", low=0.0, high=1.0,
+                                    omit_at_default=True)
 
     def __post_init__(self) -> None:
         _check_common(self)
+
+    def normalizer_kwargs(self) -> dict[str, Any] | None:
+        """Keyword arguments of SB3's VecNormalize, or None without normalisation."""
+        if not self.normalize_observations:
+            return None
+        return {"norm_obs": True, "norm_reward": False, "clip_obs": self.observation_clip,
+                "epsilon": self.observation_epsilon}
 
 
 @dataclass(frozen=True)
@@ -198,10 +214,14 @@ class RunSettings:
     roll: Literal["level", "surrol"] = _f("level", "automatic roll correction",
                                           choices=TASK_OPTIONS["roll"])
     torch_threads: int = _f(1, "torch threads per process", low=1, high=256)
+    final_episodes: int = _f(0, "episodes of one more evaluation of the finished policy, on "
+                                "episodes no periodic evaluation uses (0: none)", low=0,
+                             high=BLOCK - FINAL_OFFSET, omit_at_default=True)
 
     def __post_init__(self) -> None:
         check_fields(self)
         check_evaluation_count(self.steps, self.eval_every)
+        check_final_episodes(self.eval_episodes, self.final_episodes)
 
     def task(self) -> TaskConfig:
         options = {name: getattr(self, name) for name in TASK_OPTIONS}
@@ -216,10 +236,9 @@ class RunSettings:
 
 
 def to_dict(config: Hyperparameters | RunSettings) -> dict[str, Any]:
-    """A JSON-ready dict of a config (tuples become lists)."""
-    return {
-        k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(config).items()
-    }
+    """A JSON-ready dict of a config (tuples become lists; fields added since runs were
+    committed are left out at their defaults, so those runs' settings still match)."""
+    return settings_fields(config)
 
 
 def sb3_machine_info() -> dict[str, object]:

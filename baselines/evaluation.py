@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from env.evaluation import Policy, RolloutResult, rollout_batch
-from env.seeds import evaluation_seeds
+from env.seeds import evaluation_seeds, final_seeds
 from env.task import ACT_DIM, TaskConfig
 from infra.run import check_actions
 
@@ -17,10 +17,17 @@ if TYPE_CHECKING:
 
 
 def sb3_policy(model: BaseAlgorithm, step: int | None = None) -> Policy:
-    """Deterministic actions of `model` for observations [G, E, obs_dim], checked finite."""
+    """Deterministic actions of `model` for observations [G, E, obs_dim], checked finite;
+    observations standardised first by the model's VecNormalize statistics, if it trains
+    with one (read, never updated)."""
+    get = getattr(model, "get_vec_normalize_env", None)  # any object with predict() acts
+    normalizer = get() if get is not None else None
 
     def act(obs: np.ndarray) -> np.ndarray:
-        actions, _ = model.predict(obs.reshape(-1, obs.shape[-1]), deterministic=True)
+        flat = obs.reshape(-1, obs.shape[-1])
+        if normalizer is not None:
+            flat = normalizer.normalize_obs(flat)
+        actions, _ = model.predict(flat, deterministic=True)
         return check_actions(np.asarray(actions).reshape(*obs.shape[:-1], ACT_DIM), step)
 
     return act
@@ -42,4 +49,12 @@ def evaluate(policy: Policy, run_seed: int, episodes: int, task: TaskConfig,
     """`episodes` episodes on the held-out seeds of `run_seed` (the same at every call);
     `oracle`: the actions are SurRoL's oracle's (env.evaluation.rollout_batch)."""
     return rollout_batch(policy, evaluation_seeds(run_seed, episodes)[None], task=task,
+                         oracle=oracle)
+
+
+def evaluate_final(policy: Policy, run_seed: int, episodes: int, task: TaskConfig,
+                   oracle: bool = False) -> RolloutResult:
+    """`episodes` episodes of the one-off final evaluation of run `run_seed`
+    (env.seeds.final_seeds: none of them is an episode of its periodic evaluations)."""
+    return rollout_batch(policy, final_seeds(run_seed, episodes)[None], task=task,
                          oracle=oracle)

@@ -4,6 +4,7 @@ OUT/<method>/seed<k>.jsonl                records, one per evaluation
 OUT/<method>/seed<k>.settings.json        the run's settings (hyper-parameters and run)
 OUT/<method>/seed<k>.provenance.json      time spent and machine, beside the records
 OUT/<method>/seed<k>.summary.json         written when the run is done
+OUT/<method>/seed<k>.final.jsonl          the finished policy's final evaluation (if asked)
 OUT/<method>/checkpoints/seed<k>/         last checkpoint; state.json commits it
 OUT/<method>/.seed<k>.lock                held by the process training seed k
 OUT/<method>/.lock                        held by the command training the method
@@ -20,6 +21,7 @@ from typing import Any
 from baselines.config import Hyperparameters, RunSettings, default_hyperparameters, to_dict
 from env.task import TASK_OPTIONS
 from infra.jsonl import RecordError, read_json
+from infra.paths import FINAL_SUFFIX
 from infra.run import AFRESH, Records, RunError, RunFiles, Status, check_settings, read_settings
 
 STATE = "state.json"
@@ -39,6 +41,7 @@ class RunPaths:
     settings: Path
     provenance: Path
     lock: Path
+    final: Path
 
     @classmethod
     def of(cls, out: Path, method: str, seed: int) -> RunPaths:
@@ -50,6 +53,7 @@ class RunPaths:
             settings=root / f"seed{seed}.settings.json",
             provenance=root / f"seed{seed}.provenance.json",
             lock=root / f".seed{seed}.lock",
+            final=root / f"seed{seed}{FINAL_SUFFIX}",
         )
 
     def files(self) -> RunFiles:

@@ -25,12 +25,12 @@ import torch
 from stable_baselines3 import DDPG, SAC
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from baselines import checkpoint
 from baselines.config import Hyperparameters, RunSettings, default_hyperparameters
 from baselines.config import sb3_machine_info as machine_info
-from baselines.evaluation import evaluate, sb3_policy
+from baselines.evaluation import evaluate, evaluate_final, sb3_policy
 from baselines.run_state import (
     RunPaths,
     finished_summary,
@@ -41,8 +41,9 @@ from baselines.run_state import (
     run_status,
 )
 from baselines.training_env import make_vec_env
-from env.evaluation import eval_record
+from env.evaluation import eval_record, write_final_record
 from infra.atomic import save_json
+from infra.fileset import file_sha256
 from infra.run import (
     AFRESH,
     Records,
@@ -64,15 +65,19 @@ def report(line: str) -> None:
 
 def build_model(method: str, hp: Hyperparameters, run: RunSettings, seed: int,
                 env: VecEnv | None = None) -> OffPolicyAlgorithm:
-    """A fresh SB3 model on its own training env (or `env`), seeded with the run seed, on the
-    CPU.
+    """A fresh SB3 model on its own training env (or `env`; standardised by a VecNormalize
+    where `hp` asks for it), seeded with the run seed, on the CPU.
 
     Also limits torch to `run.torch_threads` threads (process-wide).
     """
     torch.set_num_threads(run.torch_threads)
+    env = env if env is not None else make_vec_env(run.task())
+    normalizer = hp.normalizer_kwargs()
+    if normalizer is not None:
+        env = VecNormalize(env, **normalizer)
     return silenced(ALGORITHMS[method](
         "MlpPolicy",
-        env if env is not None else make_vec_env(run.task()),
+        env,
         seed=seed,
         device="cpu",
         verbose=0,
@@ -196,6 +201,15 @@ def _train_locked(
         progress(f"{method} seed {seed}: stopped at step {model.num_timesteps} of {run.steps} "
                  f"(resumable)")
         return {"method": method, "seed": seed, "stopped_at": int(model.num_timesteps)}
+    if run.final_episodes:
+        with clock.phase("eval_s"):
+            result = evaluate_final(sb3_policy(model, run.steps), seed, run.final_episodes,
+                                    task)
+        spent = clock.totals()
+        write_final_record(paths.final, eval_record(
+            method, seed, run.steps, result.returns, result.lengths, max_steps=task.max_steps,
+            wall_s=spent["wall_s"], cpu_s=spent["cpu_s"], device="cpu",
+            **result.other_scale_fields()))
     return _finish(paths, settings, run, clock, out)
 
 
@@ -222,6 +236,7 @@ def _finish(
         "model": str(model.relative_to(out)) if model is not None else None,
         "settings": settings,
         "records_sha256": Records(paths.records).digest(),
+        **({"final_sha256": file_sha256(paths.final)} if run.final_episodes else {}),
     }
     save_json(paths.summary, summary)
     checkpoint.drop_training_state(paths.checkpoints)

@@ -7,15 +7,18 @@ together in one `BatchedActiveTrack`. Results are written as JSON lines, one rec
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from env.batched import BatchedActiveTrack
-from env.seeds import evaluation_seeds
+from env.seeds import evaluation_seeds, final_seeds
 from env.task import TaskConfig, reward, surrol_reward
 from infra.jsonl import jsonable
+from infra.run import Records
 
 SCHEMA_VERSION = 1
 Policy = Callable[[np.ndarray], np.ndarray]
@@ -24,7 +27,9 @@ __all__ = [
     "RolloutResult",
     "eval_record",
     "evaluation_seeds",
+    "final_seeds",
     "rollout_batch",
+    "write_final_record",
 ]
 
 
@@ -198,3 +203,8 @@ def eval_record(
     for key, value in extra.items():
         record[key] = jsonable(value)
     return record
+
+
+def write_final_record(path: str | os.PathLike, record: dict) -> None:
+    """Write the final evaluation's record of one run (one JSON line, atomically)."""
+    Records(Path(path)).write_all([record])

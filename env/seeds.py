@@ -37,3 +37,16 @@ def unlabeled_seeds(seed: int, count: int) -> np.ndarray:
 def evaluation_seeds(run_seed: int, n_episodes: int) -> np.ndarray:
     """Held-out episode seeds used at every evaluation of training run `run_seed`."""
     return _block(EVAL_BASE, run_seed, n_episodes)
+
+
+FINAL_OFFSET = BLOCK // 2  # the final evaluation's episodes: the second half of the block
+
+
+def final_seeds(run_seed: int, n_episodes: int) -> np.ndarray:
+    """Episode seeds of the one-off evaluation of run `run_seed`'s finished policy: the
+    second half of its evaluation block, so disjoint from the periodic evaluations' episodes
+    (which must then number at most FINAL_OFFSET) and from every dataset."""
+    if not 0 < n_episodes <= BLOCK - FINAL_OFFSET:
+        raise ValueError(f"final evaluation episodes must be in [1, {BLOCK - FINAL_OFFSET}], "
+                         f"got {n_episodes}")
+    return _block(EVAL_BASE, run_seed, BLOCK)[FINAL_OFFSET:FINAL_OFFSET + n_episodes]

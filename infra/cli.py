@@ -131,6 +131,19 @@ def option_field(default: Any, help: str, *, low: float | None = None,  # noqa: 
         "help": help, "low": low, "high": high, "open_low": open_low, "kind": kind, **meta})
 
 
+def settings_fields(obj: object) -> dict[str, Any]:
+    """The fields of a dataclass instance as a settings dict (tuples as lists), leaving out
+    those declared with `omit_at_default=True` while they hold their default: a field added
+    after runs were made then leaves those runs' stored settings valid."""
+    out = {}
+    for f in dataclasses.fields(obj):  # type: ignore[arg-type]
+        value = getattr(obj, f.name)
+        if f.metadata.get("omit_at_default") and value == f.default:
+            continue
+        out[f.name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
 def option_name(field_name: str) -> str:
     return "--" + field_name.replace("_", "-")
 

@@ -5,6 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+# The records of a run's one-off final evaluation (<run records' stem>.final.jsonl): beside
+# its periodic records, never read as a step of its learning curve.
+FINAL_SUFFIX = ".final.jsonl"
 
 
 def results_dir(profile: str) -> Path:

@@ -22,11 +22,12 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
-from infra.atomic import save_json
+from infra.atomic import atomic_open, save_json
 from infra.cli import InputError
 from infra.jsonl import (
     RecordError,
     append_jsonl,
+    dumps,
     jsonable,
     non_finite_fields,
     read_json,
@@ -51,6 +52,14 @@ def check_evaluation_count(steps: int, eval_every: int) -> None:
     if count > MAX_EVALUATIONS:
         raise ValueError(f"steps {steps:,} with eval_every {eval_every:,} means {count:,} "
                          f"evaluations; at most {MAX_EVALUATIONS:,} (raise eval_every)")
+
+
+def check_final_episodes(eval_episodes: int, final_episodes: int) -> None:
+    """ValueError unless the periodic evaluations' episodes stay clear of the final
+    evaluation's (the second half of a run's evaluation block, env.seeds.final_seeds)."""
+    if final_episodes and eval_episodes > 500:
+        raise ValueError(f"a final evaluation needs eval_episodes <= 500 (its episodes are the "
+                         f"second half of the block), got {eval_episodes}")
 
 
 class RunError(InputError):
@@ -192,6 +201,11 @@ class Records:
 
     def clear(self) -> None:
         self.restore(0, [])
+
+    def write_all(self, records: Sequence[dict]) -> None:
+        """Replace the file by `records`, atomically (a file written once, whole)."""
+        with atomic_open(self.path, "w") as handle:
+            handle.writelines(dumps(r) + "\n" for r in records)
 
     def digest(self) -> str:
         """The sha256 of the records file as it is now (of nothing when it is absent)."""

@@ -10,9 +10,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from infra.cli import check_fields
+from infra.cli import check_fields, settings_fields
 from infra.cli import option_field as _f  # a field with its help and bounds
-from infra.run import check_evaluation_count
+from infra.run import check_evaluation_count, check_final_episodes
 
 MAX_STEPS = 10**9  # the learners count steps in int32
 
@@ -51,7 +51,7 @@ class BCConfig:
                              f"{self.log_std_max}")
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        return settings_fields(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> Any:
@@ -98,10 +98,14 @@ class RunSettings:
     updates_per_call: int = _f(1_000, "gradient steps fused into one compiled call",
                                low=1, high=MAX_STEPS)
     fast_compile: bool = _f(False, "low XLA optimisation: quicker start, slower steps")
+    final_episodes: int = _f(0, "episodes of one more evaluation of the finished policy, on "
+                                "episodes no periodic evaluation uses (0: none)", low=0,
+                             high=500, omit_at_default=True)
 
     def __post_init__(self) -> None:
         check_fields(self)
         check_evaluation_count(self.steps, self.eval_every)
+        check_final_episodes(self.eval_episodes, self.final_episodes)
         if self.keep_paths_at is not None:
             bad = [s for s in self.keep_paths_at if s not in self.eval_steps()]
             if bad:
@@ -129,7 +133,7 @@ class RunSettings:
         return {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        return settings_fields(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> RunSettings:

@@ -3,7 +3,9 @@ infra.learner.OfflineLearner): seed-vectorised training chunks, periodic evaluat
 set's task, JSON-lines records, resumable checkpoints, provenance beside the results.
 
 Run folder: settings.json, results.jsonl, checkpoint.npz (after every evaluation),
-provenance.json (time and machine), paths/step_<k>.npz and policies/step_<k>.npz, .lock.
+provenance.json (time and machine), paths/step_<k>.npz and policies/step_<k>.npz, .lock;
+with a final evaluation (RunSettings.final_episodes), results.final.jsonl once the run is
+finished.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from env.task import TaskConfig
 from infra.fileset import file_sha256
 from infra.learner import OfflineLearner
 from infra.machine import machine_info
-from infra.paths import repo_relative
+from infra.paths import FINAL_SUFFIX, repo_relative
 from infra.run import (
     LOCK_FILE,
     Records,
@@ -48,6 +50,7 @@ from iql.task import task_to_dict
 
 SETTINGS_FILE = "settings.json"
 RECORDS_FILE = "results.jsonl"
+FINAL_FILE = "results" + FINAL_SUFFIX  # the finished policy's final evaluation
 CHECKPOINT_FILE = "checkpoint.npz"
 PATHS_DIR = "paths"
 POLICIES_DIR = "policies"  # actor parameters at the path steps, for recordings
@@ -61,6 +64,7 @@ class EvalBackend:
     rollout_batch: Callable[..., Any]
     evaluation_seeds: Callable[[int, int], np.ndarray]
     eval_record: Callable[..., dict]
+    final_seeds: Callable[[int, int], np.ndarray] | None = None  # of the final evaluation
 
 
 def env_backend() -> EvalBackend:
@@ -68,7 +72,7 @@ def env_backend() -> EvalBackend:
     from env import evaluation
 
     return EvalBackend(evaluation.rollout_batch, evaluation.evaluation_seeds,
-                       evaluation.eval_record)
+                       evaluation.eval_record, evaluation.final_seeds)
 
 
 def run_settings(learner: str, rewards: str, hp: Any, run: RunSettings, seeds: Sequence[int],
@@ -265,11 +269,17 @@ def train_learner(
             if status == "done" or meta["step"] >= stop_at:  # nothing to train: untouched,
                 session.records.verify_finished(  # and its records must be what it wrote
                     int(meta["records_offset"]), meta["records"], meta.get("records_sha256"))
-                return summarize(session.records.read(), seeds)
+                if not (status == "done" and final_missing(out, run)):
+                    return summarize(session.records.read(), seeds)
         return _train_locked(fit, run, data, seeds, session, backend, status, task,
                              method or fit.name, progress,
                              overlap_default() if overlap_eval is None else overlap_eval,
                              run.steps if stop_at is None else stop_at)
+
+
+def final_missing(out: Path, run: RunSettings) -> bool:
+    """Whether the run asks for a final evaluation that its folder does not hold yet."""
+    return bool(run.final_episodes) and not (out / FINAL_FILE).exists()
 
 
 def overlap_default() -> bool:
@@ -382,7 +392,32 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
         if pool is not None:
             pool.shutdown(wait=True)  # an in-flight commit finishes (or fails) whole
         bar.close()
+    if step == run.steps and final_missing(out, run):
+        _final_evaluation(fit, states, run, data, seeds, out, backend, task, method, clock)
     return summarize(session.records.read(), seeds)
+
+
+def _final_evaluation(fit: OfflineLearner, states: Any, run: RunSettings, data: OfflineData,
+                      seeds: list[int], out: Path, backend: EvalBackend,
+                      task: TaskConfig | None, method: str, clock: Any) -> None:
+    """Evaluate the finished policy of every seed on `run.final_episodes` episodes of its
+    own that no periodic evaluation used, into OUT/results.final.jsonl (written whole)."""
+    if backend.final_seeds is None:
+        raise RunError("this evaluation backend has no final-evaluation episodes")
+    episode_seeds = np.stack([np.asarray(backend.final_seeds(s, run.final_episodes), np.int64)
+                              for s in seeds])
+    policy = checked_policy(fit.policy(states), data.obs_dim, data.act_dim, run.steps)
+    with clock.phase("eval_s"):
+        result = backend.rollout_batch(policy, episode_seeds, task=task)
+    check_finite("returns", {"returns": np.asarray(result.returns, np.float64)}, run.steps)
+    spent = clock.totals()
+    records = [backend.eval_record(
+        method, seed, run.steps, result.returns[i], result.lengths[i],
+        max_steps=int(getattr(result, "max_steps", 500)), wall_s=spent["wall_s"],
+        cpu_s=spent["cpu_s"], device=jax.default_backend(),
+        **(result.other_scale_fields(i) if hasattr(result, "other_scale_fields") else {}))
+        for i, seed in enumerate(seeds)]
+    Records(out / FINAL_FILE).write_all(records)
 
 
 def summarize(records: list[dict], seeds: Sequence[int]) -> dict:

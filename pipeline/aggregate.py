@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from infra.jsonl import read_jsonl
+from infra.paths import FINAL_SUFFIX
 from pipeline.stats import iqm, normalised_score, summarise
 
 
@@ -33,6 +34,12 @@ class GroupResults:
     episodes: int
     wall_s: dict[tuple[int, int], float]  # (replicate, seed) -> wall seconds
     replicates: list[int] | None = None  # dataset replicate of each run (None: all 0)
+    # the one-off final evaluation of each run (None: the group has none): mean normalised
+    # return and full-length fraction over its `final_episodes` episodes, at `final_at`
+    final_eval: np.ndarray | None = None
+    final_eval_full: np.ndarray | None = None
+    final_episodes: int | None = None
+    final_at: int | None = None
 
     @property
     def runs(self) -> list[tuple[int, int]]:
@@ -103,7 +110,7 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500,
     names another policy (a run folder of another learner copied in) is a ValueError naming
     the files."""
     directory = Path(directory)
-    files = sorted(directory.rglob("*.jsonl"))
+    files = sorted(p for p in directory.rglob("*.jsonl") if not p.name.endswith(FINAL_SUFFIX))
     records: list[tuple[int, dict]] = []
     origin: dict[tuple[int, int, int], str] = {}
     for path in files:
@@ -148,8 +155,54 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500,
         missing = [(*runs[i], steps[j]) for i, j in zip(rows, cols, strict=True)]
         raise ValueError(f"{name}: missing evaluations (replicate, seed, step) {missing[:5]}")
     replicates = [rep for rep, _ in runs]
-    return GroupResults(name, [seed for _, seed in runs], steps, normalized, lengths, full,
-                        episodes.pop(), wall, replicates if any(replicates) else None)
+    group = GroupResults(name, [seed for _, seed in runs], steps, normalized, lengths, full,
+                         episodes.pop(), wall, replicates if any(replicates) else None)
+    return with_final_evaluation(group, directory, max_steps, learner)
+
+
+def with_final_evaluation(group: GroupResults, directory: Path, max_steps: int,
+                          learner: str | None) -> GroupResults:
+    """`group` with the final evaluation of its runs read from the `*.final.jsonl` files
+    under `directory` (unchanged when there are none). ValueError naming the file for a
+    malformed record, one of another learner, a run evaluated twice, a run the group does
+    not have, a final step other than its last evaluation, differing episode counts, or
+    runs without one while others have it."""
+    found: dict[tuple[int, int], tuple[str, dict]] = {}
+    for path in sorted(directory.rglob(f"*{FINAL_SUFFIX}")):
+        replicate = replicate_of(path, directory)
+        for number, r in enumerate(read_jsonl(path), 1):
+            where = f"{path}:{number}"
+            _check_record(r, where)
+            if learner is not None and r.get("method") != learner:
+                raise ValueError(f"{group.name}: {where} is a final evaluation of "
+                                 f"{r.get('method')!r}, not of the group's learner {learner!r}")
+            key = (replicate, int(r["seed"]))
+            if key in found:
+                raise ValueError(f"{group.name}: replicate {key[0]} seed {key[1]} has two final "
+                                 f"evaluations ({found[key][0]} and {where})")
+            if key not in group.runs:
+                raise ValueError(f"{group.name}: {where} is the final evaluation of replicate "
+                                 f"{key[0]} seed {key[1]}, a run without periodic records")
+            if int(r["step"]) != group.steps[-1]:
+                raise ValueError(f"{group.name}: {where} evaluates step {r['step']}, the runs "
+                                 f"end at {group.steps[-1]}")
+            found[key] = (where, r)
+    if not found:
+        return group
+    lacking = [run for run in group.runs if run not in found]
+    if lacking:
+        raise ValueError(f"{group.name}: runs (replicate, seed) {lacking[:4]} have no final "
+                         f"evaluation while others do")
+    episodes = {len(found[run][1]["lengths"]) for run in group.runs}
+    if len(episodes) != 1:
+        raise ValueError(f"{group.name}: final evaluations use different episode counts "
+                         f"{sorted(episodes)}")
+    rows = [found[run][1] for run in group.runs]
+    group.final_eval = np.array([np.mean(r["normalized_returns"]) for r in rows])
+    group.final_eval_full = np.array([np.mean(np.asarray(r["lengths"]) >= max_steps)
+                                      for r in rows])
+    group.final_episodes, group.final_at = episodes.pop(), group.steps[-1]
+    return group
 
 
 def final_units(group: dict) -> tuple[np.ndarray, list[int], str]:
@@ -225,4 +278,8 @@ def group_summary(group: GroupResults) -> dict:
         "curve_per_seed": group.normalized.tolist(),
         "final_length_mean": float(group.lengths[:, -1].mean()),
         "curve": curve_summary(group),
+        **({} if group.final_eval is None else {"final_eval": {
+            "episodes": group.final_episodes, "step": group.final_at,
+            "per_seed": group.final_eval.tolist(),
+            "full_length_per_seed": group.final_eval_full.tolist()}}),
     }

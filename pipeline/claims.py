@@ -21,7 +21,14 @@ from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import ROOT, results_dir
 from pipeline.aggregate import final_units, group_score
 from pipeline.experiments import load_grid
-from pipeline.stats import at_confidence, binomial_interval, difference_ci, t_interval
+from pipeline.stats import (
+    at_confidence,
+    binomial_interval,
+    difference_ci,
+    mann_whitney_p,
+    t_interval,
+    wilcoxon_p,
+)
 from pipeline.summary_schema import read_summary
 
 CLAIMS_FILE = ROOT / "paper" / "claims.toml"
@@ -31,21 +38,88 @@ EQUIV = "equivalent"  # within a margin both ways: the claimed direction not sho
 DEFAULTS = {"plateau_window": 0.2, "plateau_gain": 0.02}
 
 
-def _finals(group: dict) -> np.ndarray:
-    return final_units(group)[0]
+TESTS = ("paired", "welch")  # a claim's `test`; without one, paired where the units match
 
 
-def _diff(groups: dict, a: str, b: str) -> tuple[float, float, float, str]:
-    """a − b over the groups' independent units (dataset seeds for replicated groups);
-    ValueError if one group's units are datasets and the other's training seeds."""
+def units(group: dict, claim: dict | None = None, source: str = "curve"
+          ) -> tuple[np.ndarray, list[int], str]:
+    """A group's independent units (values, ids, what they are) under the claim's statistic:
+    the final evaluation's score by default; with `last_evaluations = k`, each run's mean over
+    its last k evaluations (a reference policy, evaluated once, gives that evaluation);
+    with `source = "final_eval"`, each run's score on its one-off final evaluation. Runs on
+    several dataset replicates are averaged per replicate (units: dataset seeds).
+    ValueError for a trained group with fewer than k evaluations or without a final
+    evaluation."""
+    k = (claim or {}).get("last_evaluations")
+    if source == "final_eval":
+        if "final_eval" not in group:
+            raise ValueError("a group without a final evaluation")
+        per_run = np.asarray(group["final_eval"]["per_seed"], dtype=np.float64)
+    elif source == "full_length":
+        if "final_eval" not in group:
+            raise ValueError("a group without a final evaluation")
+        per_run = np.asarray(group["final_eval"]["full_length_per_seed"], dtype=np.float64)
+    elif k is None:
+        return final_units(group)
+    else:
+        curve = np.asarray(group["curve_per_seed"], dtype=np.float64)
+        if curve.shape[1] < k and group.get("kind") != "reference":
+            raise ValueError(f"{curve.shape[1]} evaluations, fewer than the rule's last {k}")
+        per_run = curve[:, -k:].mean(axis=1)
+    if "replicates" in group:
+        reps = np.asarray(group["replicates"])
+        ids = sorted(set(group["replicates"]))
+        return np.array([per_run[reps == r].mean() for r in ids]), ids, "dataset seeds"
+    return per_run, list(group["seeds"]), "training seeds"
+
+
+def statistic_name(claim: dict) -> str:
+    """What a claim's unit value is, in words."""
+    k = claim.get("last_evaluations")
+    return "final evaluation" if k is None else f"mean of the last {k} evaluations"
+
+
+def _diff(groups: dict, a: str, b: str, claim: dict | None = None, source: str = "curve"
+          ) -> tuple[float, float, float, str]:
+    """a − b over the groups' independent units (dataset seeds for replicated groups) under
+    the claim's statistic and `test` (paired: ValueError unless both groups have the same
+    units; welch: never paired; none: paired where the units match); ValueError if one
+    group's units are datasets and the other's training seeds, or the tasks differ."""
     task_a, task_b = groups[a].get("task"), groups[b].get("task")
     if task_a != task_b:
         raise ValueError(f"{a} (task {task_a}) and {b} (task {task_b}) are not on one scale")
-    (xa, ia, over_a), (xb, ib, over_b) = final_units(groups[a]), final_units(groups[b])
+    (xa, ia, over_a), (xb, ib, over_b) = (units(groups[a], claim, source),
+                                          units(groups[b], claim, source))
     if over_a != over_b:
         raise ValueError(f"{a} ({over_a}) and {b} ({over_b}) are not on one scale")
+    test = (claim or {}).get("test")
+    if test == "paired" and ia != ib:
+        raise ValueError(f"{a} and {b} do not share their units: no paired test")
+    if test == "welch":
+        ia = ib = None
     d, low, high, method = difference_ci(xa, xb, ia, ib)
     return d, low, high, f"{method} over {over_a}"
+
+
+def rank_note(groups: dict, a: str, b: str, claim: dict) -> str:
+    """The exact rank test beside a claim's t interval: Wilcoxon's signed-rank test on
+    paired units, Mann-Whitney's U otherwise (two-sided p)."""
+    (xa, ia, _), (xb, ib, _) = units(groups[a], claim), units(groups[b], claim)
+    paired = claim.get("test") == "paired" or (claim.get("test") is None and ia == ib)
+    name, p = ("Wilcoxon signed-rank", wilcoxon_p(xa - xb)) if paired and ia == ib else (
+        "Mann-Whitney U", mann_whitney_p(xa, xb))
+    return f"exact {name} p = {p:.4f}" if math.isfinite(p) else f"no {name} test (too few units)"
+
+
+def final_eval_note(groups: dict, a: str, b: str, claim: dict) -> str | None:
+    """The same difference on the one-off final evaluations, reported beside (None where a
+    group has none)."""
+    if "final_eval" not in groups[a] or "final_eval" not in groups[b]:
+        return None
+    d, low, high, method = _diff(groups, a, b, claim, source="final_eval")
+    episodes = groups[a]["final_eval"]["episodes"]
+    return (f"final evaluation ({episodes} episodes per run): {d:+.3f} [{low:+.3f}, "
+            f"{high:+.3f}] ({method})")
 
 
 def _score(groups: dict, value: float, difference: bool = False, *, of: str) -> float | None:
@@ -59,9 +133,10 @@ def _verdict(inside: bool, outside: bool, low: float, high: float) -> str:
     return HOLDS if inside else FAILS if outside else UNSURE
 
 
-def _interval(name: str, group: dict) -> str:
-    _, ids, over = final_units(group)
-    return f"t over {len(ids)} {over} of {name}"
+def _interval(name: str, group: dict, claim: dict | None = None) -> str:
+    _, ids, over = units(group, claim)
+    what = "" if not (claim or {}).get("last_evaluations") else f", {statistic_name(claim)}"
+    return f"t over {len(ids)} {over} of {name}{what}"
 
 
 def full_length_count(group: dict) -> tuple[int, int]:
@@ -82,7 +157,7 @@ def rule_survives(claim: dict, groups: dict, _: dict) -> dict:
              "Clopper-Pearson over episodes)"]
     above, below = True, False
     for control in claim["controls"]:
-        d, dl, dh, method = _diff(groups, claim["group"], control)
+        d, dl, dh, method = _diff(groups, claim["group"], control, claim)
         notes.append(f"return − {control}: {d:+.3f} [{dl:+.3f}, {dh:+.3f}] ({method})")
         above &= dl > 0
         below |= dh < 0
@@ -94,14 +169,39 @@ def rule_survives(claim: dict, groups: dict, _: dict) -> dict:
             "score": _score(groups, g["final"]["mean"], of=claim["group"])}
 
 
+def rule_outlasts(claim: dict, groups: dict, _: dict) -> dict:
+    """The group's full-length fraction on its final evaluation (per unit) above that of the
+    `baseline` group (the zero-action policy: the rate standing still already reaches), by
+    Welch t over units, AND its return above every group in `controls`."""
+    name, base = claim["group"], claim["baseline"]
+    d, low, high, method = _diff(groups, name, base, {**claim, "test": "welch"},
+                                 source="full_length")
+    fractions = units(groups[name], claim, "full_length")[0]
+    rate = units(groups[base], claim, "full_length")[0]
+    episodes = groups[name]["final_eval"]["episodes"]
+    notes = [f"estimate: full-length fraction on the final evaluation ({episodes} episodes per "
+             f"run) minus {base}'s: {fractions.mean():.3f} − {rate.mean():.3f}"]
+    above, below = True, False
+    for control in claim["controls"]:
+        dc, dl, dh, cm = _diff(groups, name, control, claim)
+        notes.append(f"return − {control}: {dc:+.3f} [{dl:+.3f}, {dh:+.3f}] ({cm}, "
+                     f"{statistic_name(claim)})")
+        above &= dl > 0
+        below |= dh < 0
+    return {"ours": d, "ci_low": low, "ci_high": high,
+            "verdict": _verdict(low > 0 and above, high < 0 or below, low, high),
+            "note": "; ".join(notes), "interval": method,
+            "score": _score(groups, groups[name]["final"]["mean"], of=name)}
+
+
 def rule_band(claim: dict, groups: dict, _: dict) -> dict:
     g = groups[claim["group"]]
-    values = _finals(g)
+    values = units(g, claim)[0]
     low, high = t_interval(values)
     scale = claim.get("scale_task")
     if scale is not None and g.get("task") != scale:
         return {"ours": float(values.mean()), "ci_low": low, "ci_high": high,
-                "verdict": APART, "interval": _interval(claim["group"], g),
+                "verdict": APART, "interval": _interval(claim["group"], g, claim),
                 "note": f"the paper's value is on the reward scale of task {scale!r}; "
                         f"{claim['group']} is on task {g.get('task')!r}",
                 "score": _score(groups, values.mean(), of=claim["group"])}
@@ -110,7 +210,7 @@ def rule_band(claim: dict, groups: dict, _: dict) -> dict:
     inside, outside = lo_band <= low and high <= hi_band, high < lo_band or low > hi_band
     return {"ours": float(values.mean()), "ci_low": low, "ci_high": high,
             "verdict": _verdict(inside, outside, low, high),
-            "interval": _interval(claim["group"], g),
+            "interval": _interval(claim["group"], g, claim),
             "score": _score(groups, values.mean(), of=claim["group"])}
 
 
@@ -125,10 +225,37 @@ def plateau_gain(group: dict, window: float) -> tuple[float, float, float]:
     return float(gain.mean()), low, high
 
 
+FLAT, CLIMBING, DECLINING, UNSTABLE = "flat", "climbing", "declining", "unstable"
+
+
+def plateau_state(low: float, high: float, gain: float) -> str:
+    """What the CI [low, high] of a curve's gain over the plateau window shows: flat (inside
+    ± gain), climbing (a rise: above 0 and reaching + gain), declining (a fall: below 0 and
+    reaching − gain) or unstable (neither shown, e.g. seeds that rise and fall)."""
+    if math.isnan(low) or math.isnan(high):
+        return UNSTABLE
+    if -gain < low and high < gain:
+        return FLAT
+    if low > 0:
+        return CLIMBING
+    if high < 0:
+        return DECLINING
+    return UNSTABLE
+
+
 def rule_greater(claim: dict, groups: dict, settings: dict) -> dict:
-    d, low, high, method = _diff(groups, claim["a"], claim["b"])
+    d, low, high, method = _diff(groups, claim["a"], claim["b"], claim)
     verdict = _verdict(low > 0, high < 0, low, high)
     notes = []
+    if claim.get("last_evaluations"):
+        method += f", {statistic_name(claim)}"
+        notes.append(rank_note(groups, claim["a"], claim["b"], claim))
+    beside = final_eval_note(groups, claim["a"], claim["b"], claim)
+    if beside:
+        notes.append(beside)
+    if "detectable" in claim:
+        notes.append(f"detectable at 80 % power: {claim['detectable']:.3f} (Welch, 10 units a "
+                     f"group, the pilot's spreads of {' and '.join(claim.get('pilot', []))})")
     for name in claim.get("plateau", []):
         g = groups[name]
         # More training of a still-climbing group can overturn only the verdict it is
@@ -140,13 +267,16 @@ def rule_greater(claim: dict, groups: dict, settings: dict) -> dict:
             flat = False
         else:
             gain, gl, gh = plateau_gain(g, settings["plateau_window"])
+            # no rise above the plateau gain shown: what more training would not overturn
             flat = not math.isnan(gh) and gh < settings["plateau_gain"]
+            state = plateau_state(gl, gh, settings["plateau_gain"])
             notes.append(f"{name} gain over the last {settings['plateau_window']:.0%} of "
                          f"{g['final_step']:,} steps: {gain:+.3f} [{gl:+.3f}, {gh:+.3f}]"
-                         f"{'' if flat else ' (no plateau yet)'}")
+                         f"{'' if state == FLAT else f' ({state})'}")
         if not flat and (blocks is None or verdict == blocks):
             if verdict != UNSURE:
-                notes.append(f"{name} still climbing: '{verdict}' could be overturned")
+                notes.append(f"{name} not shown to have stopped rising: '{verdict}' could be "
+                             "overturned")
             verdict = UNSURE
     return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict,
             "note": "; ".join(notes), "interval": method,
@@ -234,6 +364,7 @@ def rule_early(claim: dict, groups: dict, _: dict) -> dict:
 
 RULES: dict[str, tuple[Callable[[dict, dict, dict], dict], tuple[str, ...]]] = {
     "survives": (rule_survives, ("group", "threshold", "controls")),
+    "outlasts": (rule_outlasts, ("group", "baseline", "controls")),
     "band": (rule_band, ("group", "paper_value", "tolerance")),
     "greater": (rule_greater, ("a", "b")),
     "marginal": (rule_marginal, ("a", "b", "margin")),
@@ -243,7 +374,8 @@ RULES: dict[str, tuple[Callable[[dict, dict, dict], dict], tuple[str, ...]]] = {
 
 def groups_named(claim: dict) -> list[str]:
     """Every group a claim reads."""
-    names = [claim.get(k) for k in ("group", "a", "b", "scale_low", "scale_high", "reference")]
+    names = [claim.get(k) for k in ("group", "a", "b", "scale_low", "scale_high", "reference",
+                                    "baseline")]
     names += claim.get("controls", []) + claim.get("plateau", [])
     return [n for n in dict.fromkeys(names) if n]
 
@@ -268,17 +400,19 @@ def judge(claim: dict, groups: dict, settings: dict | None = None) -> dict:
 
 
 def climbing(claim: dict, groups: dict, settings: dict) -> list[str]:
-    """The trained groups a claim reads that have not plateaued by the plateau test (their
-    final score may not be their plateau: a flag beside the verdict, which the `plateau`
-    lists of the greater rule already act on)."""
+    """The trained groups a claim reads that have not plateaued by the plateau test, each
+    with what its curve shows over the window (`name (climbing|declining|unstable)`): their
+    final score may not be their plateau, a flag beside the verdict, which the `plateau`
+    lists of the greater rule already act on."""
     out = []
     for name in groups_named(claim):
         g = groups.get(name)
         if g is None or g.get("kind") == "reference" or len(g["curve"]["steps"]) < 2:
             continue
-        _, _, high = plateau_gain(g, settings["plateau_window"])
-        if math.isnan(high) or high >= settings["plateau_gain"]:
-            out.append(name)
+        _, low, high = plateau_gain(g, settings["plateau_window"])
+        state = plateau_state(low, high, settings["plateau_gain"])
+        if state != FLAT:
+            out.append(f"{name} ({state})")
     return out
 
 
@@ -418,6 +552,17 @@ def load_claims(path: Path = CLAIMS_FILE) -> tuple[list[dict], dict]:
         missing = [k for k in ("id", "text", "paper", *RULES[c["kind"]][1]) if k not in c]
         if missing:
             raise InputError(f"{path}: claim {c.get('id', '?')!r} lacks {missing}")
+        if c.get("test") is not None and c["test"] not in TESTS:
+            raise InputError(f"{path}: claim {c['id']!r}: test must be one of "
+                             f"{', '.join(TESTS)}, got {c['test']!r}")
+        bad = [key for key in ("detectable",) if key in c and (
+            isinstance(c[key], bool) or not isinstance(c[key], int | float) or not c[key] > 0)]
+        if bad:
+            raise InputError(f"{path}: claim {c['id']!r}: {bad[0]} must be a positive number")
+        k = c.get("last_evaluations")
+        if k is not None and (isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 100):
+            raise InputError(f"{path}: claim {c['id']!r}: last_evaluations must be an integer "
+                             f"in [1, 100], got {k!r}")
         profiles = c.get("profiles")
         if profiles is not None and not (isinstance(profiles, list) and profiles and all(
                 isinstance(p, str) for p in profiles)):

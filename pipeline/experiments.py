@@ -456,8 +456,8 @@ def parse_grid(data: dict) -> Grid:
                 isinstance(x, str) for x in profiles)):
             raise GridError(f"{where}: profiles must be a non-empty list of profile names")
         hyperparameters = _hyperparameters(row.get("hyperparameters"), where)
-        if hyperparameters and kind != "offline":
-            raise GridError(f"{where}: hyperparameters can be set for offline learners only")
+        if hyperparameters and kind == "reference":
+            raise GridError(f"{where}: a reference policy has no hyperparameters")
         groups.append(Group(name=name, label=str(row.get("label", name)), learner=learner,
                             kind=kind, task=task, budget=str(_require(row, "budget", where)),
                             dataset=dataset, labeller=labeller,

@@ -3,7 +3,8 @@ dataclass (its field names and bounds) before anything runs:
 `python -m pipeline.hyperparameters --profile P` (the first step of `make reproduce`).
 
 An offline learner's package `<module>` lists its learners in `<module>.registry.LEARNERS`
-(as iql.registry does), each with its hyper-parameter dataclass (`config`).
+(as iql.registry does), each with its hyper-parameter dataclass (`config`); an online
+learner's is `baselines.config.HYPERPARAMETERS[<learner>]`.
 """
 
 from __future__ import annotations
@@ -19,7 +20,14 @@ from pipeline.profiles import load_profile
 
 
 def learner_config(grid: Grid, learner: str) -> type:
-    """The hyper-parameter dataclass of an offline learner of the grid."""
+    """The hyper-parameter dataclass of a trained (offline or online) learner of the grid."""
+    if grid.learners[learner]["kind"] == "online":
+        from baselines.config import HYPERPARAMETERS
+
+        if learner not in HYPERPARAMETERS:
+            raise GridError(f"learners.{learner}: not a learner of baselines.config "
+                            f"({', '.join(HYPERPARAMETERS)})")
+        return HYPERPARAMETERS[learner]
     module = grid.learners[learner]["module"]
     try:
         registry = importlib.import_module(f"{module}.registry").LEARNERS
@@ -52,8 +60,8 @@ def check_group(grid: Grid, g: Group) -> None:
 
 
 def check_grid(grid: Grid) -> int:
-    """Check every offline group's hyper-parameters; how many groups set some."""
-    groups = [g for g in grid.groups if g.kind == "offline" and g.hyperparameters]
+    """Check every trained group's hyper-parameters; how many groups set some."""
+    groups = [g for g in grid.groups if g.hyperparameters]
     for g in groups:
         check_group(grid, g)
     return len(groups)

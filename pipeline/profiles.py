@@ -12,14 +12,15 @@ from infra.paths import ROOT
 PROFILES_FILE = ROOT / "profiles.toml"
 # The closed sets of keys of a profile and of one of its budgets.
 PROFILE_KEYS = ("description", "expected_minutes", "data_seed", "experts", "unlabeled",
-                "eval_episodes", "budgets", "replay_steps", "groups", "curves_only",
-                "curves_against", "resumable", "notebooks")
+                "eval_episodes", "final_episodes", "budgets", "replay_steps", "groups",
+                "curves_only", "curves_against", "resumable", "notebooks")
 BUDGET_KEYS = ("seeds", "steps", "eval_every", "datasets", "seeds_per_stage",
                "steps_per_stage", "distinct_seeds")
 EPISODE_BLOCK = 1000  # episodes a dataset part may hold (env.seeds.BLOCK; a test checks)
 # Integer settings of a profile and their ranges (inclusive).
 PROFILE_INTS = {"data_seed": (0, 10_000), "experts": (1, EPISODE_BLOCK),
                 "unlabeled": (1, EPISODE_BLOCK), "eval_episodes": (1, 1000),
+                "final_episodes": (0, EPISODE_BLOCK // 2),
                 "replay_steps": (1, 10**9)}
 PROFILE_BOOLS = ("curves_only", "resumable", "notebooks")
 

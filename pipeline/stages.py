@@ -12,6 +12,7 @@ import dataclasses
 from collections.abc import Sequence
 from functools import cache
 
+from infra.paths import FINAL_SUFFIX
 from infra.seeds import MAX_SEED
 from pipeline.experiments import (
     LABEL_STAGE_KINDS,
@@ -303,8 +304,10 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
     if g.kind in ("offline", "online") and (b.steps is None or b.eval_every is None):
         raise GridError(f"profile {p!r} budget {b.name!r} needs steps and eval_every "
                         f"(group {g.name})")
+    final = profile.get("final_episodes", 0)
+    finals = ["--final-episodes", str(final)] if final else []
     cadence = ["--steps", str(b.steps), "--eval-every", str(b.eval_every),
-               "--eval-episodes", episodes]
+               "--eval-episodes", episodes, *finals]
     inputs: tuple[str, ...] = ()
     if g.kind == "offline":
         data = labelled_file(grid, profile, g.dataset, g.labeller,  # type: ignore[arg-type]
@@ -318,12 +321,13 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
     elif g.kind == "online":
         workers = [] if chunk is None else ["--workers", str(len(chunk))]
         entry = "baselines"
-        arguments = ["train", g.learner, "--seeds", b.seeds, *cadence, *options, *workers,
+        arguments = ["train", g.learner, "--seeds", b.seeds, *cadence,
+                     *hyperparameter_arguments(g.hyperparameters), *options, *workers,
                      *stop, "--out", runs]
     else:
         entry = "baselines"
         arguments = ["reference", g.learner, "--seeds", b.seeds, "--eval-episodes", episodes,
-                     *options, "--out", runs]
+                     *finals, *options, "--out", runs]
     s = stamp(p, key) + sub + ("" if stop_at is None else f"-to{stop_at}")
     if after is not None:
         inputs = (*inputs, after.targets[0])
@@ -335,7 +339,8 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
     stage_key = f"run-{key}{sub.replace('/', '-')}{'' if stop_at is None else f'-to{stop_at}'}"
     if resumable and g.kind == "reference":
         # deterministic evaluations, committed with the runs: made once, like the inputs
-        targets = tuple(f"{runs}/{g.learner}/seed{seed}.jsonl" for seed in seeds)
+        targets = tuple(f"{runs}/{g.learner}/seed{seed}{suffix}" for seed in seeds
+                        for suffix in (".jsonl", *([FINAL_SUFFIX] if final else [])))
         return spec(stage_key, "run", targets, inputs, entry, arguments, once=True, **where)
     if resumable:
         return spec(stage_key, "run", (f"{s}.done",), inputs, entry, arguments,

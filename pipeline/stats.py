@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
 import numpy as np
-from scipy import stats
+from scipy import optimize, stats
 
 BOOTSTRAP_RESAMPLES = 20_000
 # The fewest values for which a BCa interval of the IQM is given: below it the interval
@@ -149,3 +149,53 @@ def normalised_score(value: float, zero: float, expert: float) -> float:
     if expert == zero:
         return NAN
     return 100.0 * (value - zero) / (expert - zero)
+
+
+def mann_whitney_p(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
+    """Two-sided p of Mann-Whitney's U test, exact (scipy's permutation distribution; ties
+    handled by permutation too); NaN below two values a group."""
+    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if x.size < 2 or y.size < 2:
+        return NAN
+    method = "exact" if not np.intersect1d(x, y).size and len(set(x)) == x.size and len(
+        set(y)) == y.size else stats.PermutationMethod(n_resamples=np.inf)
+    return float(stats.mannwhitneyu(x, y, alternative="two-sided", method=method).pvalue)
+
+
+def wilcoxon_p(d: Sequence[float] | np.ndarray) -> float:
+    """Two-sided p of Wilcoxon's signed-rank test of paired differences `d`, exact (zero
+    differences dropped, as Wilcoxon's own procedure does); NaN with fewer than two non-zero
+    differences."""
+    x = np.asarray(d, dtype=np.float64)
+    x = x[x != 0]
+    if x.size < 2:
+        return NAN
+    method = "exact" if len(set(np.abs(x))) == x.size else stats.PermutationMethod(
+        n_resamples=np.inf)
+    return float(stats.wilcoxon(x, alternative="two-sided", method=method).pvalue)
+
+
+def welch_power(delta: float, sd_a: float, n_a: int, sd_b: float, n_b: int) -> float:
+    """Power of the two-sided Welch t test at level 1 - CONFIDENCE to find a true difference
+    `delta` between groups of standard deviations sd_a, sd_b and sizes n_a, n_b (noncentral t
+    at the Welch-Satterthwaite degrees of freedom)."""
+    va, vb = sd_a**2 / n_a, sd_b**2 / n_b
+    se = math.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va**2 / (n_a - 1) + vb**2 / (n_b - 1))
+    crit = float(stats.t.ppf(0.5 + CONFIDENCE / 2, df))
+    nc = abs(delta) / se
+    power = float(stats.nct.sf(crit, df, nc) + stats.nct.cdf(-crit, df, nc))
+    if not math.isfinite(power):  # scipy's noncentral t fails far in its tail
+        power = 1.0 if nc > crit else 0.0
+    return power
+
+
+def detectable_difference(sd_a: float, n_a: int, sd_b: float, n_b: int,
+                          power: float = 0.8) -> float:
+    """The smallest true difference the two-sided Welch t test finds with probability
+    `power` at these standard deviations and sizes (root of welch_power)."""
+    if sd_a <= 0 and sd_b <= 0:
+        return 0.0
+    se = math.sqrt(sd_a**2 / n_a + sd_b**2 / n_b)
+    return float(optimize.brentq(lambda d: welch_power(d, sd_a, n_a, sd_b, n_b) - power,
+                                 1e-9 * se, 50 * se))

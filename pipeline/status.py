@@ -20,7 +20,7 @@ from pathlib import Path
 
 from infra.cli import InputError, OneLineParser, bounded_int, entry_point
 from infra.jsonl import RecordError, read_jsonl
-from infra.paths import ROOT
+from infra.paths import FINAL_SUFFIX, ROOT
 from pipeline.estimate import load_rates
 from pipeline.experiments import Grid, GridError, budget, load_grid
 from pipeline.profiles import load_profile
@@ -52,6 +52,8 @@ def reached_steps(run_dir: Path, seeds: Sequence[int]) -> tuple[dict[int, int], 
     if not run_dir.is_dir():
         return last, rates
     for path in sorted(run_dir.rglob("*.jsonl")):
+        if path.name.endswith(FINAL_SUFFIX):
+            continue
         try:
             records = read_jsonl(path)
         except RecordError as error:
@@ -67,6 +69,17 @@ def reached_steps(run_dir: Path, seeds: Sequence[int]) -> tuple[dict[int, int], 
             if isinstance(wall, int | float) and wall > 0 and r["step"] > 0:
                 rates.append(float(wall) / float(r["step"]))
     return last, rates
+
+
+def final_evaluated(run_dir: Path, seeds: Sequence[int]) -> bool:
+    """Whether the final-evaluation records at or below `run_dir` cover all of `seeds`."""
+    found: set[int] = set()
+    for path in run_dir.rglob(f"*{FINAL_SUFFIX}"):
+        try:
+            found |= {int(r.get("seed", -1)) for r in read_jsonl(path)}
+        except RecordError as error:
+            raise InputError(str(error)) from None
+    return set(seeds) <= found
 
 
 def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageState]:
@@ -89,6 +102,9 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
         previous_end[unit] = end
         last, _ = seen[s.key]
         reached = min((last.get(seed, -1) for seed in s.seeds), default=-1)
+        if (reached >= end and s.stop_at is None and profile.get("final_episodes")
+                and not final_evaluated(root / str(s.run_dir), s.seeds)):
+            reached = end - 1  # trained, but its final evaluation is still to be written
         if reached >= end:
             state = DONE
         elif reached > start:

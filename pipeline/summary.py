@@ -49,6 +49,9 @@ def budget_problems(g: Group, loaded: GroupResults, profile: dict) -> list[str]:
     if loaded.episodes != profile["eval_episodes"]:
         out.append(f"{loaded.episodes} episodes per evaluation, the profile "
                    f"{profile['eval_episodes']}")
+    if loaded.final_episodes != (profile.get("final_episodes") or None):
+        out.append(f"final evaluation of {loaded.final_episodes or 0} episodes per run, the "
+                   f"profile {profile.get('final_episodes', 0)}")
     return out
 
 

@@ -84,6 +84,10 @@ def _check(table: object, fields: dict[str, Check], where: str, path: Path) -> N
 
 
 OPTIONAL_TOP = ("incomplete",)
+# A group's one-off final evaluation (profiles with final_episodes): per run, the mean
+# normalised return and the full-length fraction over its final episodes.
+FINAL_EVAL = {"episodes": _integer, "step": _integer, "per_seed": _list_of(_number),
+              "full_length_per_seed": _list_of(_number)}
 
 
 def validate_summary(summary: object, path: Path) -> dict:
@@ -107,6 +111,12 @@ def validate_summary(summary: object, path: Path) -> dict:
         if len(group["curve_per_seed"]) != len(group["seeds"]):
             raise InputError(f"{path}: {where}: {len(group['curve_per_seed'])} curves for "
                              f"{len(group['seeds'])} seeds")
+        if "final_eval" in group:
+            _check(group["final_eval"], FINAL_EVAL, f"{where}.final_eval", path)
+            for key in ("per_seed", "full_length_per_seed"):
+                if len(group["final_eval"][key]) != len(group["seeds"]):
+                    raise InputError(f"{path}: {where}.final_eval.{key} must hold one value "
+                                     f"per seed ({len(group['seeds'])})")
     return summary
 
 

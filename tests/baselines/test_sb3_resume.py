@@ -139,3 +139,57 @@ def test_a_run_stopped_at_a_step_resumes_to_the_same_end(tmp_path, tiny_hp, tiny
     assert without_times(read_jsonl(paths.records)) == without_times(
         read_jsonl(RunPaths.of(tmp_path / "whole", method, 0).records))
     assert finished["final_normalized_mean"] == whole["final_normalized_mean"]
+
+
+@pytest.mark.parametrize("method", ["sac", "ddpg"])
+def test_normalised_observations_and_final_evaluation_resume_exactly(
+        tmp_path, tiny_hp, tiny_run, without_times, method):
+    """A run that standardises its observations (VecNormalize, statistics kept as plain
+    numbers beside the model) and evaluates its finished policy once more resumes as if never
+    cut, and keeps what the finished model needs to act."""
+    hp = dataclasses.replace(tiny_hp[method], normalize_observations=True,
+                             observation_epsilon=1e-4)
+    run = dataclasses.replace(tiny_run, final_episodes=3)
+    whole = train_run(method, 0, run, tmp_path / "whole", hp, progress=quiet)
+    out = tmp_path / "cut"
+    with pytest.raises(Interrupted):
+        train_run(method, 0, run, out, hp, progress=quiet, on_checkpoint=interrupt_at(40))
+    resumed = train_run(method, 0, run, out, hp, progress=quiet)
+    cut, full = RunPaths.of(out, method, 0), RunPaths.of(tmp_path / "whole", method, 0)
+    assert without_times(read_jsonl(cut.records)) == without_times(read_jsonl(full.records))
+    final = read_jsonl(cut.final)
+    assert len(final) == 1 and len(final[0]["lengths"]) == 3
+    assert final[0]["step"] == run.steps
+    assert without_times(final) == without_times(read_jsonl(full.final))
+    assert resumed["final_sha256"] and whole["final_sha256"]
+    kept = sorted(p.name.split(".", 1)[1] for p in cut.checkpoints.glob("step*"))
+    assert kept == ["model.zip", "normalizer.json"]  # the replay buffer and env are dropped
+    # settings name the normalisation; a run without it keeps its settings as they were
+    settings = json.loads(cut.settings.read_text())
+    assert settings["hyperparameters"]["normalize_observations"] is True
+    assert settings["run"]["final_episodes"] == 3
+
+
+def test_settings_leave_out_late_fields_at_their_defaults(tiny_hp, tiny_run):
+    from baselines.run_state import run_settings
+
+    settings = run_settings("sac", 0, tiny_hp["sac"], tiny_run)
+    assert "normalize_observations" not in settings["hyperparameters"]
+    assert "final_episodes" not in settings["run"]
+
+
+def test_provenance_records_when_each_session_started(tmp_path, tiny_hp, tiny_run):
+    """Each session's start time (UTC) is carried into the run's provenance, so that a
+    stage's start after the commit of its rules is read from its records."""
+    import datetime as dt
+
+    out = tmp_path / "run"
+    with pytest.raises(Interrupted):
+        train_run("sac", 0, tiny_run, out, tiny_hp["sac"], progress=quiet,
+                  on_checkpoint=interrupt_at(20))
+    train_run("sac", 0, tiny_run, out, tiny_hp["sac"], progress=quiet)
+    started = json.loads(RunPaths.of(out, "sac", 0).provenance.read_text())["time"][
+        "started_utc"]
+    assert len(started) == 2
+    times = [dt.datetime.fromisoformat(t) for t in started]
+    assert times[0] <= times[1] and all(t.tzinfo is not None for t in times)

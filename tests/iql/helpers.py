@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from env.evaluation import eval_record, evaluation_seeds
+from env.evaluation import eval_record, evaluation_seeds, final_seeds
 from iql import learner, train
 from iql.config import BCConfig, IQLConfig, RunSettings
 from iql.registry import learner_spec
@@ -131,4 +131,4 @@ class FakeRollout:
 
 
 def fake_backend(**kw) -> EvalBackend:
-    return EvalBackend(FakeRollout(**kw), evaluation_seeds, eval_record)
+    return EvalBackend(FakeRollout(**kw), evaluation_seeds, eval_record, final_seeds)

@@ -195,3 +195,41 @@ def test_a_run_stopped_at_a_step_resumes_to_the_same_end(tmp_path):
     done = train_tiny(cfg, data, SEEDS, out, fake_backend(), progress=False)
     assert _strip(train.read_records(out)) == _strip(train.read_records(tmp_path / "whole"))
     assert done["final_normalized_return"] == whole["final_normalized_return"]
+
+
+def test_final_evaluation_of_the_finished_policy(tmp_path):
+    """With final_episodes, a finished run evaluates its last policy once more on episodes of
+    its own (none a periodic evaluation uses), into results.final.jsonl; a finished run
+    whose file is missing writes it on the next call, the same; without it the settings
+    are what they were."""
+    from env.seeds import evaluation_seeds, final_seeds
+    from iql.train import FINAL_FILE
+
+    cfg = tiny_config(final_episodes=4)
+    data, out = _data(), tmp_path / "run"
+    seen: list = []
+    backend = fake_backend()
+    rollout = backend.rollout_batch
+
+    def spy(policy, episode_seeds, **kw):
+        seen.append(np.asarray(episode_seeds))
+        return rollout(policy, episode_seeds, **kw)
+
+    backend = dataclasses.replace(backend, rollout_batch=spy)
+    train_tiny(cfg, data, SEEDS, out, backend, progress=False)
+    final = train.Records(out / FINAL_FILE).read()
+    assert [(r["seed"], r["step"], len(r["lengths"])) for r in final] == [
+        (s, 40, 4) for s in SEEDS]
+    assert np.array_equal(seen[-1], np.stack([final_seeds(s, 4) for s in SEEDS]))
+    assert not set(seen[-1].ravel()) & set(np.concatenate(
+        [evaluation_seeds(s, 2) for s in SEEDS]))
+    written = (out / FINAL_FILE).read_bytes()
+    (out / FINAL_FILE).unlink()
+    train_tiny(cfg, data, SEEDS, out, fake_backend(), progress=False)
+    assert _strip(train.Records(out / FINAL_FILE).read()) == _strip(final)
+    assert len(written) > 0
+    assert "final_episodes" in train.read_run_settings(out)["run"]
+    plain = tmp_path / "plain"
+    train_tiny(tiny_config(), data, SEEDS, plain, fake_backend(), progress=False)
+    assert "final_episodes" not in train.read_run_settings(plain)["run"]
+    assert not (plain / FINAL_FILE).exists()

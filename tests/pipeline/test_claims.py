@@ -51,6 +51,11 @@ def refs():
 
 
 CLAIMS = {c["id"]: c for c in load_claims()[0]}
+# the confirmatory profile's rules: tests/pipeline/test_confirm_claims.py
+CONFIRM = {"otr_vs_sac_confirm", "sac_vs_ddpg_confirm", "otr_score_confirm",
+           "otr_beats_constant_confirm", "reaches_500_steps_confirm",
+           "otr_beats_constant_authors_low", "otr_beats_bc_authors_low",
+           "otr_near_true_authors_low"}
 
 
 def verdict(claim_id, groups, **override):
@@ -70,7 +75,7 @@ def test_every_claim_of_the_file_has_a_test_here():
               "early_high_performance", "otr_beats_constant_headline"}
     tested |= {f"{c}_{r}" for c in ("otr_beats_constant", "otr_beats_bc", "otr_near_true")
                for r in REGIMES}
-    tested |= set(AUTHORS) | set(TABLE2)
+    tested |= set(AUTHORS) | set(TABLE2) | CONFIRM
     assert set(CLAIMS) == tested
 
 
@@ -437,7 +442,7 @@ def test_a_verdict_resting_on_a_group_still_climbing_is_flagged(refs):
     flat, rising = group(spread(0.93), full=1.0), group(spread(0.85, n=5), rise=0.08,
                                                         seeds=list(range(5)))
     result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": flat, "bc": rising})
-    assert result["climbing"] == ["bc"]
+    assert result["climbing"] == ["bc (climbing)"]
     assert "not plateaued: bc" in __import__("pipeline.claims").claims.claims_markdown(
         [result], "test")
     result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": flat})

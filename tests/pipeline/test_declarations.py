@@ -123,8 +123,9 @@ def test_a_new_learner_and_regime_flow_through_specs_make_summary_tables_and_cla
     assert f"python -m pipeline.stage {folder}/{run.key}.json" in dry.stdout, dry.stderr
     assert f"python -m pipeline.stage {folder}/data-square-tiny-v0-r1.json" in dry.stdout
     # the hyper-parameters are within the learner's bounds; a regime without a methods
-    # list runs every method, so CQL runs on the four regimes of the repository too
-    assert hyperparameters.check_grid(grid) == 5
+    # list runs every method, so CQL runs on the four regimes of the repository too (and
+    # the repository's two online groups as DEX configures them are checked as well)
+    assert hyperparameters.check_grid(grid) == 5 + 2
     # summary, regime table (one row per method: CQL does not take OTR's cell) and controls
     results = tmp_path / "results"
     for name, finals in (("otr10_small", (0.8, 0.84)), ("constant_small", (0.7, 0.72)),
@@ -188,7 +189,8 @@ def test_the_regimes_expand_into_the_compared_groups():
 @pytest.mark.parametrize("edit, message", [
     (lambda d: d["regimes"][0].update(methods=["nope"]), "unknown method 'nope'"),
     (lambda d: d["methods"]["otr10"].update(colour="red"), "unknown key 'colour'"),
-    (lambda d: d["groups"][-1].update(hyperparameters={"x": 1}), "offline learners only"),
+    (lambda d: d["groups"][-1].update(hyperparameters={"x": 1}),
+     "a reference policy has no hyperparameters"),
     (lambda d: d["groups"][0].update(hyperparameters={"x": {"y": 1}}), "must be a finite"),
     (lambda d: d["learners"]["iql"].update(rewards=["otr"]), "needs rewards"),
     (lambda d: d["groups"][0].update(learner="bc"), "cannot use a 'otr' labeller"),

@@ -318,10 +318,10 @@ def test_task_options_reach_every_stage_that_runs_the_environment():
                "--observation surrol --roll surrol")
     lines = [line for line in text.splitlines()
              if "authors" in line and line.startswith("python -m")]
-    collect = [line for line in lines if "env collect" in line]
+    collect = [line for line in lines if "env collect" in line and "authors-mixed-v1" in line]
     online = [line for line in lines if "baselines" in line]
     assert len(collect) == 1 and options in collect[0] and "--seed 200 " in collect[0]
-    assert len(online) == 5 and all(options in line for line in online)
+    assert len(online) == 7 and all(options in line for line in online)  # 2 as DEX has them
     # a task row with only a trajectory gives the same command as before the options existed
     assert "--unlabeled 20 --trajectory square --mixture mixed-v1" in text
 

@@ -86,7 +86,8 @@ def test_a_profile_value_out_of_range_is_one_error_when_read(tmp_path, old, new,
 
 
 @pytest.mark.parametrize("old, new, message", [
-    ('mixture = "low-v1"', 'mixture = "lowest-v1"', "unknown mixture 'lowest-v1'"),
+    ('mixture = "low-v1"\nseed_offset = 300', 'mixture = "lowest-v1"\nseed_offset = 300',
+     "unknown mixture 'lowest-v1'"),
     ('kind = "constant"\nvalue = 1.0', 'kind = "constant"\nvalue = nan',
      "a constant labeller needs a finite numeric value"),
 ])
