@@ -241,7 +241,7 @@ def test_the_comparison_stage_writes_the_authors_table_with_the_papers_scores(tm
     rows = [line for line in text.splitlines() if "authors' task" in line]
     assert rows and all("authors" in r for r in rows)
     otr = next(r for r in rows if r.startswith("| OTR + IQL (10 demos)"))
-    assert "0.81 ± 0.08 (250k steps); score 42" in otr
+    assert "0.81 ± 0.08 (250k steps); score 42 if its [0, 1] is return / 500" in otr
     assert comparison.main(["--profile", "standard", "--task", "nope"]) == 1
 
 
