@@ -17,6 +17,15 @@ PROFILE ?= standard
 # GPU (by default each process would reserve 75 % of it). No effect on the CPU.
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 P := $(PROFILE)
+# A profile's name becomes folders, targets and recipe words: letters, digits, _ and - only
+# (pipeline/profiles.py checks the same), refused here before any recipe sees it.
+SAFE_CHARS := a b c d e f g h i j k l m n o p q r s t u v w x y z A B C D E F G H I J K L M \
+	N O P Q R S T U V W X Y Z 0 1 2 3 4 5 6 7 8 9 _ -
+UNSAFE_IN_P := $(P)
+$(foreach c,$(SAFE_CHARS),$(eval UNSAFE_IN_P := $$(subst $(c),,$$(UNSAFE_IN_P))))
+ifneq ($(UNSAFE_IN_P)$(filter-out 1,$(words $(P))),)
+$(error PROFILE '$(P)' is not a safe name (letters, digits, _ and -))
+endif
 D := data/$(P)
 R := results/$(P)
 # Profile settings (profiles.toml): $(call prof,KEY[,DEFAULT]); pipeline/profiles.py needs
@@ -164,7 +173,8 @@ test-launch: setup-ray
 		$(LAUNCH_TEST)/results/$(LAUNCH_PROFILE)/
 	cd $(LAUNCH_TEST) && $(PY) -m pipeline.launch --profile $(LAUNCH_PROFILE) \
 		--seeds-per-task 1 $(LAUNCH_ONLY)
-	cd $(LAUNCH_TEST) && $(PY) -m pipeline.summary --profile $(LAUNCH_PROFILE) > /dev/null
+	cd $(LAUNCH_TEST) && $(PY) -m pipeline.summary --profile $(LAUNCH_PROFILE) --partial \
+		> /dev/null
 	$(PY) -m pipeline.check --profile $(LAUNCH_PROFILE) \
 		--summary $(LAUNCH_TEST)/results/$(LAUNCH_PROFILE)/summary.json \
 		--against results/$(LAUNCH_PROFILE)/summary.json --atol 0.05 $(LAUNCH_ONLY)
@@ -299,9 +309,11 @@ status: setup
 
 # One sitting of a resumable profile (pipeline/sitting.py): its stages, two at a time, each
 # committed as it finishes; UNTIL (HH:MM) is when the last one should end.
+# UNTIL reaches the sitting through the environment, never through the recipe's text.
+sitting: export SITTING_UNTIL = $(value UNTIL)
 sitting: | setup
-	@test -n "$(UNTIL)" || { echo "error: make sitting needs UNTIL=HH:MM" >&2; exit 2; }
-	$(PY) -m pipeline.sitting --profile $(P) --until $(UNTIL) --commit
+	@test -n "$$SITTING_UNTIL" || { echo "error: make sitting needs UNTIL=HH:MM" >&2; exit 2; }
+	$(PY) -m pipeline.sitting --profile $(P) --until "$$SITTING_UNTIL" --commit
 
 store: setup
 	mkdir -p results/stored/$(P) && cp $(R)/summary.json results/stored/$(P)/summary.json

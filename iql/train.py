@@ -29,6 +29,7 @@ from infra.learner import OfflineLearner
 from infra.machine import machine_info
 from infra.paths import FINAL_SUFFIX, repo_relative
 from infra.run import (
+    AFRESH,
     LOCK_FILE,
     Records,
     Run,
@@ -129,6 +130,9 @@ def run_status(out: str | os.PathLike, settings: dict) -> Status:
         raise RunError(f"output folder {out} is not empty and holds no resumable IQL run")
     check_settings(stored, settings, out / SETTINGS_FILE, PROVENANCE_ONLY)
     if not (out / CHECKPOINT_FILE).is_file():
+        if Records(out / RECORDS_FILE).size() > 0:  # records are appended after a checkpoint
+            raise RunError(f"{out / RECORDS_FILE} holds records but {out / CHECKPOINT_FILE} is "
+                           f"missing: restore the checkpoint from version control, or {AFRESH}")
         return "new"  # this run was started but wrote no checkpoint yet: start it again
     meta = _checkpoint_meta(out / CHECKPOINT_FILE)
     return "done" if meta["step"] >= settings["run"]["steps"] else "partial"

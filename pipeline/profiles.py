@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import re
 import sys
 import tomllib
 from pathlib import Path
@@ -23,6 +24,18 @@ PROFILE_INTS = {"data_seed": (0, 10_000), "experts": (1, EPISODE_BLOCK),
                 "final_episodes": (0, EPISODE_BLOCK // 2),
                 "replay_steps": (1, 10**9)}
 PROFILE_BOOLS = ("curves_only", "resumable", "notebooks")
+
+
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")  # of profiles, groups and datasets
+
+
+def check_name(name: str, what: str) -> str:
+    """`name` if it is a safe path component (letters, digits, _ and -, not starting with
+    either), else ConfigError: such names become folders and make targets."""
+    if not isinstance(name, str) or not SAFE_NAME.fullmatch(name):
+        raise ConfigError(f"{what} {name!r} is not a safe name (letters, digits, _ and -; "
+                          "a letter or digit first)")
+    return name
 
 
 class ConfigError(KeyError):
@@ -58,6 +71,7 @@ def read_toml(path: Path) -> dict:
 def load_profile(name: str, path: Path = PROFILES_FILE) -> dict:
     """The settings of profile `name`; a KeyError names the known profiles, a ConfigError
     (also a KeyError) an unknown key of the profile or of one of its budgets."""
+    check_name(name, "profile")
     profiles = read_toml(path)
     if name not in profiles:
         raise KeyError(f"unknown profile {name!r}; known: {', '.join(profiles)}")

@@ -23,6 +23,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 from infra.cli import InputError, OneLineParser, UsageError, bounded_int, entry_point
 from infra.paths import ROOT
@@ -60,6 +61,37 @@ def commit(run_dir: str, message: str) -> str:
     if done.returncode != 0 and "nothing" not in done.stdout + done.stderr:
         raise InputError(f"git commit of {run_dir} failed: {done.stderr.strip()[-200:]}")
     return message
+
+
+def start_stage(argv: Sequence[str], log: Path) -> subprocess.Popen:
+    """Start one stage's command in a process group of its own (so that stop_stages reaches
+    every process it starts), its output to `log`."""
+    with log.open("w") as handle:
+        return subprocess.Popen(list(argv), cwd=ROOT, stdout=handle, stderr=subprocess.STDOUT,
+                                env=make_env(), start_new_session=True)
+
+
+def stop_stages(running: dict, grace_s: float = 30.0) -> None:
+    """End the running stages: SIGTERM to each one's process group, SIGKILL to those still
+    there after `grace_s` (a stage ended midway resumes from its last checkpoint)."""
+    for process, _ in running.values():
+        if process.poll() is None:
+            try:
+                os.killpg(process.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+    deadline_at = time.monotonic() + grace_s
+    for process, _ in running.values():
+        try:
+            process.wait(timeout=max(deadline_at - time.monotonic(), 0.1))
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    for process, _ in running.values():  # what the stage left in its group
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
 
 
 def later_stage_pending(state: StageState, states: Sequence[StageState]) -> bool:
@@ -117,6 +149,10 @@ def main(argv: Sequence[str] | None) -> int:
     try:
         return sit(args, grid, profile, end, logs, running, failed, held)
     finally:
+        if running:  # told to stop (SIGTERM, Ctrl-C): no stage trains on unsupervised
+            print(f"stopping {', '.join(running)} (each resumes from its last checkpoint)",
+                  file=sys.stderr, flush=True)
+            stop_stages(running)
         busy = {str(state.stage.run_dir) for _, state in running.values()}
         for run_dir, keys in held.items():
             if run_dir in busy:
@@ -152,11 +188,10 @@ def sit(args, grid, profile, end: dt.datetime, logs, running: dict, failed: list
         if not failed:
             for state in pick(stage_states(grid, profile), set(running), left,
                               args.jobs - len(running), args.pace):
-                log = (logs / f"{state.stage.key}.log").open("w")
-                process = subprocess.Popen(
+                process = start_stage(
                     ["nice", "-n", "15", "make", "--no-print-directory",
                      f"PROFILE={args.profile}", state.stage.targets[0]],
-                    cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=make_env())
+                    logs / f"{state.stage.key}.log")
                 running[state.stage.key] = (process, state)
                 print(f"started {state.stage.key} (estimate "
                       f"{state.seconds_left * args.pace / 60:.0f} min)", flush=True)

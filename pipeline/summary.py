@@ -114,8 +114,9 @@ def main(argv: Sequence[str] | None) -> int:
     parser.add_argument("--profile", required=True)
     parser.add_argument("--out", type=Path, help="default: results/<profile>/summary.json")
     parser.add_argument("--partial", action="store_true",
-                        help="write the summary even if some groups do not match their "
-                             "budget (they are listed under 'incomplete', not summarised)")
+                        help="write the summary even if some groups have no records or do "
+                             "not match their budget (listed under 'missing' and "
+                             "'incomplete', not summarised)")
     args = parser.parse_args(argv)
     try:
         load_profile(args.profile)
@@ -132,6 +133,11 @@ def main(argv: Sequence[str] | None) -> int:
                          "finish its runs (make status) or pass --partial")
     if not summary["groups"]:
         raise InputError(f"no group of profile {args.profile!r} has results")
+    if summary["missing"] and not args.partial:  # e.g. a group's run folder deleted
+        missing = summary["missing"]
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise InputError(f"{results_dir(args.profile) / 'runs'}: group {missing[0]} has no "
+                         f"records{more}; run it (make status) or pass --partial")
     out = args.out or results_dir(args.profile) / "summary.json"
     save_json(out, summary)
     save_json(out.with_name(out.name.replace("summary", "timing", 1) if "summary" in out.name

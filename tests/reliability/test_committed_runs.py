@@ -1,0 +1,112 @@
+"""Committed runs that cannot be lost silently, names that stay inside the checkout, and
+sittings that stop cleanly (issue: nothing silently wrong, round four)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from iql import cli as iql_cli
+from iql import train as iql_train
+from tests.reliability.test_runs import _one_line, _partial_iql_run, dataset, fake_env, iql_argv
+
+__all__ = ["dataset", "fake_env"]  # fixtures shared with test_runs
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("finished", [False, True])
+def test_a_deleted_iql_checkpoint_is_refused_not_retrained(tmp_path, dataset, fake_env, capfd,
+                                                           finished):
+    out = tmp_path / "run"
+    if finished:
+        assert iql_cli.main(iql_argv(dataset, out)) == 0
+    else:
+        _partial_iql_run(dataset, out, fake_env, capfd)
+    records = (out / iql_train.RECORDS_FILE).read_bytes()
+    (out / iql_train.CHECKPOINT_FILE).unlink()
+    capfd.readouterr()
+    assert iql_cli.main(iql_argv(dataset, out)) == 1
+    err = _one_line(capfd)
+    assert "checkpoint.npz is missing" in err and "restore" in err, err
+    assert (out / iql_train.RECORDS_FILE).read_bytes() == records  # nothing emptied
+    assert iql_cli.main([*iql_argv(dataset, out), "--check"]) == 1
+
+
+@pytest.mark.parametrize("name", ["../../..", "a/b", "", ".hidden", "x y", "..", "ok;rm"])
+def test_profile_names_must_be_safe_path_components(tmp_path, name):
+    from pipeline.profiles import ConfigError, load_profile
+
+    path = tmp_path / "profiles.toml"
+    path.write_text(f'["{name}"]\ndescription = "x"\n')
+    with pytest.raises(ConfigError, match="not a safe name"):
+        load_profile(name, path)
+
+
+def test_a_profile_name_from_the_command_line_never_reaches_a_path():
+    done = subprocess.run(["make", "--no-print-directory", "-n", "status",
+                           "PROFILE=../../../tmp/x"], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode != 0 and "not a safe name" in done.stdout + done.stderr
+
+
+def test_until_is_never_pasted_into_a_shell(tmp_path):
+    marker = tmp_path / "ran"
+    done = subprocess.run(["make", "--no-print-directory", "sitting", "PROFILE=table2",
+                           f"UNTIL=12:00; touch {marker}"], cwd=ROOT, capture_output=True,
+                          text=True, env={**os.environ, "PY": sys.executable})
+    assert not marker.exists()
+    assert done.returncode != 0
+
+
+def test_a_terminated_sitting_stops_its_stages(tmp_path):
+    """SIGTERM to a sitting ends the stages it started (each in its own process group) before
+    it exits, instead of leaving them to train unsupervised."""
+    from pipeline import sitting
+
+    child = tmp_path / "child.pid"
+    code = ("import os, sys, time\n"
+            f"open({str(child)!r}, 'w').write(str(os.getpid()))\n"
+            "time.sleep(120)\n")
+    process = sitting.start_stage([sys.executable, "-c", code], tmp_path / "log")
+    for _ in range(100):
+        if child.exists() and child.read_text():
+            break
+        time.sleep(0.05)
+    pid = int(child.read_text())
+    sitting.stop_stages({"x": (process, None)})
+    assert process.poll() is not None
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)
+    assert signal.SIGTERM  # the signal the sitting forwards
+
+
+def test_a_group_without_records_fails_the_summary_unless_partial(tmp_path, capsys,
+                                                                   monkeypatch):
+    """A deleted group folder (say the headline's) is named, not summarised as absent into
+    claims that then read "inconclusive"; --partial, between sittings, still writes."""
+    import json
+
+    import numpy as np
+
+    from env.evaluation import eval_record
+    from infra.jsonl import append_jsonl
+    from pipeline import summary
+
+    results = tmp_path / "results"
+    for seed in (0, 1):  # the tiny profile's headline budget: seeds 0-1, 200 steps, 4 episodes
+        append_jsonl(results / "runs" / "otr10" / f"seed{seed}.jsonl",
+                     [eval_record("iql", seed, s, np.full(4, 400.0), [500] * 4)
+                      for s in (0, 100, 200)])
+    monkeypatch.setattr(summary, "results_dir", lambda profile: results)
+    out = tmp_path / "summary.json"
+    assert summary.main(["--profile", "tiny", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "has no records" in err and "--partial" in err and not out.exists()
+    assert summary.main(["--profile", "tiny", "--out", str(out), "--partial"]) == 0
+    written = json.loads(out.read_text())
+    assert list(written["groups"]) == ["otr10"] and "otr1" in written["missing"]
