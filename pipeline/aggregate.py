@@ -56,6 +56,11 @@ class GroupResults:
 
 
 RECORD_FIELDS = ("seed", "step", "normalized_returns", "lengths")
+
+
+class MissingEvaluations(ValueError):
+    """Runs of a group recorded at different steps: the ordinary state of a profile run in
+    sittings (the summary lists such a group as incomplete under --partial)."""
 REPLICATE_FOLDER = re.compile(r"d(\d+)")
 
 
@@ -72,6 +77,9 @@ def _check_record(r: dict, where: str) -> None:
     missing = [k for k in RECORD_FIELDS if k not in r]
     if missing:
         raise ValueError(f"{where}: record lacks {missing}")
+    for key in ("seed", "step"):  # 1.7 or true must not pass as 1
+        if not isinstance(r[key], int) or isinstance(r[key], bool) or r[key] < 0:
+            raise ValueError(f"{where}: {key} must be a non-negative integer, got {r[key]!r}")
     values, lengths = r["normalized_returns"], r["lengths"]
     if not isinstance(values, list) or not values or len(values) != len(lengths):
         raise ValueError(f"{where}: normalized_returns and lengths must be equal, non-empty lists")
@@ -153,7 +161,8 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500,
             raise ValueError(f"{name}: {stray}")
         rows, cols = np.nonzero(np.isnan(normalized))
         missing = [(*runs[i], steps[j]) for i, j in zip(rows, cols, strict=True)]
-        raise ValueError(f"{name}: missing evaluations (replicate, seed, step) {missing[:5]}")
+        raise MissingEvaluations(f"{name}: missing evaluations (replicate, seed, step) "
+                                 f"{missing[:5]}")
     replicates = [rep for rep, _ in runs]
     group = GroupResults(name, [seed for _, seed in runs], steps, normalized, lengths, full,
                          episodes.pop(), wall, replicates if any(replicates) else None)

@@ -59,8 +59,11 @@ def reached_steps(run_dir: Path, seeds: Sequence[int]) -> tuple[dict[int, int], 
         except RecordError as error:
             raise InputError(str(error)) from None
         ends: dict[int, dict] = {}
-        for r in records:
-            seed, step = int(r.get("seed", -1)), int(r.get("step", -1))
+        for number, r in enumerate(records, 1):
+            seed, step = r.get("seed", -1), r.get("step", -1)
+            if not all(isinstance(v, int) and not isinstance(v, bool) for v in (seed, step)):
+                raise InputError(f"{path}:{number}: seed and step must be integers, got "
+                                 f"{seed!r} and {step!r}")
             if seed in seeds and step > ends.get(seed, {}).get("step", -1):
                 ends[seed] = r
         for seed, r in ends.items():

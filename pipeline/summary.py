@@ -15,7 +15,7 @@ from infra.atomic import save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_json
 from infra.paths import results_dir
-from pipeline.aggregate import GroupResults, group_summary, load_group
+from pipeline.aggregate import GroupResults, MissingEvaluations, group_summary, load_group
 from pipeline.experiments import Grid, Group, budget, load_grid, replicate_name
 from pipeline.profiles import load_profile
 
@@ -70,7 +70,11 @@ def build_summary(profile: str, grid: Grid | None = None,
         if not directory.is_dir() or not any(directory.rglob("*.jsonl")):
             missing.append(g.name)
             continue
-        loaded = load_group(g.name, directory, learner=g.learner)
+        try:
+            loaded = load_group(g.name, directory, learner=g.learner)
+        except MissingEvaluations as error:  # seeds at different steps, between sittings
+            incomplete[g.name] = str(error).removeprefix(f"{g.name}: ")
+            continue
         problems = budget_problems(g, loaded, budgets)
         if problems:
             incomplete[g.name] = "; ".join(problems)

@@ -105,6 +105,10 @@ def validate_summary(summary: object, path: Path) -> dict:
         _check(group["final"], FINAL, f"{where}.final", path)
         _check(group["curve"], CURVE, f"{where}.curve", path)
         steps = len(group["curve"]["steps"])
+        short = [k for k in CURVE if k != "steps" and len(group["curve"][k]) != steps]
+        if short:
+            raise InputError(f"{path}: {where}.curve.{short[0]} must hold one value per "
+                             f"evaluation step ({steps})")
         if not steps or any(len(row) != steps for row in group["curve_per_seed"]):
             raise InputError(f"{path}: {where}.curve_per_seed rows must each hold one value "
                              f"per evaluation step ({steps})")

@@ -110,3 +110,56 @@ def test_a_group_without_records_fails_the_summary_unless_partial(tmp_path, caps
     assert summary.main(["--profile", "tiny", "--out", str(out), "--partial"]) == 0
     written = json.loads(out.read_text())
     assert list(written["groups"]) == ["otr10"] and "otr1" in written["missing"]
+
+
+@pytest.mark.parametrize("field, value", [("seed", 1.7), ("seed", True), ("step", "100"),
+                                          ("step", -5)])
+def test_a_seed_or_step_of_the_wrong_type_is_named(tmp_path, field, value):
+    import json
+
+    from infra.cli import InputError
+    from pipeline.aggregate import load_group
+    from pipeline.status import reached_steps
+
+    record = {"seed": 1, "step": 0, "normalized_returns": [0.5], "lengths": [500],
+              field: value}
+    (tmp_path / "seed1.jsonl").write_text(json.dumps(record) + "\n")
+    with pytest.raises(ValueError, match=rf"seed1\.jsonl:1: {field} must be"):
+        load_group("g", tmp_path)
+    if not (isinstance(value, int) and not isinstance(value, bool)):
+        with pytest.raises(InputError, match=r"seed1\.jsonl:1: seed and step must be"):
+            reached_steps(tmp_path, [1])
+
+
+def test_partial_summary_between_sittings_lists_a_group_as_incomplete(tmp_path, monkeypatch):
+    """Seeds at different steps (one stage of a sitting done, the next not) are the normal
+    state between sittings: --partial lists the group under incomplete."""
+    import numpy as np
+
+    from env.evaluation import eval_record
+    from infra.jsonl import append_jsonl
+    from pipeline import summary
+
+    results = tmp_path / "results"
+    for seed, steps in ((0, (0, 100, 200)), (1, (0, 100))):
+        append_jsonl(results / "runs" / "otr10" / f"seed{seed}.jsonl",
+                     [eval_record("iql", seed, s, np.full(4, 400.0), [500] * 4)
+                      for s in steps])
+    monkeypatch.setattr(summary, "results_dir", lambda profile: results)
+    built, _ = summary.build_summary("tiny", results=results)
+    assert "missing evaluations" in built["incomplete"]["otr10"]
+
+
+def test_a_curve_shorter_than_its_steps_is_named(tmp_path):
+    import json
+
+    from infra.cli import InputError
+    from pipeline.summary_schema import read_summary
+
+    stored = json.loads((ROOT / "results/stored/tiny/summary.json").read_text())
+    name = next(iter(stored["groups"]))
+    stored["groups"][name]["curve"]["mean"] = stored["groups"][name]["curve"]["mean"][:-1]
+    path = tmp_path / "summary.json"
+    path.write_text(json.dumps(stored))
+    with pytest.raises(InputError, match=rf"groups\.{name}\.curve\.mean must hold one value"):
+        read_summary(path)
