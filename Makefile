@@ -121,7 +121,8 @@ unit-fast: setup
 # curves table. The committed table2 runs (a resumable profile, run in sittings) must be
 # what today's commands would resume (pipeline/verify_runs.py); once all are done and stored,
 # they must give the stored table2 summary, claims, curves, verdicts beside the standard
-# profile's and README block.
+# profile's and README block. The committed runs of the confirmatory profile (confirm, run
+# in sittings) must be what today's commands would resume.
 test-stored: tex
 	@if [ -f results/stored/standard/summary.json ]; then \
 		$(PY) -m pipeline.recheck --profile standard $(RECHECK) && \
@@ -137,8 +138,9 @@ test-stored: tex
 		$(PY) -m pipeline.check --profile extended --summary build/extended-summary.json && \
 		$(PY) -m pipeline.curves --profile extended --check; \
 	else echo "no stored extended results: skipping their checks"; fi
-	@if [ -d results/table2/runs ]; then $(PY) -m pipeline.verify_runs --profile table2; \
-	else echo "no committed table2 runs: nothing to verify"; fi
+	@for p in table2 confirm; do \
+		if [ -d results/$$p/runs ]; then $(PY) -m pipeline.verify_runs --profile $$p || exit 1; \
+		else echo "no committed $$p runs: nothing to verify"; fi; done
 	@if [ -f results/stored/table2/summary.json ]; then \
 		$(PY) -m pipeline.summary --profile table2 --out build/table2-summary.json && \
 		$(PY) -m pipeline.check --profile table2 --summary build/table2-summary.json && \

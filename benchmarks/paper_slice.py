@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from infra.atomic import save_json  # noqa: E402
-from infra.machine import usable_cores  # noqa: E402
+from infra.machine import machine_kind, usable_cores  # noqa: E402
 from infra.seeds import parse_seed_list  # noqa: E402
 from pipeline import estimate  # noqa: E402
 from pipeline.experiments import load_grid  # noqa: E402
@@ -43,7 +43,8 @@ def dataset_for(group: str, profile: str) -> Path:
     g = grid.group(group)
     if g.kind != "offline":
         raise SystemExit(f"error: group {group!r} is not an offline (IQL) group")
-    path = labelled_file(grid, profile, g.dataset, g.labeller)  # type: ignore[arg-type]
+    path = labelled_file(grid, load_profile(profile), g.dataset,  # type: ignore[arg-type]
+                         g.labeller)
     if not (ROOT / path).is_file():
         subprocess.run(["make", "--no-print-directory", path, f"PROFILE={profile}"], cwd=ROOT,
                        check=True)
@@ -123,12 +124,11 @@ def main(argv: list[str] | None = None) -> int:
           f"= {100 * share:.0f} % of the two, {iql['evaluations']} evaluations"
           f"{', overlapped with training' if iql['overlap'] else ''}); SB3 env steps/s "
           + ", ".join(f"{m} {r:.1f}" for m, r in sb3.items()))
-    if not args.no_store:
-        stored[iql["device"]] = entry
+    if not args.no_store:  # under this machine's kind: machines of one device differ
+        stored[machine_kind(iql["device"], iql["device_kind"])] = entry
         save_json(estimate.RATES_FILE, stored)
         print(f"stored in {estimate.RATES_FILE.relative_to(ROOT)}")
-    rates = {**{k: estimate.Rates.from_dict(v) for k, v in stored.items()},
-             iql["device"]: estimate.Rates.from_dict(entry)}
+    rates = {**estimate.load_rates(), iql["device"]: estimate.Rates.from_dict(entry)}
     if "cpu" not in rates:
         rates["cpu"] = estimate.Rates.from_dict({**entry, "device": "cpu"})
     for line in estimate.report("paper", rates, usable_cores(),

@@ -27,6 +27,27 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def instruction_set() -> str:
+    """The widest vector instruction set the CPU reports: avx512, avx2 or baseline (the
+    machines of this project differ up to 2x in speed by it)."""
+    cpuinfo = Path("/proc/cpuinfo")
+    flags: set[str] = set()
+    if cpuinfo.exists():
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("flags"):
+                flags = set(line.split(":", 1)[1].split())
+                break
+    return "avx512" if "avx512f" in flags else "avx2" if "avx2" in flags else "baseline"
+
+
+def machine_kind(device: str = "cpu", device_kind: str = "") -> str:
+    """The key of this machine's measured rates (benchmarks/rates.json): the device, and for a
+    CPU its model and instruction set, for a GPU its kind."""
+    if device == "cpu":
+        return f"cpu | {cpu_model()} | {instruction_set()}"
+    return f"{device} | {device_kind}"
+
+
 def package_versions(names: Sequence[str]) -> dict[str, str]:
     """Installed versions of the named distributions ("absent" for those not installed)."""
     versions = {}

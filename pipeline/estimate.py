@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from infra.machine import usable_cores
+from infra.machine import machine_kind, usable_cores
 from infra.paths import ROOT
 from pipeline.experiments import GridError, budget, load_grid
 from pipeline.profiles import load_profile
@@ -50,10 +50,17 @@ class Rates:
 
 
 def load_rates(path: Path = RATES_FILE) -> dict[str, Rates]:
-    """Rates per device ("cpu", "gpu"); empty if nothing was measured yet."""
+    """Rates per device: this machine's own where they were measured on its kind
+    (infra.machine.machine_kind: CPU model and instruction set), else the device's
+    ("cpu", "gpu") entry; empty if nothing was measured yet."""
     if not path.is_file():
         return {}
-    return {k: Rates.from_dict(v) for k, v in json.loads(path.read_text()).items()}
+    stored = {k: Rates.from_dict(v) for k, v in json.loads(path.read_text()).items()}
+    out = {k: v for k, v in stored.items() if " | " not in k}
+    for key, rates in stored.items():
+        if key == machine_kind(rates.device, rates.device_kind):
+            out[rates.device] = rates
+    return out
 
 
 @dataclass(frozen=True)

@@ -49,3 +49,34 @@ def test_report_says_what_is_not_measured(tmp_path, monkeypatch):
     rates = estimate.load_rates(path)
     lines = estimate.report("paper", {"cpu": _rates(), **rates}, 16, 1)
     assert "1 GPU(s) (H100)" in lines[1]
+
+
+def test_rates_of_this_machine_kind_come_before_the_devices(tmp_path):
+    from infra.machine import machine_kind
+
+    entry = {"device": "cpu", "device_kind": "cpu", "iql_seed_steps_per_s": 10.0,
+             "eval_s_per_seed_episode": 0.01, "overlap": False,
+             "sb3_env_steps_per_s": {"sac": 1.0, "ddpg": 1.0}}
+    path = tmp_path / "rates.json"
+    other = "cpu | another CPU | avx512"
+    path.write_text(json.dumps({"cpu": entry, other: {**entry, "iql_seed_steps_per_s": 99.0}}))
+    assert estimate.load_rates(path)["cpu"].iql_seed_steps_per_s == 10.0  # not another kind's
+    path.write_text(json.dumps({"cpu": entry, machine_kind("cpu"): {
+        **entry, "iql_seed_steps_per_s": 43.0}}))
+    assert estimate.load_rates(path)["cpu"].iql_seed_steps_per_s == 43.0
+
+
+@pytest.mark.slow
+def test_the_paper_slice_benchmark_runs_at_tiny_size(tmp_path):
+    """make bench-scale's script, on the tiny profile's data, without storing its rates."""
+    import subprocess
+    import sys
+
+    from infra.paths import ROOT
+
+    done = subprocess.run(
+        [sys.executable, "benchmarks/paper_slice.py", "--profile", "tiny", "--group", "otr10",
+         "--seeds", "0", "--steps", "20", "--eval-every", "10", "--sb3-steps", "0",
+         "--no-store"], cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "seed-steps/s over 1 seeds" in done.stdout
