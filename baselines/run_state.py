@@ -176,7 +176,8 @@ def verify_runs(method: str, seeds: Sequence[int], run: RunSettings, out: Path,
         elif status == "partial":
             state = read_state(paths.checkpoints)
             Records(paths.records).verify_finished(int(state["records_offset"]),
-                                                   [state["record"]], None)
+                                                   [state["record"]],
+                                                   state.get("records_sha256"))
             step = int(state["step"])
         out_status[seed] = (status, step)
     return out_status

@@ -156,7 +156,8 @@ def _train_locked(
         if model.num_timesteps != state["step"]:
             raise RunError(f"checkpoint {where} is at step {state['step']} but its model at "
                            f"{model.num_timesteps}; {AFRESH}")
-        session.resume(state.get("time"), int(state["records_offset"]), [state["record"]])
+        session.resume(state.get("time"), int(state["records_offset"]), [state["record"]],
+                       state.get("records_sha256"))
         progress(f"{method} seed {seed}: resumed at step {state['step']}")
     else:
         session.start()
@@ -176,7 +177,8 @@ def _train_locked(
             **result.other_scale_fields(),
         )  # fmt: skip
         offset = session.records.size()
-        state = {"step": step, "settings": settings, "records_offset": offset, "record": record}
+        state = {"step": step, "settings": settings, "records_offset": offset, "record": record,
+                 "records_sha256": session.records.digest()}
         with clock.phase("checkpoint_s"):
             checkpoint.save(paths.checkpoints, model, {**state, "time": clock.totals()})
         session.records.append([record])

@@ -120,6 +120,12 @@ def check_settings(found: dict, wanted: dict, where: Path, ignore: Sequence[str]
                        f"use another output folder or {AFRESH}")
 
 
+def settings_digest(settings: dict) -> str:
+    """The sha256 of a run's settings (as JSON with sorted keys): what a checkpoint records
+    of the run it belongs to."""
+    return hashlib.sha256(json.dumps(as_json(settings), sort_keys=True).encode()).hexdigest()
+
+
 def read_settings(path: Path) -> dict | None:
     """The stored settings, None if there are none; RunError for a corrupt file."""
     if not path.exists():
@@ -184,11 +190,18 @@ class Records:
     def append(self, records: Sequence[dict]) -> None:
         append_jsonl(self.path, records)
 
-    def restore(self, offset: int, records: Sequence[dict]) -> None:
-        """Cut the file back to `offset` bytes and append `records` (a checkpoint's own)."""
+    def restore(self, offset: int, records: Sequence[dict], digest: str | None = None) -> None:
+        """Cut the file back to `offset` bytes and append `records` (a checkpoint's own). With
+        `digest` (the sha256 the checkpoint recorded of those `offset` bytes), RunError
+        before anything is cut unless the file still begins with them: a checkpoint of
+        another run, or records edited since, are refused instead of spliced together."""
         if self.size() < offset:
             raise RunError(f"{self.path} is shorter than its checkpoint says "
                            f"({self.size()} < {offset} bytes); {AFRESH}")
+        if digest is not None and self.prefix_digest(offset) != digest:
+            raise RunError(f"{self.path} does not begin with the records its checkpoint "
+                           f"committed (edited since, or the checkpoint is another run's); "
+                           f"restore both from version control, or {AFRESH}")
         if self.path.exists():
             with self.path.open("r+b") as handle:
                 handle.truncate(offset)
@@ -212,15 +225,21 @@ class Records:
         data = self.path.read_bytes() if self.path.exists() else b""
         return hashlib.sha256(data).hexdigest()
 
+    def prefix_digest(self, size: int) -> str:
+        """The sha256 of the file's first `size` bytes."""
+        data = self.path.read_bytes() if self.path.exists() else b""
+        return hashlib.sha256(data[:size]).hexdigest()
+
     def verify_finished(self, offset: int, records: Sequence[dict], digest: str | None) -> None:
         """RunError unless the records of a finished run are those its last checkpoint
         committed: `offset` bytes whose sha256 is `digest` (when the checkpoint recorded one),
         then `records`. An emptied, cut or edited file is named, with what to do."""
         data = self.path.read_bytes() if self.path.exists() else b""
-        found = self.read() if data else []
-        tail = found[len(found) - len(records):] if records else []
-        ok = (len(data) >= offset and len(found) >= len(records)
-              and [jsonable(r) for r in tail] == [jsonable(r) for r in records]
+        if data:
+            self.read()  # a damaged record anywhere is named as such
+        # after the checkpoint's offset: exactly its records, nothing appended or inserted
+        tail = "".join(dumps(jsonable(r)) + "\n" for r in records).encode()
+        ok = (len(data) >= offset and data[offset:] == tail
               and (digest is None or hashlib.sha256(data[:offset]).hexdigest() == digest))
         if not ok:
             raise RunError(f"{self.path} is not what the finished run wrote (emptied, cut or "
@@ -278,11 +297,12 @@ class Run:
         self.records.clear()
 
     def resume(self, carried_time: dict[str, float] | None, offset: int,
-               records: Sequence[dict]) -> None:
-        """Continue from a checkpoint: carry its time, cut the records back to it, and write
+               records: Sequence[dict], digest: str | None = None) -> None:
+        """Continue from a checkpoint: carry its time, cut the records back to it (checking
+        the bytes before it against `digest`, where the checkpoint recorded one), and write
         the settings file if the run predates it."""
         self.clock = Clock(carried_time)
-        self.records.restore(offset, records)
+        self.records.restore(offset, records, digest)
         if not self.files.settings.exists():
             write_settings(self.files.settings, self.settings)
 

@@ -41,6 +41,7 @@ from infra.run import (
     check_settings,
     load_or_fail,
     read_settings,
+    settings_digest,
     writer_lock,
 )
 from iql import checkpoint, learner
@@ -97,6 +98,12 @@ def run_settings(learner: str, rewards: str, hp: Any, run: RunSettings, seeds: S
     }
 
 
+def run_identity(settings: dict) -> str:
+    """What a checkpoint records of the run it belongs to: the digest of its settings, less
+    those kept for provenance only (a moved dataset is the same run)."""
+    return settings_digest({k: v for k, v in settings.items() if k not in PROVENANCE_ONLY})
+
+
 def read_run_settings(out: str | os.PathLike) -> dict:
     """The settings of a run folder; RunError if it has none or they are corrupt."""
     stored = read_settings(Path(out) / SETTINGS_FILE)
@@ -135,6 +142,11 @@ def run_status(out: str | os.PathLike, settings: dict) -> Status:
                            f"missing: restore the checkpoint from version control, or {AFRESH}")
         return "new"  # this run was started but wrote no checkpoint yet: start it again
     meta = _checkpoint_meta(out / CHECKPOINT_FILE)
+    owner = meta.get("settings_sha256")  # absent from checkpoints older than the check
+    if owner is not None and owner != run_identity(settings):
+        raise RunError(f"{out / CHECKPOINT_FILE} is another run's checkpoint (its settings "
+                       f"differ from {out / SETTINGS_FILE}); restore this run's from version "
+                       f"control, or {AFRESH}")
     return "done" if meta["step"] >= settings["run"]["steps"] else "partial"
 
 
@@ -308,7 +320,8 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
         tree, meta = load_or_fail(ckpt_path, "checkpoint",
                                   lambda: checkpoint.load(ckpt_path, template))
         states = fit.from_checkpoint(tree)
-        session.resume(meta.get("time", meta), int(meta["records_offset"]), meta["records"])
+        session.resume(meta.get("time", meta), int(meta["records_offset"]), meta["records"],
+                       meta.get("records_sha256"))
         step = int(meta["step"])
     machine = provenance_machine()
     session.provenance(machine)
@@ -345,7 +358,8 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
                 device=jax.default_backend(), **extra,
                 **(result.other_scale_fields(i) if hasattr(result, "other_scale_fields") else {})))
         meta = {"step": at, "records_offset": session.records.size(), "records": records,
-                "records_sha256": session.records.digest(), "time": spent}
+                "records_sha256": session.records.digest(), "time": spent,
+                "settings_sha256": run_identity(session.settings)}
         with clock.phase("checkpoint_s"):
             checkpoint.save(ckpt_path, fit.to_checkpoint(states), meta)
         session.records.append(records)

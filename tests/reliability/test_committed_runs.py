@@ -163,3 +163,77 @@ def test_a_curve_shorter_than_its_steps_is_named(tmp_path):
     path.write_text(json.dumps(stored))
     with pytest.raises(InputError, match=rf"groups\.{name}\.curve\.mean must hold one value"):
         read_summary(path)
+
+
+def _edit_first_record(path: Path) -> None:
+    """A same-length edit of the first record (a digit of a return changed)."""
+    data = bytearray(path.read_bytes())
+    i = data.index(b'"returns": [') + len(b'"returns": [')
+    data[i] = ord("9") if data[i] != ord("9") else ord("8")
+    path.write_bytes(bytes(data))
+
+
+def test_an_edited_record_of_a_partial_iql_run_is_refused_on_resume(tmp_path, dataset,
+                                                                     fake_env, capfd):
+    out = tmp_path / "run"
+    _partial_iql_run(dataset, out, fake_env, capfd)
+    _edit_first_record(out / iql_train.RECORDS_FILE)
+    edited = (out / iql_train.RECORDS_FILE).read_bytes()
+    assert iql_cli.main(iql_argv(dataset, out)) == 1
+    assert "does not begin with the records its checkpoint committed" in _one_line(capfd)
+    assert (out / iql_train.RECORDS_FILE).read_bytes() == edited  # nothing cut or appended
+
+
+def test_a_checkpoint_of_another_run_is_refused_not_spliced(tmp_path, dataset, fake_env, capfd):
+    from tests.iql.helpers import synthetic_arrays, write_npz
+
+    other_data = write_npz(tmp_path / "other.npz", synthetic_arrays(n_episodes=4, length=10,
+                                                                    seed=7))
+    mine, other = tmp_path / "mine", tmp_path / "other"
+    _partial_iql_run(dataset, mine, fake_env, capfd)
+    _partial_iql_run(other_data, other, fake_env, capfd)
+    records = (mine / iql_train.RECORDS_FILE).read_bytes()
+    (mine / iql_train.CHECKPOINT_FILE).write_bytes(
+        (other / iql_train.CHECKPOINT_FILE).read_bytes())
+    assert iql_cli.main(iql_argv(dataset, mine)) == 1
+    assert "checkpoint" in _one_line(capfd)
+    assert (mine / iql_train.RECORDS_FILE).read_bytes() == records
+
+
+@pytest.mark.parametrize("tamper", ["last record again", "a record inserted"])
+def test_a_finished_iql_run_with_records_added_is_refused(tmp_path, dataset, fake_env, capfd,
+                                                          tamper):
+    out = tmp_path / "run"
+    assert iql_cli.main(iql_argv(dataset, out)) == 0
+    path = out / iql_train.RECORDS_FILE
+    lines = path.read_text().splitlines(keepends=True)
+    if tamper == "last record again":
+        lines.append(lines[-1])
+    else:
+        lines.insert(-2, lines[2])
+    path.write_text("".join(lines))
+    capfd.readouterr()
+    assert iql_cli.main([*iql_argv(dataset, out), "--check"]) == 1
+    assert "not what the finished run wrote" in _one_line(capfd)
+
+
+def test_an_edited_record_of_a_partial_sb3_run_is_refused_on_resume(tmp_path):
+    from baselines.run_state import RunError, RunPaths
+    from baselines.sb3_runs import train_run
+    from tests.baselines.conftest import TINY_HP, TINY_RUN
+
+    class Stop(Exception):
+        pass
+
+    def stop_at(step: int) -> None:
+        if step == 40:
+            raise Stop
+
+    out = tmp_path / "sb3"
+    with pytest.raises(Stop):
+        train_run("sac", 0, TINY_RUN, out, TINY_HP["sac"], progress=lambda line: None,
+                  on_checkpoint=stop_at)
+    paths = RunPaths.of(out, "sac", 0)
+    _edit_first_record(paths.records)
+    with pytest.raises(RunError, match="does not begin with the records"):
+        train_run("sac", 0, TINY_RUN, out, TINY_HP["sac"], progress=lambda line: None)
