@@ -3,7 +3,9 @@
 
 Every run stage of the grid is read from the records on disk (not from make's stamps, which a
 fresh clone lacks): done when every seed it trains has an evaluation at the step it trains
-to, partial when one has gone past the step it starts from, otherwise to run. The time left
+to and its own checkpoint (or finished summary) is there too, partial when one has gone
+past the step it starts from, otherwise to run; a record past its run's checkpoint (a
+stray or faked one) counts only as far as the checkpoint. The time left
 of each stage comes from the rate its own group ran at (steps per second of wall-clock,
 evaluations included, from the records' `wall_s`), or, for a group with no records yet, from
 benchmarks/rates.json; stages whose estimate passes `--limit` minutes are flagged.
@@ -74,6 +76,39 @@ def reached_steps(run_dir: Path, seeds: Sequence[int]) -> tuple[dict[int, int], 
     return last, rates
 
 
+IQL_CHECKPOINT, IQL_META = "checkpoint.npz", "__meta__"  # iql.train, iql.checkpoint
+
+
+def checkpoint_steps(run_dir: Path, seeds: Sequence[int], kind: str) -> dict[int, int]:
+    """The step each seed's own checkpoint (or finished summary) says it reached: what a
+    record alone cannot claim. Offline: OUT/checkpoint.npz's metadata (one for every seed of
+    the folder); online: seed<k>.summary.json (its `steps`) or checkpoints/seed<k>/state.json
+    at or below `run_dir`. Seeds without one are left out; InputError for a damaged file."""
+    import json
+
+    import numpy as np
+
+    out: dict[int, int] = {}
+    try:
+        if kind == "offline":
+            path = run_dir / IQL_CHECKPOINT
+            if path.is_file():
+                with np.load(path, allow_pickle=False) as f:
+                    step = int(json.loads(f[IQL_META].tobytes().decode())["step"])
+                out = dict.fromkeys(seeds, step)
+            return out
+        for seed in seeds:
+            for path in run_dir.rglob(f"seed{seed}.summary.json"):
+                out[seed] = int(json.loads(path.read_text())["steps"])
+            if seed not in out:
+                for path in run_dir.rglob(f"checkpoints/seed{seed}/state.json"):
+                    out[seed] = int(json.loads(path.read_text())["step"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise InputError(f"{run_dir}: a checkpoint or run summary cannot be read ({error})") \
+            from None
+    return out
+
+
 def final_evaluated(run_dir: Path, seeds: Sequence[int]) -> bool:
     """Whether the final-evaluation records at or below `run_dir` cover all of `seeds`."""
     found: set[int] = set()
@@ -104,6 +139,9 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
         end = s.stop_at or b.steps or 0
         previous_end[unit] = end
         last, _ = seen[s.key]
+        if g.kind != "reference":  # a record counts as far as the run's checkpoint agrees
+            saved = checkpoint_steps(root / str(s.run_dir), s.seeds, g.kind)
+            last = {seed: min(step, saved.get(seed, -1)) for seed, step in last.items()}
         reached = min((last.get(seed, -1) for seed in s.seeds), default=-1)
         if (reached >= end and s.stop_at is None and profile.get("final_episodes")
                 and not final_evaluated(root / str(s.run_dir), s.seeds)):

@@ -155,6 +155,7 @@ def test_stage_states_follow_the_records_not_the_stamps(tmp_path):
     def write(steps: list[int]) -> None:
         (folder / "results.jsonl").write_text("".join(
             json.dumps({"seed": 0, "step": k, "wall_s": 1.0 + k}) + "\n" for k in steps))
+        checkpoint_at(folder, steps[-1])
 
     def state(key: str) -> str:
         return {s.stage.key: s.state for s in stage_states(grid, profile, root)}[key]
@@ -169,6 +170,19 @@ def test_stage_states_follow_the_records_not_the_stamps(tmp_path):
     assert state("run-otr10-seeds-0") == PARTIAL
     write([0, 100, 200])
     assert state("run-otr10-seeds-0") == DONE
+    # a record past the run's checkpoint (a stray or faked final record) does not finish it
+    checkpoint_at(folder, 100)
+    assert state("run-otr10-seeds-0") == TO_RUN
+    (folder / "checkpoint.npz").unlink()
+    assert state("run-otr10-seeds-0-to100") == TO_RUN
+
+
+def checkpoint_at(folder, step: int) -> None:
+    """An IQL checkpoint whose metadata says it is at `step` (no parameters needed here)."""
+    import numpy as np
+
+    meta = np.frombuffer(json.dumps({"step": step}).encode(), dtype=np.uint8)
+    np.savez(folder / "checkpoint.npz", __meta__=meta)
 
 
 def test_stage_splitting_is_checked(tmp_path):
@@ -223,6 +237,7 @@ def test_the_next_stages_are_those_whose_earlier_stages_are_done(tmp_path):
     folder.mkdir(parents=True)
     (folder / "results.jsonl").write_text("".join(
         json.dumps({"seed": 0, "step": k, "wall_s": 1.0 + k}) + "\n" for k in (0, 100)))
+    checkpoint_at(folder, 100)
     keys = {s.stage.key for s in ready(stage_states(load_grid(), profile, tmp_path))}
     assert keys == {"run-otr10-seeds-0", "run-otr10-seeds-1-to100", "run-sac-seeds-0-to150",
                     "run-zero"}
