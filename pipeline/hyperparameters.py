@@ -59,11 +59,31 @@ def check_group(grid: Grid, g: Group) -> None:
         raise GridError(f"experiments.toml group {g.name}: {error}") from None
 
 
+def check_labellers(grid: Grid) -> int:
+    """GridError naming the labeller unless `otr label`'s own parser takes its options and
+    values (`--epsilon -5`, an option without its value); how many labellers set some."""
+    from infra.cli import UsageError
+    from otr.cli import build_parser
+
+    used = {g.labeller for g in grid.groups if g.labeller is not None}
+    named = [n for n in sorted(used) if grid.labellers[n].get("options")]
+    for name in named:
+        options = list(grid.labellers[name]["options"])
+        try:
+            build_parser().parse_args(["label", "--experts", "e.npz", "--dataset", "d.npz",
+                                       "--out", "o.npz", *options])
+        except UsageError as error:
+            raise GridError(f"experiments.toml labellers.{name}: {error}") from None
+    return len(named)
+
+
 def check_grid(grid: Grid) -> int:
-    """Check every trained group's hyper-parameters; how many groups set some."""
+    """Check every trained group's hyper-parameters and every used labeller's options; how
+    many groups set hyper-parameters."""
     groups = [g for g in grid.groups if g.hyperparameters]
     for g in groups:
         check_group(grid, g)
+    check_labellers(grid)
     return len(groups)
 
 

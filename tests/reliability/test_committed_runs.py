@@ -237,3 +237,23 @@ def test_an_edited_record_of_a_partial_sb3_run_is_refused_on_resume(tmp_path):
     _edit_first_record(paths.records)
     with pytest.raises(RunError, match="does not begin with the records"):
         train_run("sac", 0, TINY_RUN, out, TINY_HP["sac"], progress=lambda line: None)
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--epsilon", "-5"], "--epsilon"),
+    (["--epsilon"], "expected one argument"),
+    (["--iterations", "many"], "--iterations"),
+])
+def test_labeller_option_values_are_checked_with_the_grid(options, message):
+    import copy
+    import dataclasses
+
+    from pipeline.experiments import GridError, load_grid
+    from pipeline.hyperparameters import check_grid
+
+    grid = load_grid()
+    assert check_grid(grid) >= 0  # the repository's own options pass
+    labellers = copy.deepcopy(grid.labellers)
+    labellers["otr10-std"]["options"] = options
+    with pytest.raises(GridError, match=rf"labellers\.otr10-std: .*{message}"):
+        check_grid(dataclasses.replace(grid, labellers=labellers))
