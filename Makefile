@@ -50,14 +50,21 @@ help:
 	@echo "make test-launch [LAUNCH_PROFILE=tiny LAUNCH_GROUPS=otr10,sac,zero] - the launcher vs make"
 	@echo "make task-modes - trivial-policy table of every task mode -> results/task_modes/"
 	@echo "make lint    - ruff"
-	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
+	@echo "make reproduce [PROFILE=$$($(PYTHON_BASE) -c 'import tomllib; print("|".join(tomllib.load(open("profiles.toml", "rb"))))')]"
+	@echo "               - every stage, figure, table and claim of that profile"
+	@echo "make reproduce-inputs / reproduce-outputs - its datasets, labels and runs / what is made from them"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
 	@echo "make status [PROFILE=...] - run stages done, partial and to run; the time left"
-	@echo "make sitting PROFILE=table2 UNTIL=HH:MM - run a resumable profile's stages till then,"
+	@echo "make sitting PROFILE=confirm UNTIL=HH:MM - run a resumable profile's stages till then,"
 	@echo "               committing each finished stage's run folder"
 	@echo "make store [PROFILE=...]  - accept results/PROFILE as the stored reference (standard: also the README's claims block)"
 	@echo "make recordings [PROFILE=...] - rerun .rrd files of the expert and of OTR+IQL"
 	@echo "make paper [PROFILE=...] - the LaTeX report from results/PROFILE -> results/PROFILE/paper/report.pdf"
+	@echo "make paper-build [PROFILE=...] - the report from the outputs as they are (no pipeline step)"
+	@echo "make unit / unit-fast - every unit test / those not marked slow"
+	@echo "make test-stored - the committed results against the stored ones"
+	@echo "make tex     - the LaTeX packages the report needs"
+	@echo "make clean   - remove data/, build/ and the tool caches"
 
 $(STAMP): environment.lock pyproject.toml
 	@test -x $(PY) || $(PYTHON_BASE) -m venv $(VENV)

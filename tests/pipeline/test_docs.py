@@ -43,3 +43,21 @@ def test_the_front_page_is_short_and_links_every_docs_page():
     assert len(readme.splitlines()) <= 150
     for page in (ROOT / "docs").glob("*.md"):
         assert f"docs/{page.name}" in readme, page.name
+
+
+def test_make_help_names_every_target_and_profile():
+    import re
+    import subprocess
+    import tomllib
+
+    from infra.paths import ROOT
+
+    text = (ROOT / "Makefile").read_text()
+    targets = set(re.findall(r"^([a-z][a-z-]*):", text, re.M)) - {"help"}
+    shown = subprocess.run(["make", "--no-print-directory", "help"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout
+    named = set(re.findall(r"\b([a-z][a-z-]*)\b", " ".join(
+        line.split(" - ")[0] for line in shown.splitlines())))
+    assert targets <= named, targets - named
+    profiles = tomllib.loads((ROOT / "profiles.toml").read_text())
+    assert all(p in shown for p in profiles)
