@@ -24,7 +24,7 @@ class ActiveTrackEnv(gym.Env):
 
     def __init__(
         self,
-        trajectory: str = "square",
+        trajectory: str | None = None,
         render_mode: str | None = None,
         image_size: int = 256,
         task: TaskConfig | dict | None = None,
@@ -34,8 +34,8 @@ class ActiveTrackEnv(gym.Env):
         if isinstance(image_size, bool) or not isinstance(image_size, int) or not (
                 16 <= image_size <= 4096):
             raise ValueError(f"image_size must be an integer in [16, 4096], got {image_size!r}")
-        if task is None:
-            task = TaskConfig(trajectory=trajectory)  # type: ignore[arg-type]
+        if task is None:  # the square unless a trajectory is given
+            task = TaskConfig(trajectory=trajectory or "square")  # type: ignore[arg-type]
         else:
             if isinstance(task, str):  # a named mode of env/modes.py
                 from env.modes import MODES
@@ -50,7 +50,7 @@ class ActiveTrackEnv(gym.Env):
             if not isinstance(task, TaskConfig):
                 raise ValueError(f"task must be a TaskConfig, its dict or a named task, got "
                                  f"{type(task).__name__}")
-            if trajectory != "square" and trajectory != task.trajectory:
+            if trajectory is not None and trajectory != task.trajectory:
                 raise ValueError(f"trajectory={trajectory!r} conflicts with the task's "
                                  f"trajectory {task.trajectory!r}; give one of them")
         self.task = task

@@ -257,3 +257,15 @@ def test_labeller_option_values_are_checked_with_the_grid(options, message):
     labellers["otr10-std"]["options"] = options
     with pytest.raises(GridError, match=rf"labellers\.otr10-std: .*{message}"):
         check_grid(dataclasses.replace(grid, labellers=labellers))
+
+
+def test_a_trajectory_beside_a_task_that_has_another_is_refused():
+    import gymnasium as gym
+
+    import env  # noqa: F401  (registers ActiveTrack-v0)
+
+    with pytest.raises(ValueError, match="conflicts with the task's trajectory"):
+        gym.make("ActiveTrack-v0", trajectory="square", task="authors")
+    assert gym.make("ActiveTrack-v0", task="authors").unwrapped.task.trajectory == \
+        "authors_square"
+    assert gym.make("ActiveTrack-v0").unwrapped.task.trajectory == "square"
