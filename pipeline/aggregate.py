@@ -10,6 +10,7 @@ belongs to replicate 0, or to the `d<r>/` folder above it.
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,6 +91,22 @@ def _check_record(r: dict, where: str) -> None:
         raise ValueError(f"{where}: lengths must be non-negative integers")
 
 
+def checked_records(files: list[Path], directory: Path, name: str, learner: str | None
+                    ) -> Iterator[tuple[int, str, dict]]:
+    """(dataset replicate, file:line, record) of every record of `files`, each checked
+    (`_check_record`) and, given `learner`, refused (ValueError naming the file) when its
+    `method` names another policy (a run folder of another learner copied in)."""
+    for path in files:
+        replicate = replicate_of(path, directory)
+        for number, r in enumerate(read_jsonl(path), 1):
+            where = f"{path}:{number}"
+            _check_record(r, where)
+            if learner is not None and r.get("method") != learner:
+                raise ValueError(f"{name}: {where} is a record of {r.get('method')!r}, not of "
+                                 f"the group's learner {learner!r}; remove the stray file")
+            yield replicate, where, r
+
+
 def stray_record(cells: np.ndarray, runs: list[tuple[int, int]], steps: list[int],
                  origin: dict[tuple[int, int, int], str]) -> str | None:
     """A record that makes a run or an evaluation step of its own (a run recorded at under
@@ -121,21 +138,14 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500,
     files = sorted(p for p in directory.rglob("*.jsonl") if not p.name.endswith(FINAL_SUFFIX))
     records: list[tuple[int, dict]] = []
     origin: dict[tuple[int, int, int], str] = {}
-    for path in files:
-        replicate = replicate_of(path, directory)
-        for number, r in enumerate(read_jsonl(path), 1):
-            where = f"{path}:{number}"
-            _check_record(r, where)
-            if learner is not None and r.get("method") != learner:
-                raise ValueError(f"{name}: {where} is a record of {r.get('method')!r}, not of "
-                                 f"the group's learner {learner!r}; remove the stray file")
-            key = (replicate, int(r["seed"]), int(r["step"]))
-            if key in origin:
-                raise ValueError(f"{name}: dataset replicate {key[0]} seed {key[1]} step "
-                                 f"{key[2]} recorded twice ({origin[key]} and {where}); remove "
-                                 "the stale file")
-            origin[key] = where
-            records.append((replicate, r))
+    for replicate, where, r in checked_records(files, directory, name, learner):
+        key = (replicate, int(r["seed"]), int(r["step"]))
+        if key in origin:
+            raise ValueError(f"{name}: dataset replicate {key[0]} seed {key[1]} step "
+                             f"{key[2]} recorded twice ({origin[key]} and {where}); remove "
+                             "the stale file")
+        origin[key] = where
+        records.append((replicate, r))
     if not records:
         raise FileNotFoundError(f"no evaluation records under {directory}")
     runs = sorted({(rep, int(r["seed"])) for rep, r in records})
@@ -177,25 +187,19 @@ def with_final_evaluation(group: GroupResults, directory: Path, max_steps: int,
     not have, a final step other than its last evaluation, differing episode counts, or
     runs without one while others have it."""
     found: dict[tuple[int, int], tuple[str, dict]] = {}
-    for path in sorted(directory.rglob(f"*{FINAL_SUFFIX}")):
-        replicate = replicate_of(path, directory)
-        for number, r in enumerate(read_jsonl(path), 1):
-            where = f"{path}:{number}"
-            _check_record(r, where)
-            if learner is not None and r.get("method") != learner:
-                raise ValueError(f"{group.name}: {where} is a final evaluation of "
-                                 f"{r.get('method')!r}, not of the group's learner {learner!r}")
-            key = (replicate, int(r["seed"]))
-            if key in found:
-                raise ValueError(f"{group.name}: replicate {key[0]} seed {key[1]} has two final "
-                                 f"evaluations ({found[key][0]} and {where})")
-            if key not in group.runs:
-                raise ValueError(f"{group.name}: {where} is the final evaluation of replicate "
-                                 f"{key[0]} seed {key[1]}, a run without periodic records")
-            if int(r["step"]) != group.steps[-1]:
-                raise ValueError(f"{group.name}: {where} evaluates step {r['step']}, the runs "
-                                 f"end at {group.steps[-1]}")
-            found[key] = (where, r)
+    finals = sorted(directory.rglob(f"*{FINAL_SUFFIX}"))
+    for replicate, where, r in checked_records(finals, directory, group.name, learner):
+        key = (replicate, int(r["seed"]))
+        if key in found:
+            raise ValueError(f"{group.name}: replicate {key[0]} seed {key[1]} has two final "
+                             f"evaluations ({found[key][0]} and {where})")
+        if key not in group.runs:
+            raise ValueError(f"{group.name}: {where} is the final evaluation of replicate "
+                             f"{key[0]} seed {key[1]}, a run without periodic records")
+        if int(r["step"]) != group.steps[-1]:
+            raise ValueError(f"{group.name}: {where} evaluates step {r['step']}, the runs "
+                             f"end at {group.steps[-1]}")
+        found[key] = (where, r)
     if not found:
         return group
     lacking = [run for run in group.runs if run not in found]

@@ -175,12 +175,13 @@ def test_these_import_neither_gymnasium_nor_sapien(modules):
 
 
 def test_one_stray_record_is_named_with_its_file_and_line(tmp_path):
-    """Seed −3 at step 12345 beside ten complete seeds: the error names that record, not a
-    long list of "missing" evaluations of every other seed."""
+    """Seed 33 at step 12345 beside ten complete seeds: the error names that record, not a
+    long list of "missing" evaluations of every other seed (a negative seed is refused
+    before, as a malformed record: tests/reliability/test_committed_runs.py)."""
     _runs(tmp_path / "g", [0.5] * 10, steps=(0, 100, 200))
     append_jsonl(tmp_path / "g" / "seed0.jsonl",
-                 [eval_record("m", -3, 12345, np.full(2, 250.0), [500, 500])])
-    with pytest.raises(ValueError, match=r"a stray record: replicate 0 seed -3 step 12345 at "
+                 [eval_record("m", 33, 12345, np.full(2, 250.0), [500, 500])])
+    with pytest.raises(ValueError, match=r"a stray record: replicate 0 seed 33 step 12345 at "
                                          r".*seed0\.jsonl:4"):
         load_group("g", tmp_path / "g")
     # an ordinary gap (one seed's last evaluation missing) still lists what is missing
