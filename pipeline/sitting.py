@@ -100,19 +100,9 @@ def later_stage_pending(state: StageState, states: Sequence[StageState]) -> bool
                and s.state != DONE for s in states)
 
 
-# Each stage on one thread (XLA's CPU backend otherwise spreads one IQL process over every
-# core): `--jobs` stages then share the cores without contending, which on a 2-core CPU runs
-# IQL about 16 % faster than one process on both cores (docs/scaling.md); SB3 stages already
-# use one torch thread. An XLA_FLAGS of the caller's own is kept as it is.
-SINGLE_THREAD_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
-
-
 def make_env() -> dict[str, str]:
-    """This environment without a parent make's jobserver (each stage is a make of its own),
-    each stage's XLA single-threaded unless the caller set XLA_FLAGS."""
-    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
-    env.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)
-    return env
+    """This environment without a parent make's jobserver (each stage is a make of its own)."""
+    return {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
 
 
 @entry_point
