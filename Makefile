@@ -17,6 +17,15 @@ PROFILE ?= standard
 # GPU (by default each process would reserve 75 % of it). No effect on the CPU.
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 P := $(PROFILE)
+# A profile's name becomes folders, targets and recipe words: letters, digits, _ and - only
+# (pipeline/profiles.py checks the same), refused here before any recipe sees it.
+SAFE_CHARS := a b c d e f g h i j k l m n o p q r s t u v w x y z A B C D E F G H I J K L M \
+	N O P Q R S T U V W X Y Z 0 1 2 3 4 5 6 7 8 9 _ -
+UNSAFE_IN_P := $(P)
+$(foreach c,$(SAFE_CHARS),$(eval UNSAFE_IN_P := $$(subst $(c),,$$(UNSAFE_IN_P))))
+ifneq ($(UNSAFE_IN_P)$(filter-out 1,$(words $(P))),)
+$(error PROFILE '$(P)' is not a safe name (letters, digits, _ and -))
+endif
 D := data/$(P)
 R := results/$(P)
 # Profile settings (profiles.toml): $(call prof,KEY[,DEFAULT]); pipeline/profiles.py needs
@@ -41,14 +50,21 @@ help:
 	@echo "make test-launch [LAUNCH_PROFILE=tiny LAUNCH_GROUPS=otr10,sac,zero] - the launcher vs make"
 	@echo "make task-modes - trivial-policy table of every task mode -> results/task_modes/"
 	@echo "make lint    - ruff"
-	@echo "make reproduce [PROFILE=smoke|standard|paper] - every stage, figure, table and claim"
+	@echo "make reproduce [PROFILE=$$($(PYTHON_BASE) -c 'import tomllib; print("|".join(tomllib.load(open("profiles.toml", "rb"))))')]"
+	@echo "               - every stage, figure, table and claim of that profile"
+	@echo "make reproduce-inputs / reproduce-outputs - its datasets, labels and runs / what is made from them"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
 	@echo "make status [PROFILE=...] - run stages done, partial and to run; the time left"
-	@echo "make sitting PROFILE=table2 UNTIL=HH:MM - run a resumable profile's stages till then,"
+	@echo "make sitting PROFILE=confirm UNTIL=HH:MM [JOBS=1] - run a resumable profile's stages till then,"
 	@echo "               committing each finished stage's run folder"
 	@echo "make store [PROFILE=...]  - accept results/PROFILE as the stored reference (standard: also the README's claims block)"
 	@echo "make recordings [PROFILE=...] - rerun .rrd files of the expert and of OTR+IQL"
 	@echo "make paper [PROFILE=...] - the LaTeX report from results/PROFILE -> results/PROFILE/paper/report.pdf"
+	@echo "make paper-build [PROFILE=...] - the report from the outputs as they are (no pipeline step)"
+	@echo "make unit / unit-fast - every unit test / those not marked slow"
+	@echo "make test-stored - the committed results against the stored ones"
+	@echo "make tex     - the LaTeX packages the report needs"
+	@echo "make clean   - remove data/, build/ and the tool caches"
 
 $(STAMP): environment.lock pyproject.toml
 	@test -x $(PY) || $(PYTHON_BASE) -m venv $(VENV)
@@ -112,7 +128,8 @@ unit-fast: setup
 # curves table. The committed table2 runs (a resumable profile, run in sittings) must be
 # what today's commands would resume (pipeline/verify_runs.py); once all are done and stored,
 # they must give the stored table2 summary, claims, curves, verdicts beside the standard
-# profile's and README block.
+# profile's and README block. The committed runs of the confirmatory profile (confirm, run
+# in sittings) must be what today's commands would resume.
 test-stored: tex
 	@if [ -f results/stored/standard/summary.json ]; then \
 		$(PY) -m pipeline.recheck --profile standard $(RECHECK) && \
@@ -128,8 +145,9 @@ test-stored: tex
 		$(PY) -m pipeline.check --profile extended --summary build/extended-summary.json && \
 		$(PY) -m pipeline.curves --profile extended --check; \
 	else echo "no stored extended results: skipping their checks"; fi
-	@if [ -d results/table2/runs ]; then $(PY) -m pipeline.verify_runs --profile table2; \
-	else echo "no committed table2 runs: nothing to verify"; fi
+	@for p in table2 confirm; do \
+		if [ -d results/$$p/runs ]; then $(PY) -m pipeline.verify_runs --profile $$p || exit 1; \
+		else echo "no committed $$p runs: nothing to verify"; fi; done
 	@if [ -f results/stored/table2/summary.json ]; then \
 		$(PY) -m pipeline.summary --profile table2 --out build/table2-summary.json && \
 		$(PY) -m pipeline.check --profile table2 --summary build/table2-summary.json && \
@@ -164,7 +182,8 @@ test-launch: setup-ray
 		$(LAUNCH_TEST)/results/$(LAUNCH_PROFILE)/
 	cd $(LAUNCH_TEST) && $(PY) -m pipeline.launch --profile $(LAUNCH_PROFILE) \
 		--seeds-per-task 1 $(LAUNCH_ONLY)
-	cd $(LAUNCH_TEST) && $(PY) -m pipeline.summary --profile $(LAUNCH_PROFILE) > /dev/null
+	cd $(LAUNCH_TEST) && $(PY) -m pipeline.summary --profile $(LAUNCH_PROFILE) --partial \
+		> /dev/null
 	$(PY) -m pipeline.check --profile $(LAUNCH_PROFILE) \
 		--summary $(LAUNCH_TEST)/results/$(LAUNCH_PROFILE)/summary.json \
 		--against results/$(LAUNCH_PROFILE)/summary.json --atol 0.05 $(LAUNCH_ONLY)
@@ -299,9 +318,14 @@ status: setup
 
 # One sitting of a resumable profile (pipeline/sitting.py): its stages, two at a time, each
 # committed as it finishes; UNTIL (HH:MM) is when the last one should end.
+# UNTIL and JOBS (stages at once, default 2) reach the sitting through the environment,
+# never through the recipe's text.
+sitting: export SITTING_UNTIL = $(value UNTIL)
+sitting: export SITTING_JOBS = $(value JOBS)
 sitting: | setup
-	@test -n "$(UNTIL)" || { echo "error: make sitting needs UNTIL=HH:MM" >&2; exit 2; }
-	$(PY) -m pipeline.sitting --profile $(P) --until $(UNTIL) --commit
+	@test -n "$$SITTING_UNTIL" || { echo "error: make sitting needs UNTIL=HH:MM" >&2; exit 2; }
+	$(PY) -m pipeline.sitting --profile $(P) --until "$$SITTING_UNTIL" \
+		--jobs "$${SITTING_JOBS:-2}" --commit
 
 store: setup
 	mkdir -p results/stored/$(P) && cp $(R)/summary.json results/stored/$(P)/summary.json

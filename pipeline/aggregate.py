@@ -10,6 +10,7 @@ belongs to replicate 0, or to the `d<r>/` folder above it.
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,6 +57,11 @@ class GroupResults:
 
 
 RECORD_FIELDS = ("seed", "step", "normalized_returns", "lengths")
+
+
+class MissingEvaluations(ValueError):
+    """Runs of a group recorded at different steps: the ordinary state of a profile run in
+    sittings (the summary lists such a group as incomplete under --partial)."""
 REPLICATE_FOLDER = re.compile(r"d(\d+)")
 
 
@@ -72,6 +78,9 @@ def _check_record(r: dict, where: str) -> None:
     missing = [k for k in RECORD_FIELDS if k not in r]
     if missing:
         raise ValueError(f"{where}: record lacks {missing}")
+    for key in ("seed", "step"):  # 1.7 or true must not pass as 1
+        if not isinstance(r[key], int) or isinstance(r[key], bool) or r[key] < 0:
+            raise ValueError(f"{where}: {key} must be a non-negative integer, got {r[key]!r}")
     values, lengths = r["normalized_returns"], r["lengths"]
     if not isinstance(values, list) or not values or len(values) != len(lengths):
         raise ValueError(f"{where}: normalized_returns and lengths must be equal, non-empty lists")
@@ -80,6 +89,22 @@ def _check_record(r: dict, where: str) -> None:
         raise ValueError(f"{where}: normalized_returns holds a non-finite or non-numeric value")
     if any(not isinstance(n, int) or n < 0 for n in lengths):
         raise ValueError(f"{where}: lengths must be non-negative integers")
+
+
+def checked_records(files: list[Path], directory: Path, name: str, learner: str | None
+                    ) -> Iterator[tuple[int, str, dict]]:
+    """(dataset replicate, file:line, record) of every record of `files`, each checked
+    (`_check_record`) and, given `learner`, refused (ValueError naming the file) when its
+    `method` names another policy (a run folder of another learner copied in)."""
+    for path in files:
+        replicate = replicate_of(path, directory)
+        for number, r in enumerate(read_jsonl(path), 1):
+            where = f"{path}:{number}"
+            _check_record(r, where)
+            if learner is not None and r.get("method") != learner:
+                raise ValueError(f"{name}: {where} is a record of {r.get('method')!r}, not of "
+                                 f"the group's learner {learner!r}; remove the stray file")
+            yield replicate, where, r
 
 
 def stray_record(cells: np.ndarray, runs: list[tuple[int, int]], steps: list[int],
@@ -113,21 +138,14 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500,
     files = sorted(p for p in directory.rglob("*.jsonl") if not p.name.endswith(FINAL_SUFFIX))
     records: list[tuple[int, dict]] = []
     origin: dict[tuple[int, int, int], str] = {}
-    for path in files:
-        replicate = replicate_of(path, directory)
-        for number, r in enumerate(read_jsonl(path), 1):
-            where = f"{path}:{number}"
-            _check_record(r, where)
-            if learner is not None and r.get("method") != learner:
-                raise ValueError(f"{name}: {where} is a record of {r.get('method')!r}, not of "
-                                 f"the group's learner {learner!r}; remove the stray file")
-            key = (replicate, int(r["seed"]), int(r["step"]))
-            if key in origin:
-                raise ValueError(f"{name}: dataset replicate {key[0]} seed {key[1]} step "
-                                 f"{key[2]} recorded twice ({origin[key]} and {where}); remove "
-                                 "the stale file")
-            origin[key] = where
-            records.append((replicate, r))
+    for replicate, where, r in checked_records(files, directory, name, learner):
+        key = (replicate, int(r["seed"]), int(r["step"]))
+        if key in origin:
+            raise ValueError(f"{name}: dataset replicate {key[0]} seed {key[1]} step "
+                             f"{key[2]} recorded twice ({origin[key]} and {where}); remove "
+                             "the stale file")
+        origin[key] = where
+        records.append((replicate, r))
     if not records:
         raise FileNotFoundError(f"no evaluation records under {directory}")
     runs = sorted({(rep, int(r["seed"])) for rep, r in records})
@@ -153,7 +171,8 @@ def load_group(name: str, directory: str | Path, max_steps: int = 500,
             raise ValueError(f"{name}: {stray}")
         rows, cols = np.nonzero(np.isnan(normalized))
         missing = [(*runs[i], steps[j]) for i, j in zip(rows, cols, strict=True)]
-        raise ValueError(f"{name}: missing evaluations (replicate, seed, step) {missing[:5]}")
+        raise MissingEvaluations(f"{name}: missing evaluations (replicate, seed, step) "
+                                 f"{missing[:5]}")
     replicates = [rep for rep, _ in runs]
     group = GroupResults(name, [seed for _, seed in runs], steps, normalized, lengths, full,
                          episodes.pop(), wall, replicates if any(replicates) else None)
@@ -168,25 +187,19 @@ def with_final_evaluation(group: GroupResults, directory: Path, max_steps: int,
     not have, a final step other than its last evaluation, differing episode counts, or
     runs without one while others have it."""
     found: dict[tuple[int, int], tuple[str, dict]] = {}
-    for path in sorted(directory.rglob(f"*{FINAL_SUFFIX}")):
-        replicate = replicate_of(path, directory)
-        for number, r in enumerate(read_jsonl(path), 1):
-            where = f"{path}:{number}"
-            _check_record(r, where)
-            if learner is not None and r.get("method") != learner:
-                raise ValueError(f"{group.name}: {where} is a final evaluation of "
-                                 f"{r.get('method')!r}, not of the group's learner {learner!r}")
-            key = (replicate, int(r["seed"]))
-            if key in found:
-                raise ValueError(f"{group.name}: replicate {key[0]} seed {key[1]} has two final "
-                                 f"evaluations ({found[key][0]} and {where})")
-            if key not in group.runs:
-                raise ValueError(f"{group.name}: {where} is the final evaluation of replicate "
-                                 f"{key[0]} seed {key[1]}, a run without periodic records")
-            if int(r["step"]) != group.steps[-1]:
-                raise ValueError(f"{group.name}: {where} evaluates step {r['step']}, the runs "
-                                 f"end at {group.steps[-1]}")
-            found[key] = (where, r)
+    finals = sorted(directory.rglob(f"*{FINAL_SUFFIX}"))
+    for replicate, where, r in checked_records(finals, directory, group.name, learner):
+        key = (replicate, int(r["seed"]))
+        if key in found:
+            raise ValueError(f"{group.name}: replicate {key[0]} seed {key[1]} has two final "
+                             f"evaluations ({found[key][0]} and {where})")
+        if key not in group.runs:
+            raise ValueError(f"{group.name}: {where} is the final evaluation of replicate "
+                             f"{key[0]} seed {key[1]}, a run without periodic records")
+        if int(r["step"]) != group.steps[-1]:
+            raise ValueError(f"{group.name}: {where} evaluates step {r['step']}, the runs "
+                             f"end at {group.steps[-1]}")
+        found[key] = (where, r)
     if not found:
         return group
     lacking = [run for run in group.runs if run not in found]

@@ -23,6 +23,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 from infra.cli import InputError, OneLineParser, UsageError, bounded_int, entry_point
 from infra.paths import ROOT
@@ -62,25 +63,46 @@ def commit(run_dir: str, message: str) -> str:
     return message
 
 
+def start_stage(argv: Sequence[str], log: Path) -> subprocess.Popen:
+    """Start one stage's command in a process group of its own (so that stop_stages reaches
+    every process it starts), its output to `log`."""
+    with log.open("w") as handle:
+        return subprocess.Popen(list(argv), cwd=ROOT, stdout=handle, stderr=subprocess.STDOUT,
+                                env=make_env(), start_new_session=True)
+
+
+def stop_stages(running: dict, grace_s: float = 30.0) -> None:
+    """End the running stages: SIGTERM to each one's process group, SIGKILL to those still
+    there after `grace_s` (a stage ended midway resumes from its last checkpoint)."""
+    for process, _ in running.values():
+        if process.poll() is None:
+            try:
+                os.killpg(process.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+    deadline_at = time.monotonic() + grace_s
+    for process, _ in running.values():
+        try:
+            process.wait(timeout=max(deadline_at - time.monotonic(), 0.1))
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    for process, _ in running.values():  # what the stage left in its group
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
 def later_stage_pending(state: StageState, states: Sequence[StageState]) -> bool:
     """Whether another stage writing the same run folder is not done yet."""
     return any(s.stage.run_dir == state.stage.run_dir and s.stage.key != state.stage.key
                and s.state != DONE for s in states)
 
 
-# Each stage on one thread (XLA's CPU backend otherwise spreads one IQL process over every
-# core): `--jobs` stages then share the cores without contending, which on a 2-core CPU runs
-# IQL about 16 % faster than one process on both cores (docs/scaling.md); SB3 stages already
-# use one torch thread. An XLA_FLAGS of the caller's own is kept as it is.
-SINGLE_THREAD_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
-
-
 def make_env() -> dict[str, str]:
-    """This environment without a parent make's jobserver (each stage is a make of its own),
-    each stage's XLA single-threaded unless the caller set XLA_FLAGS."""
-    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
-    env.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)
-    return env
+    """This environment without a parent make's jobserver (each stage is a make of its own)."""
+    return {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
 
 
 @entry_point
@@ -117,6 +139,10 @@ def main(argv: Sequence[str] | None) -> int:
     try:
         return sit(args, grid, profile, end, logs, running, failed, held)
     finally:
+        if running:  # told to stop (SIGTERM, Ctrl-C): no stage trains on unsupervised
+            print(f"stopping {', '.join(running)} (each resumes from its last checkpoint)",
+                  file=sys.stderr, flush=True)
+            stop_stages(running)
         busy = {str(state.stage.run_dir) for _, state in running.values()}
         for run_dir, keys in held.items():
             if run_dir in busy:
@@ -152,11 +178,10 @@ def sit(args, grid, profile, end: dt.datetime, logs, running: dict, failed: list
         if not failed:
             for state in pick(stage_states(grid, profile), set(running), left,
                               args.jobs - len(running), args.pace):
-                log = (logs / f"{state.stage.key}.log").open("w")
-                process = subprocess.Popen(
+                process = start_stage(
                     ["nice", "-n", "15", "make", "--no-print-directory",
                      f"PROFILE={args.profile}", state.stage.targets[0]],
-                    cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=make_env())
+                    logs / f"{state.stage.key}.log")
                 running[state.stage.key] = (process, state)
                 print(f"started {state.stage.key} (estimate "
                       f"{state.seconds_left * args.pace / 60:.0f} min)", flush=True)
