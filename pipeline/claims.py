@@ -39,6 +39,8 @@ DEFAULTS = {"plateau_window": 0.2, "plateau_gain": 0.02}
 
 
 TESTS = ("paired", "welch")  # a claim's `test`; without one, paired where the units match
+# the unit values `units` reads from a group's final evaluation, by source
+FINAL_EVAL_KEYS = {"final_eval": "per_seed", "full_length": "full_length_per_seed"}
 
 
 def units(group: dict, claim: dict | None = None, source: str = "curve"
@@ -51,14 +53,10 @@ def units(group: dict, claim: dict | None = None, source: str = "curve"
     ValueError for a trained group with fewer than k evaluations or without a final
     evaluation."""
     k = (claim or {}).get("last_evaluations")
-    if source == "final_eval":
+    if source in FINAL_EVAL_KEYS:
         if "final_eval" not in group:
             raise ValueError("a group without a final evaluation")
-        per_run = np.asarray(group["final_eval"]["per_seed"], dtype=np.float64)
-    elif source == "full_length":
-        if "final_eval" not in group:
-            raise ValueError("a group without a final evaluation")
-        per_run = np.asarray(group["final_eval"]["full_length_per_seed"], dtype=np.float64)
+        per_run = np.asarray(group["final_eval"][FINAL_EVAL_KEYS[source]], dtype=np.float64)
     elif k is None:
         return final_units(group)
     else:
