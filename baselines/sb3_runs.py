@@ -151,8 +151,7 @@ def _train_locked(
     session = Run(paths.files(), settings)
     if status == "partial":
         where = paths.checkpoints
-        model, state = checkpoint.load(where, ALGORITHMS[method])
-        silenced(model)
+        model, state = checkpoint.load(where, build_model(method, hp, run, seed))
         if model.num_timesteps != state["step"]:
             raise RunError(f"checkpoint {where} is at step {state['step']} but its model at "
                            f"{model.num_timesteps}; {AFRESH}")

@@ -139,7 +139,7 @@ def test_half_a_profile_committed_then_finished_in_a_fresh_clone(tmp_path):
     assert summary["groups"]["otr10"]["final_step"] == 200
     assert summary["groups"]["sac"]["final_step"] == 300
     kept = runs2 / "sac/seeds-0/sac/checkpoints/seed0"  # finished: its model, no replay buffer
-    assert list(kept.glob("*.model.zip")) and not list(kept.glob("*.replay.pkl"))
+    assert list(kept.glob("*.model.zip")) and not list(kept.glob("*.training.*"))
 
 
 def test_stage_states_follow_the_records_not_the_stamps(tmp_path):

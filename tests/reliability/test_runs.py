@@ -5,6 +5,7 @@ is written, divergence stops a run with valid records, and SB3 workers die with 
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -214,18 +215,100 @@ def _model_zip(paths: RunPaths) -> Path:
     ("state", _garbage),
     ("model", _garbage),
     ("model", _truncate),
+    ("training", _garbage),
+    ("training", _truncate),
+    ("arrays", _garbage),
+    ("arrays", _truncate),
     ("records", _bad_first_record),
     ("settings", _truncate),
 ])
 def test_sb3_corrupt_file_gives_one_line(tmp_path, capfd, which, damage):
     out = tmp_path / "out"
     paths = _partial_sb3_run(out)
+    (training,) = paths.checkpoints.glob("*.training.json")
+    (arrays,) = paths.checkpoints.glob("*.training.npz")
     target = {"state": paths.checkpoints / "state.json", "model": _model_zip(paths),
+              "training": training, "arrays": arrays,
               "records": paths.records, "settings": paths.settings}[which]
     damage(target)
     assert baselines_cli.main(sb3_argv(out)) == 1
     err = _one_line(capfd)
     assert target.name in err and "delete the run folder to start afresh" in err, err
+
+
+class _Payload:
+    """A pickle that, when loaded, creates the file it names."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (self.marker,))
+
+
+def test_sb3_checkpoints_hold_no_pickle(tmp_path):
+    paths = _partial_sb3_run(tmp_path / "out")
+    names = sorted(p.name.split(".", 1)[1] for p in paths.checkpoints.iterdir()
+                   if p.name != "state.json")
+    assert names == ["model.zip", "training.json", "training.npz"]
+    with np.load(next(paths.checkpoints.glob("*.training.npz")), allow_pickle=False) as f:
+        assert all(f[name].dtype != object for name in f.files)
+
+
+def test_sb3_resume_never_unpickles_the_model_archive(tmp_path, capfd):
+    """The archive's `data` part is SB3's cloudpickle; a resume reads only its tensors."""
+    import base64
+    import pickle
+    import zipfile
+
+    out = tmp_path / "out"
+    paths = _partial_sb3_run(out)
+    marker = tmp_path / "payload-ran"
+    model = _model_zip(paths)
+    spoiled = tmp_path / "spoiled.zip"
+    payload = base64.b64encode(pickle.dumps(_Payload(marker))).decode()
+    with zipfile.ZipFile(model) as source, zipfile.ZipFile(spoiled, "w") as target:
+        for item in source.infolist():
+            data = source.read(item.filename)
+            if item.filename == "data":
+                tree = json.loads(data)
+                tree["policy_class"] = {":type:": "x", ":serialized:": payload}
+                data = json.dumps(tree).encode()
+            target.writestr(item, data)
+    spoiled.replace(model)
+    assert baselines_cli.main(sb3_argv(out)) == 0
+    assert not marker.exists()
+    assert [r["step"] for r in read_jsonl(paths.records)] == [0, 20, 40]
+
+
+@pytest.mark.parametrize("part", ["replay.pkl", "extra.pkl"])
+def test_sb3_pickled_checkpoint_is_refused_unread(tmp_path, capfd, part):
+    import pickle
+
+    out = tmp_path / "out"
+    paths = _partial_sb3_run(out)
+    marker = tmp_path / "payload-ran"
+    tag = _model_zip(paths).name.split(".")[0]
+    (paths.checkpoints / f"{tag}.{part}").write_bytes(pickle.dumps(_Payload(marker)))
+    assert baselines_cli.main(sb3_argv(out)) == 1
+    err = _one_line(capfd)
+    assert part in err and "never loaded" in err, err
+    assert not marker.exists()
+
+
+def test_sb3_training_arrays_with_objects_are_refused_unread(tmp_path, capfd):
+    out = tmp_path / "out"
+    paths = _partial_sb3_run(out)
+    marker = tmp_path / "payload-ran"
+    (arrays,) = paths.checkpoints.glob("*.training.npz")
+    with np.load(arrays, allow_pickle=False) as f:
+        content = {name: f[name] for name in f.files}
+    content["rng.torch"] = np.array([_Payload(marker)], dtype=object)
+    with arrays.open("wb") as handle:
+        np.savez(handle, **content)
+    assert baselines_cli.main(sb3_argv(out)) == 1
+    assert arrays.name in _one_line(capfd)
+    assert not marker.exists()
 
 
 @pytest.mark.parametrize("method, option, value", [
