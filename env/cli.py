@@ -131,7 +131,7 @@ def _output_of(args: argparse.Namespace) -> None:
 def _relabel(args: argparse.Namespace) -> int:
     from contract import dataset
     from contract.labels import constant_labels, label_diagnostics
-    from infra.fileset import file_sha256, npz_writer, write_set
+    from infra.fileset import INPUTS_KEY, input_hashes, npz_writer, write_set
 
     _output_of(args)
     flat = dataset.load(args.data, require=("env_rewards",), unchecked=("rewards",),
@@ -142,7 +142,7 @@ def _relabel(args: argparse.Namespace) -> int:
     sidecar = {
         "command": "relabel",
         "source": str(args.data),
-        "source_sha256": file_sha256(args.data),
+        INPUTS_KEY: input_hashes([args.data]),
         "constant": args.constant,
         "n_episodes": len(dataset.episode_slices(flat["episode_ids"])),
         "n_transitions": int(len(flat["episode_ids"])),
@@ -159,7 +159,7 @@ def _subset(args: argparse.Namespace) -> int:
 
     from contract import dataset
     from env.collect import best_episodes, episode_summary
-    from infra.fileset import file_sha256, npz_writer, write_set
+    from infra.fileset import INPUTS_KEY, input_hashes, npz_writer, write_set
 
     _output_of(args)
     flat = dataset.load(args.data, require=("env_rewards",), name="--data")
@@ -170,7 +170,7 @@ def _subset(args: argparse.Namespace) -> int:
     sidecar = {
         "command": "subset",
         "source": str(args.data),
-        "source_sha256": file_sha256(args.data),
+        INPUTS_KEY: input_hashes([args.data]),
         "best": args.best,
         **episode_summary(kept),
     }

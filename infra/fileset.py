@@ -27,6 +27,7 @@ from infra.cli import InputError, UsageError
 from infra.jsonl import RecordError, read_json
 
 SET_KEY = "file_set"
+INPUTS_KEY = "inputs"  # in a derived set's sidecars: {input path: its sha256 when read}
 Writer = Callable[[IO[bytes]], None]
 
 
@@ -69,6 +70,35 @@ def file_sha256(path: str | Path) -> str:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def input_hashes(paths: Sequence[str | Path]) -> dict[str, str]:
+    """What a set made from `paths` records under INPUTS_KEY: each path and its sha256."""
+    return {str(p): file_sha256(p) for p in paths}
+
+
+def recorded_inputs(record: Mapping[str, Any]) -> dict[str, str]:
+    """The inputs a sidecar records by hash: INPUTS_KEY, or a one-input command's older
+    `source` and `source_sha256`."""
+    inputs = record.get(INPUTS_KEY)
+    if inputs is None and "source_sha256" in record:
+        inputs = {record.get("source"): record["source_sha256"]}
+    if inputs is None:
+        return {}
+    if not (isinstance(inputs, dict) and all(isinstance(k, str) and isinstance(v, str)
+                                             for k, v in inputs.items())):
+        raise InputError(f"malformed {INPUTS_KEY!r}: a table of path = sha256 expected")
+    return inputs
+
+
+def check_inputs(path: Path, record: Mapping[str, Any]) -> None:
+    """InputError naming `path` if an input its sidecar recorded, where it still is, is not
+    the file it was made from (re-collected or replaced since)."""
+    for source, digest in recorded_inputs(record).items():
+        if Path(source).is_file() and file_sha256(source) != digest:
+            raise InputError(f"{path} was made from {source}, which has changed since (sha256 "
+                             f"{digest[:12]}... recorded, {file_sha256(source)[:12]}... now); "
+                             f"restore {source} or remake {path.name}")
 
 
 def set_id(files: Mapping[str, str]) -> str:
@@ -147,11 +177,18 @@ def _inconsistent(path: Path, why: str) -> InputError:
     return InputError(f"{path}: inconsistent file set ({why}); regenerate the set")
 
 
-def _manifest(sidecar: Path) -> dict[str, Any] | None:
+def _record(sidecar: Path) -> dict[str, Any]:
     try:
         data = read_json(sidecar)
     except RecordError as error:
         raise InputError(str(error)) from None
+    if not isinstance(data, dict):
+        raise InputError(f"{sidecar}: not a sidecar (a JSON table expected)")
+    return data
+
+
+def _manifest(sidecar: Path, data: dict[str, Any] | None = None) -> dict[str, Any] | None:
+    data = _record(sidecar) if data is None else data
     manifest = data.get(SET_KEY)
     if manifest is None:
         return None
@@ -162,19 +199,22 @@ def _manifest(sidecar: Path) -> dict[str, Any] | None:
 
 
 def check_member(path: str | Path) -> dict[str, Any] | None:
-    """Check that the data file `path` and the rest of its set belong together.
+    """Check that the data file `path` and the rest of its set belong together, and that
+    the inputs it was made from (as its sidecar records them by hash) are unchanged.
 
     Returns the manifest, or None for a file without a manifest. InputError naming the
     file otherwise: a data file whose bytes differ from its set's record, a missing
-    member, or a sidecar of another set.
+    member, a sidecar of another set, or an input that has changed since.
     """
     path = Path(path)
     sidecar = sidecar_of(path)
     if not sidecar.is_file():
         return None
-    manifest = _manifest(sidecar)
+    record = _record(sidecar)
+    manifest = _manifest(sidecar, record)
     if manifest is None:
         return None
+    check_inputs(path, record)
     files: dict[str, str] = manifest["files"]
     if path.name not in files:
         raise _inconsistent(path, f"{sidecar.name} describes other files")

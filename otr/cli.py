@@ -29,7 +29,7 @@ from infra.cli import (
     dataclass_from_args,
     entry_point,
 )
-from infra.fileset import check_output_file, sidecar_of
+from infra.fileset import INPUTS_KEY, check_output_file, input_hashes, sidecar_of
 from infra.jsonl import read_json
 from otr import io
 from otr.config import MARGINAL_ERROR_FAIL, MARGINAL_ERROR_WARN, OTRConfig
@@ -137,6 +137,7 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
     t0 = time.perf_counter()
     experts = io.load_npz(args.experts, "experts", config.use_actions)
     dataset = io.load_npz(args.dataset, "dataset", config.use_actions, unchecked=ADDED_KEYS)
+    inputs = input_hashes([args.experts, args.dataset])  # the files just read
     e_obs, e_ids, e_act = io.dataset_arrays(experts, config.use_actions)
     d_obs, d_ids, d_act = io.dataset_arrays(dataset, config.use_actions)
     if e_obs.shape[1] != d_obs.shape[1]:
@@ -174,6 +175,7 @@ def label(args: argparse.Namespace) -> dict[str, Any]:
         "command": "label",
         "experts": str(args.experts),
         "dataset": str(args.dataset),
+        INPUTS_KEY: inputs,
         "out": str(args.out),
         "config": config.to_dict(),
         "effective_beta": config.effective_beta(

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from infra.paths import ROOT
 from infra.seeds import MAX_SEED, parse_seed_list
-from pipeline.profiles import ConfigError, load_profile, nearest, unknown_keys
+from pipeline.profiles import SAFE_NAME, ConfigError, load_profile, nearest, unknown_keys
 from pipeline.sources import module_constant
 
 EXPERIMENTS_FILE = ROOT / "experiments.toml"
@@ -210,8 +210,11 @@ def _require(table: dict, key: str, where: str) -> object:
 
 
 def _name_ok(name: str, where: str) -> None:
-    if not name or not all(c.isalnum() or c in "-_" for c in name):
-        raise GridError(f"{where}: name {name!r} may hold only letters, digits, - and _")
+    """GridError unless `name` is a safe path component, as profile names must be (names of
+    the grid become folders, make targets and command-line values)."""
+    if not SAFE_NAME.fullmatch(name):
+        raise GridError(f"{where}: name {name!r} may hold only ASCII letters, digits, - and _, "
+                        "a letter or digit first")
 
 
 def _kind(table: dict, where: str, kinds: tuple[str, ...]) -> str:

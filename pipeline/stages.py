@@ -186,10 +186,14 @@ def export_stage(profile: dict, ds: str) -> StageSpec:
 
 def stages(grid: Grid, profile: dict) -> list[StageSpec]:
     """Every stage of `profile`, in dependency order. In a resumable profile the datasets,
-    demo subsets and labels are made once and committed (StageSpec.once)."""
+    demo subsets and labels are made once and committed (StageSpec.once), and their stages
+    empty no folder: a dataset's folder holds the committed labels made from it, so a data
+    stage rerun for one deleted file writes its set over what is there, and the labels'
+    recorded input hashes (infra.fileset) then say whether they still fit."""
     once = bool(profile.get("resumable", False))
-    return [dataclasses.replace(s, once=True) if once and s.kind in ("data", "subset", "label")
-            else s for s in _stages(grid, profile)]
+    return [dataclasses.replace(s, once=True, clear=())
+            if once and s.kind in ("data", "subset", "label") else s
+            for s in _stages(grid, profile)]
 
 
 def _stages(grid: Grid, profile: dict) -> list[StageSpec]:

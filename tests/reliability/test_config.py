@@ -131,3 +131,22 @@ def test_a_duplicate_experiments_table_is_one_line(tmp_path):
     with pytest.raises(GridError) as error:
         load_grid(path)
     assert "not valid TOML" in str(error.value) and "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize("old, new", [
+    ('\n[[groups]]\nname = "otr10"\n', '\n[[groups]]\nname = "../otr10"\n'),
+    ('\n[[groups]]\nname = "otr10"\n', '\n[[groups]]\nname = "-otr10"\n'),
+    ('\n[[groups]]\nname = "otr10"\n', '\n[[groups]]\nname = "otr\u00e910"\n'),
+    ("[datasets.square-low-v1]\n", "[datasets.\"..\"]\n"),
+    ("[datasets.square-low-v1]\n", "[datasets.\"a/b\"]\n"),
+    ("[labellers.otr10]\n", "[labellers.\"$(x)\"]\n"),
+])
+def test_grid_names_must_be_safe_path_components(tmp_path, old, new):
+    """Names of the grid become folders, make targets and arguments: `..`, a slash, a leading
+    dash, a shell character or a non-ASCII letter is refused when the grid is read."""
+    assert EXPERIMENTS.count(old) >= 1, old
+    path = tmp_path / "experiments.toml"
+    path.write_text(EXPERIMENTS.replace(old, new, 1))
+    with pytest.raises(GridError, match="may hold only ASCII letters") as error:
+        load_grid(path)
+    assert "\n" not in str(error.value)

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import subprocess
 from collections.abc import Callable
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import pytest
 from contract import dataset
 from env.collect import collect
 from env.task import TaskConfig
+from infra.cli import InputError
 from iql import data as iql_data
 
 Arrays = dict[str, np.ndarray]
@@ -249,3 +251,62 @@ def test_a_dataset_of_other_dimensions_is_refused_before_anything_is_written(tmp
     assert code == 1 and "observations of 7 and actions of 3 dimensions" in err
     assert str(dataset) in err and not out.exists()
 
+
+
+def _labelled_copy(good: dict[str, Path], folder: Path, constant: bool) -> tuple[Path, Path]:
+    """The tiny dataset copied into `folder` and labelled there (OTR or a constant)."""
+    import shutil
+
+    from env import cli as env_cli
+    from otr import cli as otr_cli
+
+    folder.mkdir()
+    for part in ("experts", "unlabeled"):
+        for suffix in (".npz", ".json"):
+            shutil.copy(good[part].with_suffix(suffix), folder / f"{part}{suffix}")
+    unlabeled, labels = folder / "unlabeled.npz", folder / "labels.npz"
+    if constant:
+        code = env_cli.main(["relabel", "--data", str(unlabeled), "--constant", "1",
+                             "--out", str(labels)])
+    else:
+        code = otr_cli.main(["label", "--experts", str(folder / "experts.npz"), "--dataset",
+                             str(unlabeled), "--out", str(labels)])
+    assert code == 0
+    return unlabeled, labels
+
+
+@pytest.mark.parametrize("constant", [False, True], ids=["otr", "constant"])
+def test_labels_of_re_collected_data_are_refused(good, tmp_path, constant):
+    """Labels record their inputs by hash: replacing the data they were made from (another
+    collection in its place) makes every reader of the labels refuse them in one line."""
+    unlabeled, labels = _labelled_copy(good, tmp_path / "d", constant)
+    dataset.load(labels, name="--dataset")  # as made: fine
+    other = tmp_path / "other"
+    collect(other, seed=1, n_experts=2, n_unlabeled=3, task=TaskConfig(max_steps=12))
+    for suffix in (".npz", ".json"):
+        (other / f"unlabeled{suffix}").replace(unlabeled.with_suffix(suffix))
+    with pytest.raises(InputError, match="has changed since") as error:
+        dataset.load(labels, name="--dataset")
+    assert str(unlabeled) in str(error.value) and "\n" not in str(error.value)
+
+
+def test_a_resumable_profiles_data_stage_keeps_the_committed_labels(tmp_path):
+    """Deleting one committed input reruns its data stage, which must not empty the folder
+    holding the committed labels (they are never remade from other data unnoticed)."""
+    from pipeline.experiments import load_grid
+    from pipeline.profiles import load_profile
+    from pipeline.stage import execute
+    from pipeline.stages import stages
+
+    profile = {**load_profile("tiny"), "resumable": True}
+    made = stages(load_grid(), profile)
+    once = [s for s in made if s.kind in ("data", "subset", "label")]
+    assert once and all(s.once and s.clear == () for s in once)
+    data = next(s for s in once if s.kind == "data")
+    assert execute(data, root=tmp_path, stdout=subprocess.DEVNULL) == 0
+    folder = tmp_path / Path(data.targets[0]).parent
+    committed = folder / "labels-otr10.npz"
+    committed.write_bytes(b"committed labels")
+    (folder / "unlabeled.npz").unlink()
+    assert execute(data, root=tmp_path, stdout=subprocess.DEVNULL) == 0
+    assert (folder / "unlabeled.npz").is_file() and committed.read_bytes() == b"committed labels"
