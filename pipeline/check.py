@@ -9,9 +9,10 @@ Tolerances come from results/tolerances.toml. What is compared:
 * replay datasets (made by training an online learner, so not repeatable across machines):
   their demonstrations exactly, their unlabeled returns by the mean, within the training
   allowance; their labels only by presence;
-* training groups: the final mean, IQM and full-length fraction, and the mean normalised
-  return and mean episode length (over 500) at every evaluation step, each within
-  ci_factor x the pooled t-based 95 % half-width of the two runs' means + atol.
+* training groups: the final mean, IQM and full-length fraction, and the mean and IQM
+  normalised return and mean episode length (over 500) at every evaluation step, each within
+  ci_factor x the pooled t-based 95 % half-width of the two runs' means + atol (the final
+  length and per-seed finals agree with these by the summary schema's own checks).
 
 Anything stored but absent from the regenerated summary fails, and so does a NaN or infinite
 number anywhere in either file. Per-seed values of training groups are not compared one by
@@ -129,6 +130,8 @@ def compare_training(c: Comparison, name: str, a: dict, b: dict, train: dict) ->
         hw = _pooled(half_width([row[j] for row in a["curve_per_seed"]]),
                      half_width([row[j] for row in b["curve_per_seed"]]))
         c.within(f"{name} mean at step {step}", a["curve"]["mean"][j], b["curve"]["mean"][j],
+                 factor * hw + atol)
+        c.within(f"{name} IQM at step {step}", a["curve"]["iqm"][j], b["curve"]["iqm"][j],
                  factor * hw + atol)
         hw = _pooled(length_hw(a, n_a, j), length_hw(b, n_b, j))
         c.within(f"{name} mean length / {MAX_STEPS} at step {step}",

@@ -1,7 +1,9 @@
 """The shape of a summary.json (pipeline.summary writes it), checked where one is read:
 `read_summary(path)` returns the summary or raises one InputError naming the file and the
 first key that is missing or of the wrong type (a null, a string where a number belongs),
-so no tool that reads a summary ends in a TypeError or KeyError traceback."""
+so no tool that reads a summary ends in a TypeError or KeyError traceback, or the first
+derived number (final scores, curve means and IQMs, lengths) that its per-seed values
+contradict, so no claim is computed from a hand-edited statistic."""
 
 from __future__ import annotations
 
@@ -90,6 +92,58 @@ FINAL_EVAL = {"episodes": _integer, "step": _integer, "per_seed": _list_of(_numb
               "full_length_per_seed": _list_of(_number)}
 
 
+def _mean(values: list[float]) -> float:
+    return math.fsum(values) / len(values)
+
+
+def _iqm(values: list[float]) -> float:
+    """The 25 %-trimmed mean, as scipy.stats.trim_mean(values, 0.25) computes it."""
+    ordered = sorted(values)
+    cut = int(0.25 * len(ordered))
+    return _mean(ordered[cut:len(ordered) - cut])
+
+
+def _agrees(a: float, b: float) -> bool:
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def _derived_disagree(group: dict) -> str | None:
+    """The first derived field of a group summary that its per-seed values contradict (as
+    pipeline.aggregate derives them), or None."""
+    seeds, rows = group["seeds"], group["curve_per_seed"]
+    if len(group["final_per_seed"]) != len(seeds):
+        return "final_per_seed must hold one value per seed"
+    if any(not _agrees(f, row[-1]) for f, row in zip(group["final_per_seed"], rows,
+                                                     strict=True)):
+        return "final_per_seed differs from the last value of curve_per_seed"
+    columns = [list(column) for column in zip(*rows, strict=True)]
+    curve = group["curve"]
+    for key, statistic in (("mean", _mean), ("iqm", _iqm)):
+        if any(not _agrees(statistic(c), v) for c, v in zip(columns, curve[key], strict=True)):
+            return f"curve.{key} differs from the {key} of curve_per_seed"
+    if not _agrees(group["final_length_mean"], curve["length_mean"][-1]):
+        return "final_length_mean differs from the last curve.length_mean"
+    full = group["final_full_length_per_seed"]
+    if len(full) != len(seeds) or not _agrees(group["final_full_length"], _mean(full)):
+        return "final_full_length differs from the mean of final_full_length_per_seed"
+    units = group["final_per_seed"]
+    if "replicates" in group:
+        reps = group["replicates"]
+        if not (isinstance(reps, list) and len(reps) == len(seeds)):
+            return "replicates must hold one replicate per seed"
+        units = [_mean([f for f, r in zip(group["final_per_seed"], reps, strict=True)
+                        if r == rep]) for rep in sorted(set(reps))]
+        per_dataset = group.get("final_per_dataset")
+        if not (isinstance(per_dataset, list) and len(per_dataset) == len(units)
+                and all(_agrees(a, b) for a, b in zip(units, per_dataset, strict=True))):
+            return "final_per_dataset differs from the replicates' means of final_per_seed"
+    final = group["final"]
+    if final["n"] != len(units) or not _agrees(final["mean"], _mean(units)) or not _agrees(
+            final["iqm"], _iqm(units)):
+        return "final (n, mean, iqm) differs from its units (final_per_seed or per dataset)"
+    return None
+
+
 def validate_summary(summary: object, path: Path) -> dict:
     """`summary` if it has the shape pipeline.summary writes; InputError naming `path` and
     the first offending key (or a top-level section it does not write) otherwise."""
@@ -115,6 +169,9 @@ def validate_summary(summary: object, path: Path) -> dict:
         if len(group["curve_per_seed"]) != len(group["seeds"]):
             raise InputError(f"{path}: {where}: {len(group['curve_per_seed'])} curves for "
                              f"{len(group['seeds'])} seeds")
+        wrong = _derived_disagree(group)
+        if wrong is not None:
+            raise InputError(f"{path}: {where}: {wrong}")
         if "final_eval" in group:
             _check(group["final_eval"], FINAL_EVAL, f"{where}.final_eval", path)
             for key in ("per_seed", "full_length_per_seed"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 import subprocess
 import sys
 
@@ -99,3 +100,53 @@ def test_check_fails_on_changed_dataset_lengths():
         "unlabeled"][:-1]
     failures = compare(copy.deepcopy(STORED), stored, load_tolerances())
     assert any("dataset_lengths" in f for f in failures)
+
+
+def _group_with_replicates(summary: dict) -> str:
+    return next(name for name, g in summary["groups"].items() if "replicates" in g)
+
+
+def _raise_one_final(s):
+    s["groups"]["otr10"]["final_per_seed"][0] += 0.2  # a claim's unit, faked
+
+
+def _raise_final_mean(s):
+    s["groups"]["sac"]["final"]["mean"] += 0.05
+
+
+def _raise_curve_iqm(s):
+    s["groups"]["bc"]["curve"]["iqm"][-1] += 0.01
+
+
+def _change_final_length(s):
+    s["groups"]["otr10"]["final_length_mean"] += 5.0
+
+
+def _change_full_length(s):
+    s["groups"]["otr10"]["final_full_length"] = 1.0 - s["groups"]["otr10"]["final_full_length"] / 2
+
+
+def _change_per_dataset(s):
+    s["groups"][_group_with_replicates(s)]["final_per_dataset"][0] += 0.1
+
+
+@pytest.mark.parametrize("spoil, message", [
+    (_raise_one_final, "final_per_seed differs"),
+    (_raise_final_mean, "final (n, mean, iqm) differs"),
+    (_raise_curve_iqm, "curve.iqm differs"),
+    (_change_final_length, "final_length_mean differs"),
+    (_change_full_length, "final_full_length differs"),
+    (_change_per_dataset, "final_per_dataset differs"),
+])
+def test_a_derived_number_its_seeds_contradict_is_refused(tmp_path, spoil, message):
+    """A summary is read only if its finals, curve statistics and lengths are the ones its
+    per-seed values give: a hand-edited statistic never reaches a claim."""
+    from infra.cli import InputError
+    from pipeline.summary_schema import validate_summary
+
+    validate_summary(copy.deepcopy(STORED), tmp_path / "summary.json")  # as stored: fine
+    summary = copy.deepcopy(STORED)
+    spoil(summary)
+    with pytest.raises(InputError, match=re.escape(message)) as error:
+        validate_summary(summary, tmp_path / "summary.json")
+    assert str(tmp_path / "summary.json") in str(error.value)
