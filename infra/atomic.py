@@ -23,13 +23,26 @@ def temporary_beside(target: str | Path) -> Path:
 
 
 @contextmanager
+def writing(path: str | Path) -> Iterator[None]:
+    """Re-raise an OSError of the block that names no file (a full disk: `[Errno 28] No
+    space left on device`) as one that names `path`."""
+    try:
+        yield
+    except OSError as error:
+        if error.filename is not None or error.errno is None:
+            raise
+        raise OSError(error.errno, f"{error.strerror or error} (writing {path})") from None
+
+
+@contextmanager
 def atomic_open(path: str | Path, mode: str = "wb") -> Iterator[IO[Any]]:
     """Open a temporary file that replaces `path` only if the block finishes without error."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temporary_beside(path)
+    with writing(path):
+        tmp = temporary_beside(path)
     try:
-        with open(tmp, mode) as handle:
+        with writing(path), open(tmp, mode) as handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())

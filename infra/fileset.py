@@ -22,7 +22,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from infra.atomic import check_writable, temporary_beside
+from infra.atomic import check_writable, temporary_beside, writing
 from infra.cli import InputError, UsageError
 from infra.jsonl import RecordError, read_json
 
@@ -94,7 +94,11 @@ def recorded_inputs(record: Mapping[str, Any]) -> dict[str, str]:
 def check_inputs(path: Path, record: Mapping[str, Any]) -> None:
     """InputError naming `path` if an input its sidecar recorded, where it still is, is not
     the file it was made from (re-collected or replaced since)."""
-    for source, digest in recorded_inputs(record).items():
+    try:
+        inputs = recorded_inputs(record)
+    except InputError as error:
+        raise InputError(f"{sidecar_of(path)}: {error}") from None
+    for source, digest in inputs.items():
         if Path(source).is_file() and file_sha256(source) != digest:
             raise InputError(f"{path} was made from {source}, which has changed since (sha256 "
                              f"{digest[:12]}... recorded, {file_sha256(source)[:12]}... now); "
@@ -108,9 +112,10 @@ def set_id(files: Mapping[str, str]) -> str:
 
 
 def _write_temp(target: Path, mode: str, fill: Callable[[IO[Any]], None]) -> Path:
-    tmp = temporary_beside(target)
+    with writing(target):
+        tmp = temporary_beside(target)
     try:
-        with open(tmp, mode) as handle:
+        with writing(target), open(tmp, mode) as handle:
             fill(handle)
             handle.flush()
             os.fsync(handle.fileno())

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from infra.atomic import writing
+
 
 class RecordError(ValueError):
     """A JSON-lines file that cannot be read as records."""
@@ -55,7 +57,7 @@ def append_jsonl(path: str | Path, records: Sequence[dict]) -> None:
     lines = [dumps(r) + "\n" for r in records]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a") as handle:
+    with writing(path), path.open("a") as handle:
         handle.writelines(lines)
         handle.flush()
         os.fsync(handle.fileno())

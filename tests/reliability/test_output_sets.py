@@ -156,3 +156,41 @@ def test_subset_output_is_a_set_too(tmp_path: Path, monkeypatch, capsys) -> None
                  "--best", "1"]) == 1
     assert "inconsistent file set" in capsys.readouterr().err
     assert not (tmp_path / "b2.npz").exists()
+
+
+def _disk_full(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every fsync fails as a full disk does (the error names no file)."""
+    import errno
+
+    def full(fd: int) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "fsync", full)
+
+
+def test_a_full_disk_names_the_file_it_was_writing(tmp_path: Path, monkeypatch) -> None:
+    from infra.atomic import save_json
+    from infra.jsonl import append_jsonl
+
+    _disk_full(monkeypatch)
+    for write, path in ((lambda p: save_json(p, {"a": 1}), tmp_path / "a.json"),
+                        (lambda p: append_jsonl(p, [{"a": 1}]), tmp_path / "r.jsonl"),
+                        (lambda p: fileset.write_set({p: (fileset.npz_writer(
+                            {"x": np.zeros(2)}), {})}), tmp_path / "s.npz")):
+        with pytest.raises(OSError, match="No space left on device") as error:
+            write(path)
+        assert str(path) in str(error.value)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_a_full_disk_is_one_line_from_a_command(tmp_path: Path, monkeypatch, capsys) -> None:
+    from env import cli as env_cli
+
+    collect(tmp_path, seed=0, n_experts=1, n_unlabeled=2, task=TASK)
+    out = tmp_path / "labels.npz"
+    _disk_full(monkeypatch)
+    assert env_cli.main(["relabel", "--data", str(tmp_path / "unlabeled.npz"), "--constant",
+                         "1", "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err and "No space left" in err, err
+    assert "labels" in err and not out.exists()
