@@ -8,7 +8,10 @@ past the step it starts from, otherwise to run; a record past its run's checkpoi
 stray or faked one) counts only as far as the checkpoint. The time left
 of each stage comes from the rate its own group ran at (steps per second of wall-clock,
 evaluations included, from the records' `wall_s`), or, for a group with no records yet, from
-benchmarks/rates.json; stages whose estimate passes `--limit` minutes are flagged.
+benchmarks/rates.json; stages whose estimate passes `--limit` minutes are flagged. A stage
+whose run folder holds runs made with other run settings (steps, evaluation cadence or
+episodes: the budget changed since) is `refused`, with no time left, since every start
+refuses it; chunk folders that no stage trains (another `seeds_per_stage`) are listed.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from pipeline.profiles import load_profile
 from pipeline.stage_spec import StageSpec
 from pipeline.stages import stages
 
-DONE, PARTIAL, TO_RUN = "done", "partial", "to run"
+DONE, PARTIAL, TO_RUN, REFUSED = "done", "partial", "to run", "refused"
 SITTING_MINUTES = 45  # the longest a stage should take (docs/pipeline.md, "sittings")
 
 
@@ -43,6 +46,7 @@ class StageState:
     reached: int  # the lowest step every one of its seeds has reached (-1: no records)
     state: str
     seconds_left: float | None  # None: no rate to estimate it from
+    why: str = ""  # a refused stage: the recorded settings its budget no longer matches
 
 
 def reached_steps(run_dir: Path, seeds: Sequence[int]) -> tuple[dict[int, int], list[float]]:
@@ -109,6 +113,37 @@ def checkpoint_steps(run_dir: Path, seeds: Sequence[int], kind: str) -> dict[int
     return out
 
 
+def budget_mismatch(run_dir: Path, wanted: dict[str, int]) -> str:
+    """How the run settings recorded at or below `run_dir` differ from `wanted` (run fields
+    such as steps and eval_every; a field a run leaves out is at its default, 0), as
+    "<file>: steps 250000 (now 300000)"; "" when they agree. Every start of such a run is
+    refused, so the stage cannot run until its folder or the budget changes."""
+    import json
+
+    if not run_dir.is_dir():
+        return ""
+    for path in sorted(run_dir.rglob("*settings.json")):
+        try:
+            run = json.loads(path.read_text()).get("run", {})
+        except (OSError, ValueError, AttributeError) as error:
+            raise InputError(f"{path}: run settings cannot be read ({error})") from None
+        differ = [f"{key} {run.get(key, 0)} (now {value})" for key, value in wanted.items()
+                  if run.get(key, 0) != value]
+        if differ:
+            return f"{path}: {', '.join(differ)}"
+    return ""
+
+
+def left_over_chunks(stage_list: Sequence[StageSpec], root: Path) -> list[Path]:
+    """Chunk folders (seeds-*) beside the profile's chunked run folders that no stage trains:
+    runs of another `seeds_per_stage`, which no stage would ever resume or count."""
+    wanted = {root / str(s.run_dir) for s in stage_list if s.chunk}
+    parents = {path.parent for path in wanted}
+    return sorted(child for parent in parents if parent.is_dir()
+                  for child in parent.iterdir()
+                  if child.is_dir() and child.name.startswith("seeds-") and child not in wanted)
+
+
 def final_evaluated(run_dir: Path, seeds: Sequence[int]) -> bool:
     """Whether the final-evaluation records at or below `run_dir` cover all of `seeds`."""
     found: set[int] = set()
@@ -143,24 +178,30 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
             saved = checkpoint_steps(root / str(s.run_dir), s.seeds, g.kind)
             last = {seed: min(step, saved.get(seed, -1)) for seed, step in last.items()}
         reached = min((last.get(seed, -1) for seed in s.seeds), default=-1)
+        why = "" if g.kind == "reference" else budget_mismatch(root / str(s.run_dir), {
+            "steps": int(b.steps or 0), "eval_every": int(b.eval_every or 0),
+            "eval_episodes": int(profile["eval_episodes"]),
+            "final_episodes": int(profile.get("final_episodes", 0))})
         if (reached >= end and s.stop_at is None and profile.get("final_episodes")
                 and not final_evaluated(root / str(s.run_dir), s.seeds)):
             reached = end - 1  # trained, but its final evaluation is still to be written
-        if reached >= end:
+        if why:
+            state = REFUSED
+        elif reached >= end:
             state = DONE
         elif reached > start:
             state = PARTIAL
         else:
             state = TO_RUN
         left = None
-        if state == DONE:
+        if state in (DONE, REFUSED):
             left = 0.0
         else:
             seconds_per_step = _seconds_per_step(per_group.get(str(s.group), []), g.kind,
                                                  g.learner, len(s.seeds), fallback)
             if seconds_per_step is not None:
                 left = (end - max(reached, start)) * seconds_per_step
-        out.append(StageState(s, start, end, reached, state, left))
+        out.append(StageState(s, start, end, reached, state, left, why))
     return out
 
 
@@ -185,19 +226,22 @@ def _minutes(seconds: float | None) -> str:
     return "?" if seconds is None else f"{seconds / 60:.0f} min"
 
 
-def report(states: Sequence[StageState], profile: str, limit: int, jobs: int) -> str:
-    """The status table and its totals."""
-    counts = {k: sum(1 for s in states if s.state == k) for k in (DONE, PARTIAL, TO_RUN)}
+def report(states: Sequence[StageState], profile: str, limit: int, jobs: int,
+           left_over: Sequence[Path] = ()) -> str:
+    """The status table and its totals (refused stages and left-over chunk folders last)."""
+    counts = {k: sum(1 for s in states if s.state == k)
+              for k in (DONE, PARTIAL, TO_RUN, REFUSED)}
     lines = [f"profile {profile}: {len(states)} run stages: {counts[DONE]} done, "
-             f"{counts[PARTIAL]} partial, {counts[TO_RUN]} to run", ""]
+             f"{counts[PARTIAL]} partial, {counts[TO_RUN]} to run"
+             + (f", {counts[REFUSED]} refused" if counts[REFUSED] else ""), ""]
     width = max((len(s.stage.key) for s in states), default=10)
     for s in states:
         where = "" if s.end == 0 else f" {max(s.reached, s.start, 0):,}/{s.end:,}"
         flag = (" (over the limit)" if s.seconds_left is not None and s.state != DONE
                 and s.seconds_left > 60 * limit else "")
-        left = "" if s.state == DONE else _minutes(s.seconds_left)
+        left = "" if s.state in (DONE, REFUSED) else _minutes(s.seconds_left)
         lines.append(f"{s.stage.key:{width}s}  {s.state + where:22s} {left}{flag}")
-    todo = [s for s in states if s.state != DONE]
+    todo = [s for s in states if s.state not in (DONE, REFUSED)]
     unknown = [s for s in todo if s.seconds_left is None]
     total = sum(s.seconds_left or 0.0 for s in todo)
     over = [s for s in todo if s.seconds_left is not None and s.seconds_left > 60 * limit]
@@ -208,6 +252,18 @@ def report(states: Sequence[StageState], profile: str, limit: int, jobs: int) ->
                     if unknown else ""))
     lines.append(f"stages estimated over {limit} min: "
                  + (", ".join(s.stage.key for s in over) if over else "none"))
+    refused = [s for s in states if s.state == REFUSED]
+    if refused:
+        lines.append("")
+        lines.append("refused (their runs were made with settings the budget no longer has; "
+                     "every start refuses them: restore the budget, or delete the run folder "
+                     "to train afresh):")
+        lines.extend(f"  {s.stage.key}: {s.why}" for s in refused)
+    if left_over:
+        lines.append("")
+        lines.append("chunk folders no stage trains (another seeds_per_stage; move them "
+                     "away or delete them):")
+        lines.extend(f"  {path}" for path in left_over)
     return "\n".join(lines) + "\n"
 
 
@@ -226,7 +282,9 @@ def main(argv: Sequence[str] | None) -> int:
     args = parser.parse_args(argv)
     try:
         profile = load_profile(args.profile)
-        states = stage_states(load_grid(), profile)
+        grid = load_grid()
+        states = stage_states(grid, profile)
+        left_over = left_over_chunks([s.stage for s in states], ROOT)
     except KeyError as error:
         raise InputError(error.args[0]) from None
     except GridError as error:
@@ -234,7 +292,7 @@ def main(argv: Sequence[str] | None) -> int:
     if args.next is not None:
         print(" ".join(s.stage.targets[0] for s in ready(states)[:args.next]))
         return 0
-    print(report(states, args.profile, args.limit, args.jobs), end="")
+    print(report(states, args.profile, args.limit, args.jobs, left_over), end="")
     return 0
 
 
@@ -246,8 +304,11 @@ def ready(states: Sequence[StageState]) -> list[StageState]:
         if s.state == DONE:
             done_ends.setdefault((s.stage.group, s.stage.replicate, s.stage.seeds),
                                  set()).add(s.end)
-    out = [s for s in states if s.state != DONE and (s.start == 0 or s.start in done_ends.get(
-        (s.stage.group, s.stage.replicate, s.stage.seeds), set()))]
+    def after_done(s: StageState) -> bool:
+        return s.start == 0 or s.start in done_ends.get(
+            (s.stage.group, s.stage.replicate, s.stage.seeds), set())
+
+    out = [s for s in states if s.state not in (DONE, REFUSED) and after_done(s)]
     return sorted(out, key=lambda s: -(s.seconds_left or 0.0))
 
 

@@ -269,3 +269,59 @@ def test_a_trajectory_beside_a_task_that_has_another_is_refused():
     assert gym.make("ActiveTrack-v0", task="authors").unwrapped.task.trajectory == \
         "authors_square"
     assert gym.make("ActiveTrack-v0").unwrapped.task.trajectory == "square"
+
+
+def _resume_profile(tmp_path: Path) -> dict:
+    from pipeline.profiles import load_profile
+    from tests.pipeline.test_resume_profile import PROFILE
+
+    (tmp_path / "profiles.toml").write_text(PROFILE)
+    return load_profile("resume", tmp_path / "profiles.toml")
+
+
+def _iql_run_folder(folder: Path, steps: int, records: list[int]) -> None:
+    import json
+
+    from tests.pipeline.test_resume_profile import checkpoint_at
+
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "results.jsonl").write_text("".join(
+        json.dumps({"seed": 0, "step": k, "wall_s": 1.0 + k}) + "\n" for k in records))
+    (folder / "settings.json").write_text(json.dumps(
+        {"run": {"steps": steps, "eval_every": 100, "eval_episodes": 2}}))
+    checkpoint_at(folder, records[-1])
+
+
+def test_a_run_of_another_budget_is_refused_in_status_not_estimated(tmp_path):
+    """After a budget change every start of a committed run refuses it: status says so (no
+    time left, not ready to start) instead of reporting it partial."""
+    from pipeline.experiments import load_grid
+    from pipeline.status import REFUSED, TO_RUN, ready, report, stage_states
+
+    profile = _resume_profile(tmp_path)
+    folder = tmp_path / "results/resume/runs/otr10/seeds-0"
+    _iql_run_folder(folder, 200, [0, 100])  # the profile's own budget: fine
+    states = {s.stage.key: s for s in stage_states(load_grid(), profile, tmp_path)}
+    assert states["run-otr10-seeds-0"].state == TO_RUN
+    _iql_run_folder(folder, 400, [0, 100])  # made when the budget was 400 steps
+    states = {s.stage.key: s for s in stage_states(load_grid(), profile, tmp_path)}
+    refused = states["run-otr10-seeds-0"]
+    assert refused.state == REFUSED and "steps 400 (now 200)" in refused.why
+    assert states["run-otr10-seeds-0-to100"].state == REFUSED
+    assert refused.stage.key not in {s.stage.key for s in ready(list(states.values()))}
+    text = report(list(states.values()), "resume", 45, 2)
+    assert "2 refused" in text and "steps 400 (now 200)" in text
+
+
+def test_chunk_folders_of_another_chunking_are_listed(tmp_path):
+    from pipeline.experiments import load_grid
+    from pipeline.stages import stages
+    from pipeline.status import left_over_chunks
+
+    profile = _resume_profile(tmp_path)  # one seed per stage: seeds-0, seeds-1
+    stray = tmp_path / "results/resume/runs/otr10/seeds-0-1"  # two seeds per stage
+    _iql_run_folder(stray, 200, [0, 100])
+    run_stages = [s for s in stages(load_grid(), profile) if s.group is not None]
+    assert left_over_chunks(run_stages, tmp_path) == [stray]
+    (tmp_path / "results/resume/runs/otr10/seeds-0").mkdir()
+    assert left_over_chunks(run_stages, tmp_path) == [stray]
