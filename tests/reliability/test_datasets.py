@@ -295,14 +295,24 @@ def test_a_resumable_profiles_data_stage_keeps_the_committed_labels(tmp_path):
     holding the committed labels (they are never remade from other data unnoticed)."""
     from pipeline.experiments import load_grid
     from pipeline.profiles import load_profile
+    from pipeline.stages import stages
+
+    profile = {**load_profile("tiny"), "resumable": True, "unlabeled": 2}
+    once = [s for s in stages(load_grid(), profile) if s.kind in ("data", "subset", "label")]
+    assert once and all(s.once and s.clear == () for s in once)
+    assert any(s.clear for s in stages(load_grid(), load_profile("tiny")) if s.kind == "data")
+
+
+@pytest.mark.slow
+def test_a_rerun_data_stage_writes_beside_the_committed_labels(tmp_path):
+    """The same, end to end: the data stage, rerun for its deleted file, keeps the labels."""
+    from pipeline.experiments import load_grid
+    from pipeline.profiles import load_profile
     from pipeline.stage import execute
     from pipeline.stages import stages
 
-    profile = {**load_profile("tiny"), "resumable": True}
-    made = stages(load_grid(), profile)
-    once = [s for s in made if s.kind in ("data", "subset", "label")]
-    assert once and all(s.once and s.clear == () for s in once)
-    data = next(s for s in once if s.kind == "data")
+    profile = {**load_profile("tiny"), "resumable": True, "unlabeled": 2}
+    data = next(s for s in stages(load_grid(), profile) if s.kind == "data")
     assert execute(data, root=tmp_path, stdout=subprocess.DEVNULL) == 0
     folder = tmp_path / Path(data.targets[0]).parent
     committed = folder / "labels-otr10.npz"
