@@ -145,8 +145,9 @@ def restore_training_state(model: OffPolicyAlgorithm, tree: dict[str, Any],
 
 
 def _save_arrays(path: Path, arrays: ArrayStore) -> None:
+    """Compressed: a replay buffer is allocated whole, its unfilled rows zeros."""
     with atomic_open(path) as handle:
-        np.savez(handle, **arrays)
+        np.savez_compressed(handle, **arrays)
 
 
 def _load_arrays(path: Path) -> ArrayStore:
