@@ -41,7 +41,7 @@ def dataset_for(group: str, profile: str) -> Path:
     """The labelled dataset of an offline group, made with make when missing."""
     grid = load_grid()
     g = grid.group(group)
-    if g.kind != "offline":
+    if not g.learner_kind.reads_data:
         raise SystemExit(f"error: group {group!r} is not an offline (IQL) group")
     path = labelled_file(grid, load_profile(profile), g.dataset,  # type: ignore[arg-type]
                          g.labeller)

@@ -34,6 +34,7 @@ from infra.jsonl import non_finite_fields
 from infra.paths import ROOT, results_dir, stored_dir
 from pipeline.claims import EQUIV, UNSURE, claims_of, judge, load_claims, smallest_alpha
 from pipeline.experiments import Grid, load_grid
+from pipeline.kinds import group_kind
 from pipeline.stats import t_interval
 from pipeline.summary_schema import read_summary, validate_summary
 
@@ -210,7 +211,7 @@ def compare(ours: dict, stored: dict, tolerances: dict,
         if differ:
             c.failures.append(f"{name}: {', '.join(differ)} differ from the stored run")
             continue
-        if b.get("kind") == "reference":
+        if not group_kind(b).trains:  # deterministic evaluations
             c.same_numbers(name, _without_intervals(a), _without_intervals(b), det["rtol"],
                            det["atol"])
         else:
@@ -251,7 +252,8 @@ def compare_same_runs(ours: dict, other: dict, tolerances: dict, atol: float) ->
     bad = non_finite_fields(ours) + non_finite_fields(other)
     if bad:
         return [f"non-finite values at {', '.join(bad[:3])}"]
-    offline = {n for n, g in other.get("groups", {}).items() if g.get("kind") == "offline"}
+    offline = {n for n, g in other.get("groups", {}).items()
+               if group_kind(g).vectorised_seeds}
     strip = {**ours, "groups": {n: g for n, g in ours.get("groups", {}).items()
                                 if n not in offline}}
     c.same_numbers("summary", strip, {**other, "groups": {
@@ -317,7 +319,7 @@ def max_offline_difference(ours: dict, other: dict) -> tuple[float, str]:
     worst, where = 0.0, "-"
     for name, b in other["groups"].items():
         a = ours["groups"].get(name)
-        if b.get("kind") != "offline" or a is None:
+        if not group_kind(b).vectorised_seeds or a is None:
             continue
         for i, (row_a, row_b) in enumerate(zip(a["curve_per_seed"], b["curve_per_seed"],
                                                strict=False)):

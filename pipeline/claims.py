@@ -21,6 +21,7 @@ from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import ROOT, results_dir
 from pipeline.aggregate import final_units, group_score
 from pipeline.experiments import load_grid
+from pipeline.kinds import group_kind
 from pipeline.stats import (
     at_confidence,
     binomial_interval,
@@ -61,7 +62,7 @@ def units(group: dict, claim: dict | None = None, source: str = "curve"
         return final_units(group)
     else:
         curve = np.asarray(group["curve_per_seed"], dtype=np.float64)
-        if curve.shape[1] < k and group.get("kind") != "reference":
+        if curve.shape[1] < k and group_kind(group).trains:
             raise ValueError(f"{curve.shape[1]} evaluations, fewer than the rule's last {k}")
         per_run = curve[:, -k:].mean(axis=1)
     if "replicates" in group:
@@ -349,7 +350,7 @@ def rule_early(claim: dict, groups: dict, _: dict) -> dict:
         notes.append(f"{open_seeds} seeds not there by the {g['final_step']:,}-step budget, "
                      f"shorter than {within:,}: open")
     for online, o in groups.items():
-        if o.get("kind") == "online" and o.get("task") == g.get("task"):
+        if group_kind(o).learns_online and o.get("task") == g.get("task"):
             r = first_reach(o, level)
             notes.append(f"{online}: {int(np.count_nonzero(np.isfinite(r)))}/{r.size} seeds "
                          f"reach it within {o['final_step']:,} env steps")
@@ -405,7 +406,7 @@ def climbing(claim: dict, groups: dict, settings: dict) -> list[str]:
     out = []
     for name in groups_named(claim):
         g = groups.get(name)
-        if g is None or g.get("kind") == "reference" or len(g["curve"]["steps"]) < 2:
+        if g is None or not group_kind(g).trains or len(g["curve"]["steps"]) < 2:
             continue
         _, low, high = plateau_gain(g, settings["plateau_window"])
         state = plateau_state(low, high, settings["plateau_gain"])

@@ -26,10 +26,10 @@ from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import results_dir, stored_dir
 from pipeline.experiments import Grid, GridError, budget, load_grid
+from pipeline.kinds import labeller_kind, learner_kind
 from pipeline.profiles import load_profile
 from pipeline.stats import t_interval
 from pipeline.summary_schema import read_summary
-from pipeline.tables import CONTROL_ORDER
 
 TABLE_HEADER = ["method", "units", "budget (std.)", "at std. budget", "peak (step)", "last",
                 "last − at std. budget", "along the curve", "std. profile final"]
@@ -113,7 +113,7 @@ def curve_rows(summary: dict, short_profile: dict, short_summary: dict | None,
     rows = []
     for g in grid.groups:
         s = summary["groups"].get(g.name)
-        if s is None or g.kind not in ("offline", "online"):
+        if s is None or not g.learner_kind.trains:
             continue
         try:
             steps = budget(short_profile, g.budget).steps
@@ -138,10 +138,10 @@ def difference_rows(summary: dict, rows: list[CurveRow], grid: Grid) -> list[dic
     for dataset in dict.fromkeys(g.dataset for g in grid.groups if g.name in by_name
                                  and g.dataset):
         on_it = [g for g in grid.groups if g.dataset == dataset and g.name in by_name]
-        kind = {g.name: grid.labellers[g.labeller]["kind"] for g in on_it}
-        controls = sorted((g for g in on_it if kind[g.name] in CONTROL_ORDER),
-                          key=lambda g: CONTROL_ORDER[kind[g.name]])
-        for a in (g for g in on_it if kind[g.name] == "otr"):
+        kind = {g.name: labeller_kind(grid.labellers[g.labeller]["kind"]) for g in on_it}
+        controls = sorted((g for g in on_it if kind[g.name].control_order is not None),
+                          key=lambda g: kind[g.name].control_order)  # type: ignore[arg-type,return-value]
+        for a in (g for g in on_it if kind[g.name].under_test):
             ua, what = unit_curves(summary["groups"][a.name])
             j = list(summary["groups"][a.name]["curve"]["steps"]).index(by_name[a.name].read_at)
             for b in controls:
@@ -179,7 +179,7 @@ def row_record(row: CurveRow) -> dict:
 
 
 def table_cells(row: CurveRow) -> list[str]:
-    axis = "grad." if row.kind == "offline" else "env."
+    axis = learner_kind(row.kind).step_abbrev
     budget_cell = f"{row.short_steps:,} {axis}"
     if row.read_at != row.short_steps:
         budget_cell += f" (read at {row.read_at:,})"
@@ -224,7 +224,7 @@ def _draw(rows: list[CurveRow], summary: dict, grid: Grid, profile: str) -> None
             ax.plot(steps, curves.mean(0), color=f"C{i}", lw=1.8, label=row.label)
         ax.axvline(members[0].short_steps, color="k", ls="--", lw=0.8)
         ax.set_title(panel)
-        ax.set_xlabel("gradient steps" if members[0].kind == "offline" else "environment steps")
+        ax.set_xlabel(learner_kind(members[0].kind).step_unit)
         ax.set_ylabel("normalised return")
         ax.legend(fontsize=6, loc="lower right")
     fig.suptitle("Thin lines: units (dataset or training seeds); thick: their mean; dashed: "

@@ -22,6 +22,7 @@ from pathlib import Path
 from infra.machine import machine_kind, usable_cores
 from infra.paths import ROOT
 from pipeline.experiments import GridError, budget, load_grid
+from pipeline.kinds import LearnerKind
 from pipeline.profiles import load_profile
 
 RATES_FILE = ROOT / "benchmarks" / "rates.json"
@@ -40,6 +41,15 @@ class Rates:
     sb3_env_steps_per_s: dict[str, float]
     measured: str  # what was run, for the printout
     cores: int = 0  # of the machine that measured them (0: not recorded)
+
+    def steps_per_s(self, kind: LearnerKind, learner: str) -> float | None:
+        """The measured speed of `learner`: seed-steps per second of its one vectorised
+        program, or env steps per second of one of its processes (None where none was
+        measured). Only IQL's vectorised rate is measured; the other vectorised learners
+        are timed at it (BC's update is a part of IQL's, so its time is overstated)."""
+        if kind.vectorised_seeds:
+            return self.iql_seed_steps_per_s
+        return self.sb3_env_steps_per_s.get(learner)
 
     @classmethod
     def from_dict(cls, d: dict) -> Rates:
@@ -86,16 +96,19 @@ def workload(profile_name: str, iql: Rates, sb3: Rates) -> Workload:
     for g in grid.groups:
         b = budget(profile, g.budget)
         seeds = len(b.seed_list)
-        if g.kind == "offline":
+        kind = g.learner_kind
+        if not kind.trains:
+            continue
+        rate = (iql if kind.vectorised_seeds else sb3).steps_per_s(kind, g.learner)
+        if rate is None:
+            raise GridError(f"no measured rate for learner {g.learner!r} in {RATES_FILE}")
+        if kind.vectorised_seeds:
             assert b.steps and b.eval_every
             n_evals = len(range(0, b.steps + 1, b.eval_every)) + (b.steps % b.eval_every > 0)
-            for _ in range(b.datasets):  # one run stage per dataset replicate
-                train.append(seeds * b.steps / iql.iql_seed_steps_per_s)
+            for _ in range(b.datasets if kind.reads_data else 1):  # a stage per replicate
+                train.append(seeds * b.steps / rate)
                 evals.append(n_evals * seeds * episodes * iql.eval_s_per_seed_episode)
-        elif g.kind == "online":
-            rate = sb3.sb3_env_steps_per_s.get(g.learner)
-            if rate is None:
-                raise GridError(f"no measured SB3 rate for {g.learner!r} in {RATES_FILE}")
+        else:
             seed_s += [float(b.steps or 0) / rate] * seeds
     return Workload(train, evals, seed_s)
 

@@ -11,26 +11,22 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 from infra.paths import ROOT
 from infra.seeds import MAX_SEED, parse_seed_list
+from pipeline.kinds import LABELLER_KINDS, LEARNER_KINDS, LearnerKind, learner_kind
 from pipeline.profiles import SAFE_NAME, ConfigError, load_profile, nearest, unknown_keys
 from pipeline.sources import module_constant
 
 EXPERIMENTS_FILE = ROOT / "experiments.toml"
-LEARNER_KINDS = ("offline", "online", "reference")
-LABELLER_KINDS = ("otr", "constant", "env", "none")
-# The reward source (contract.dataset.REWARD_SOURCES) an offline learner trains on with a
-# labeller of each kind: the labels it wrote, the true reward stored with the data, none.
-LABELLER_REWARDS = {"otr": "labels", "constant": "labels", "env": "true", "none": "none"}
 REWARD_SOURCES = ("labels", "true", "none")  # a copy of contract.dataset's (a test checks)
 # The groups that figures, tables and the report single out, each named once in [roles].
 ROLES = {"headline": "the paper's setting: OTR with 10 demonstrations and IQL, the headline "
                      "dataset",
          "one_demo": "the same with one demonstration (the demonstration-count comparison)"}
-LABEL_STAGE_KINDS = ("otr", "constant")  # labellers that write labels-<name>.npz
 # The options a [tasks.<name>] row may set and their values: env/task.py's TASK_OPTIONS, read
 # from its source (this module may not import env, whose package imports gymnasium). Every
 # stage that runs the environment gets a row's options as --<option> <value>.
@@ -109,17 +105,22 @@ class Group:
     regime: str | None = None  # and the [[regimes]] row it runs on
 
     @property
+    def learner_kind(self) -> LearnerKind:
+        """What its learner's kind means (pipeline.kinds)."""
+        return learner_kind(self.kind)
+
+    @property
     def run_dir(self) -> str:
-        """Folder of the group's runs, relative to results/<profile>/. `baselines` writes
-        <out>/<learner>/, so an online or reference group not named after its learner gets
-        --out runs/<name> and its runs land in runs/<name>/<learner>/."""
-        if self.kind != "offline" and self.name != self.learner:
+        """Folder of the group's runs, relative to results/<profile>/. A nested learner
+        (`baselines`) writes <out>/<learner>/, so such a group not named after its learner
+        gets --out runs/<name> and its runs land in runs/<name>/<learner>/."""
+        if self.learner_kind.nested_out and self.name != self.learner:
             return f"runs/{self.name}/{self.learner}"
         return f"runs/{self.name}"
 
     @property
     def baselines_out(self) -> str:
-        """The --out folder of an online or reference group, relative to results/<profile>/."""
+        """The --out folder of a nested learner's group, relative to results/<profile>/."""
         return "runs" if self.name == self.learner else f"runs/{self.name}"
 
 
@@ -171,7 +172,7 @@ class Grid:
         """(dataset, labeller) pairs of the offline groups (in group order), then those labelled
         for diagnostics only, without repeats."""
         pairs: list[tuple[str, str]] = []
-        wanted = [(g.dataset, g.labeller) for g in self.groups if g.kind == "offline"]
+        wanted = [(g.dataset, g.labeller) for g in self.groups if g.learner_kind.reads_data]
         for pair in [*wanted, *self.diagnostics]:
             if pair not in pairs:
                 pairs.append(pair)  # type: ignore[arg-type]
@@ -185,7 +186,7 @@ class Grid:
         offline group using it asks for (1 for pairs labelled for diagnostics only)."""
         counts = dict.fromkeys(self.labelled_datasets(), 1)
         for g in self.groups:
-            if g.kind == "offline":
+            if g.learner_kind.reads_data:
                 pair = (g.dataset, g.labeller)
                 counts[pair] = max(counts[pair], budget(profile, g.budget).datasets)  # type: ignore[index]
         return counts
@@ -217,12 +218,12 @@ def _name_ok(name: str, where: str) -> None:
                         "a letter or digit first")
 
 
-def _kind(table: dict, where: str, kinds: tuple[str, ...]) -> str:
+def _kind(table: dict, where: str, kinds: Mapping[str, object]) -> str:
     """The checked name and `kind` of one labeller or learner row."""
     _name_ok(where.split(".", 1)[1], where)
     kind = _require(table, "kind", where)
     if kind not in kinds:
-        raise GridError(f"{where}: kind must be one of {kinds}")
+        raise GridError(f"{where}: kind must be one of {tuple(kinds)}")
     return str(kind)
 
 
@@ -380,7 +381,8 @@ def parse_grid(data: dict) -> Grid:
                                 f"{', '.join(MIXTURE_NAMES)})")
         else:
             online = str(_require(ds, "learner", f"datasets.{name}"))
-            if learners.get(online, {}).get("kind") != "online":
+            if not (online in learners
+                    and learner_kind(learners[online]["kind"]).learns_online):
                 raise GridError(f"datasets.{name}: a replay dataset needs an online learner, "
                                 f"got {online!r}")
         offset = _require(ds, "seed_offset", f"datasets.{name}")
@@ -391,10 +393,11 @@ def parse_grid(data: dict) -> Grid:
         raise GridError("datasets must have distinct seed_offset values (disjoint episode seeds)")
     for name, lab in labellers.items():
         kind = _kind(lab, f"labellers.{name}", LABELLER_KINDS)
-        if kind == "otr" and not (isinstance(lab.get("demos"), int) and lab["demos"] >= 1):
-            raise GridError(f"labellers.{name}: an otr labeller needs demos >= 1")
+        if LABELLER_KINDS[kind].uses_demos and not (isinstance(lab.get("demos"), int)
+                                                    and lab["demos"] >= 1):
+            raise GridError(f"labellers.{name}: an {kind} labeller needs demos >= 1")
         options = lab.get("options", [])
-        if kind == "otr" and not (isinstance(options, list) and all(
+        if LABELLER_KINDS[kind].takes_options and not (isinstance(options, list) and all(
                 isinstance(o, str) and o and all(c.isalnum() or c in "-_.=," for c in o)
                 for o in options) and (not options or options[0].startswith("--"))):
             raise GridError(f"labellers.{name}: options must be a list of otr label options "
@@ -403,13 +406,13 @@ def parse_grid(data: dict) -> Grid:
             if option not in OTR_LABEL_OPTIONS:
                 raise GridError(f"labellers.{name}: unknown otr label option {option!r}"
                                 f"{nearest(option, OTR_LABEL_OPTIONS)}")
-        if kind == "constant" and (not isinstance(lab.get("value"), int | float)
+        if LABELLER_KINDS[kind].needs_value and (not isinstance(lab.get("value"), int | float)
                                    or isinstance(lab.get("value"), bool)
                                    or not math.isfinite(lab["value"])):
-            raise GridError(f"labellers.{name}: a constant labeller needs a finite numeric "
+            raise GridError(f"labellers.{name}: a {kind} labeller needs a finite numeric "
                             "value")
     for name, learner in learners.items():
-        if _kind(learner, f"learners.{name}", LEARNER_KINDS) == "offline":
+        if LEARNER_KINDS[_kind(learner, f"learners.{name}", LEARNER_KINDS)].reads_data:
             _require(learner, "module", f"learners.{name}")
             rewards = learner.get("rewards")
             if not (isinstance(rewards, list) and rewards
@@ -434,14 +437,14 @@ def parse_grid(data: dict) -> Grid:
             raise GridError(f"{where}: unknown learner {learner!r}")
         kind = learners[learner]["kind"]
         dataset = labeller = None
-        if kind == "offline":
+        if learner_kind(kind).reads_data:
             dataset = str(_require(row, "dataset", where))
             labeller = str(_require(row, "labeller", where))
             if dataset not in datasets:
                 raise GridError(f"{where}: unknown dataset {dataset!r}")
             if labeller not in labellers:
                 raise GridError(f"{where}: unknown labeller {labeller!r}")
-            rewards = LABELLER_REWARDS[labellers[labeller]["kind"]]
+            rewards = LABELLER_KINDS[labellers[labeller]["kind"]].rewards
             if rewards not in learners[learner]["rewards"]:
                 raise GridError(f"{where}: learner {learner!r} cannot use a "
                                 f"{labellers[labeller]['kind']!r} labeller (it trains on "
@@ -459,14 +462,14 @@ def parse_grid(data: dict) -> Grid:
                 isinstance(x, str) for x in profiles)):
             raise GridError(f"{where}: profiles must be a non-empty list of profile names")
         hyperparameters = _hyperparameters(row.get("hyperparameters"), where)
-        if hyperparameters and kind == "reference":
+        if hyperparameters and not learner_kind(kind).trains:
             raise GridError(f"{where}: a reference policy has no hyperparameters")
         groups.append(Group(name=name, label=str(row.get("label", name)), learner=learner,
                             kind=kind, task=task, budget=str(_require(row, "budget", where)),
                             dataset=dataset, labeller=labeller,
                             profiles=None if profiles is None else tuple(profiles),
                             rewards=None if labeller is None else
-                            LABELLER_REWARDS[labellers[labeller]["kind"]],
+                            LABELLER_KINDS[labellers[labeller]["kind"]].rewards,
                             hyperparameters=hyperparameters,
                             method=row.get("_method"), regime=row.get("_regime")))
     names = [g.name for g in groups]
@@ -480,7 +483,7 @@ def parse_grid(data: dict) -> Grid:
         dataset, labeller = _require(row, "dataset", where), _require(row, "labeller", where)
         if dataset not in datasets or labeller not in labellers:
             raise GridError(f"{where}: unknown dataset or labeller ({dataset}, {labeller})")
-        if labellers[labeller]["kind"] not in LABEL_STAGE_KINDS:
+        if not LABELLER_KINDS[labellers[labeller]["kind"]].writes_labels:
             raise GridError(f"{where}: labeller {labeller!r} writes no labels to diagnose")
         diagnostics.append((str(dataset), str(labeller)))
     roles = data.get("roles", {})

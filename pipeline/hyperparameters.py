@@ -10,34 +10,25 @@ learner's is `baselines.config.HYPERPARAMETERS[<learner>]`.
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import sys
 from collections.abc import Sequence
 
 from infra.cli import InputError, OneLineParser, entry_point
 from pipeline.experiments import Grid, GridError, Group, load_grid
+from pipeline.kinds import learner_kind
 from pipeline.profiles import load_profile
 
 
 def learner_config(grid: Grid, learner: str) -> type:
     """The hyper-parameter dataclass of a trained (offline or online) learner of the grid."""
-    if grid.learners[learner]["kind"] == "online":
-        from baselines.config import HYPERPARAMETERS
-
-        if learner not in HYPERPARAMETERS:
-            raise GridError(f"learners.{learner}: not a learner of baselines.config "
-                            f"({', '.join(HYPERPARAMETERS)})")
-        return HYPERPARAMETERS[learner]
-    module = grid.learners[learner]["module"]
+    row = grid.learners[learner]
+    kind = learner_kind(row["kind"])
+    if kind.config is None:
+        raise GridError(f"learners.{learner}: a {kind.name} learner has no hyper-parameters")
     try:
-        registry = importlib.import_module(f"{module}.registry").LEARNERS
-    except (ImportError, AttributeError):
-        raise GridError(f"learners.{learner}: {module}.registry.LEARNERS, which names its "
-                        "hyper-parameters, cannot be imported") from None
-    if learner not in registry:
-        raise GridError(f"learners.{learner}: not a learner of {module}.registry "
-                        f"({', '.join(registry)})")
-    return registry[learner].config
+        return kind.config(row, learner)
+    except LookupError as error:
+        raise GridError(f"learners.{learner}: {error}") from None
 
 
 def check_group(grid: Grid, g: Group) -> None:

@@ -33,6 +33,7 @@ from infra.machine import usable_cores
 from infra.paths import ROOT
 from pipeline.experiments import Grid, GridError, load_grid
 from pipeline.grid import spec_file, write_makefile, write_specs
+from pipeline.kinds import processes
 from pipeline.profiles import load_profile
 from pipeline.stage import REPLICATE_DIR, is_fresh
 from pipeline.stage_spec import StageSpec
@@ -88,7 +89,7 @@ def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float
         seeds = list(stage.seeds)
         # a resumable profile's budgets cut its runs into stages already: kept as they are
         chunks = (seed_chunks(seeds, seeds_per_task) if seeds_per_task and not stage.chunk
-                  and stage.stop_at is None and g.kind in ("offline", "online") else [seeds])
+                  and stage.stop_at is None and g.learner_kind.trains else [seeds])
         for chunk in chunks:
             where: dict[str, object] = {"group": g.name}
             one = stage
@@ -98,12 +99,9 @@ def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float
                     "" if r is None else f"/d{r}")
                 where |= {"unit": stage.key.removeprefix("run-"), "unit_dir": unit_dir,
                           "replicate": r, "whole": stage}
-            if g.kind == "offline":
-                add(one, 1, gpu_per_task, **where)
-            elif g.kind == "online":
-                add(one, min(len(chunk), max_cpus), 0, **where)
-            else:
-                add(one, 1, 0, **where)
+            kind = g.learner_kind
+            add(one, min(processes(kind, len(chunk)), max_cpus),
+                gpu_per_task if kind.accelerated else 0, **where)
     return tasks if groups is None else only_groups(tasks, grid, profile, groups)
 
 

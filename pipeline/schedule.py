@@ -37,7 +37,8 @@ def run_costs(grid: Grid, profile: dict, timing: dict | None = None) -> dict[str
             if all(k in times for k in wanted):
                 values = [float(times[k]) for k in wanted]
                 share = (s.steps or 0) / b.steps if b.steps else 1.0  # a stage's part of a run
-                measured[s.key] = share * (max(values) if g.kind == "offline" else sum(values))
+                measured[s.key] = share * (max(values) if g.learner_kind.vectorised_seeds
+                                           else sum(values))
     return measured if measured.keys() == estimated.keys() else estimated
 
 

@@ -15,7 +15,6 @@ from functools import cache
 from infra.paths import FINAL_SUFFIX
 from infra.seeds import MAX_SEED
 from pipeline.experiments import (
-    LABEL_STAGE_KINDS,
     TASK_OPTIONS,
     Budget,
     Grid,
@@ -25,6 +24,7 @@ from pipeline.experiments import (
     hyperparameter_arguments,
     replicate_name,
 )
+from pipeline.kinds import LabelCommand, RunCommand, labeller_kind
 from pipeline.sources import import_closure
 from pipeline.stage_spec import StageSpec
 
@@ -75,7 +75,7 @@ def labelled_file(grid: Grid, profile: dict, dataset: str, labeller: str,
                   replicate: int = 0) -> str:
     """The dataset file an offline learner reads for (dataset replicate, labeller)."""
     d = dataset_dir(profile, replicate_name(dataset, replicate))
-    if grid.labellers[labeller]["kind"] in LABEL_STAGE_KINDS:
+    if labeller_kind(grid.labellers[labeller]["kind"]).writes_labels:
         return f"{d}/labels-{labeller}.npz"
     return f"{d}/unlabeled.npz"  # the true reward is stored with the data; none needs none
 
@@ -152,17 +152,13 @@ def label_stage(grid: Grid, profile: dict, ds: str, lab: str, replicate: int) ->
     name = replicate_name(ds, replicate)
     d = dataset_dir(profile, name)
     target = labelled_file(grid, profile, ds, lab, replicate)
-    if grid.labellers[lab]["kind"] == "otr":
-        experts = experts_file(grid, profile, ds, lab, replicate)
-        entry = "otr"
-        arguments = ["label", "--experts", experts, "--dataset", f"{d}/unlabeled.npz",
-                     "--out", target, *grid.labellers[lab].get("options", [])]
-        inputs: tuple[str, ...] = (experts, f"{d}/unlabeled.npz")
-    else:
-        entry = "env"
-        arguments = ["relabel", "--data", f"{d}/unlabeled.npz",
-                     "--constant", str(grid.labellers[lab]["value"]), "--out", target]
-        inputs = (f"{d}/unlabeled.npz",)
+    row, kind = grid.labellers[lab], labeller_kind(grid.labellers[lab]["kind"])
+    if kind.command is None:
+        raise GridError(f"labeller {lab!r} ({kind.name}) writes no labels")
+    entry, arguments, inputs = kind.command(LabelCommand(
+        unlabeled=f"{d}/unlabeled.npz", out=target,
+        experts=experts_file(grid, profile, ds, lab, replicate) if kind.uses_demos else None,
+        options=tuple(row.get("options", [])), value=row.get("value")))
     stats = (f"{target.removesuffix('.npz')}.json", f"results/{p}/labels/{name}/{lab}.json")
     return spec(f"label-{name}-{lab}", "label", (target, stats[1]), inputs, entry, arguments,
                 copies=(stats,))
@@ -205,11 +201,12 @@ def _stages(grid: Grid, profile: dict) -> list[StageSpec]:
         for r in range(n):
             out.append(data_stage(grid, profile, ds, r))
             subsets = sorted({grid.labellers[lab]["demos"] for (ds2, lab), m in pairs.items()
-                              if ds2 == ds and r < m and grid.labellers[lab]["kind"] == "otr"
+                              if ds2 == ds and r < m
+                              and labeller_kind(grid.labellers[lab]["kind"]).uses_demos
                               and grid.labellers[lab]["demos"] < profile["experts"]})
             out += [subset_stage(profile, ds, r, k) for k in subsets]
     for (ds, lab), n in pairs.items():
-        if grid.labellers[lab]["kind"] in LABEL_STAGE_KINDS:
+        if labeller_kind(grid.labellers[lab]["kind"]).writes_labels:
             out += [label_stage(grid, profile, ds, lab, r) for r in range(n)]
     out += [export_stage(profile, ds) for ds in grid.used_datasets()]
     for g in grid.groups:
@@ -223,14 +220,14 @@ def run_stages(grid: Grid, profile: dict, g: Group) -> list[StageSpec]:
     resumable profile, a budget's `seeds_per_stage` splits each into seed chunks
     (runs/<name>[/d<r>]/seeds-a-b/) and its `steps_per_stage` each chunk into stages that
     train on from where the one before stopped."""
-    b = budget(profile, g.budget)
+    b, kind = budget(profile, g.budget), g.learner_kind
     replicates: list[int | None] = (
-        [None] if g.kind != "offline" or b.datasets == 1 else list(range(b.datasets)))
-    ends = b.stage_ends() if g.kind != "reference" else [None]
+        [None] if not kind.reads_data or b.datasets == 1 else list(range(b.datasets)))
+    ends = b.stage_ends() if kind.trains else [None]
     out = []
     for r in replicates:
         chunks: list[list[int] | None] = [None]
-        if b.seeds_per_stage is not None and g.kind != "reference":
+        if b.seeds_per_stage is not None and kind.trains:
             chunks = list(seed_chunks(b.replicate_seeds(r), b.seeds_per_stage))
         for chunk in chunks:
             before: StageSpec | None = None
@@ -298,40 +295,29 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
     sub = "" if chunk is None else f"/{chunk_name(chunk)}"
     run_dir += sub
     runs = f"results/{p}/{g.baselines_out}" if chunk is None else run_dir
-    options = task_arguments(grid.tasks[g.task])
+    kind = g.learner_kind
     episodes = str(profile["eval_episodes"])
-    learner = grid.learners[g.learner]
-    stop = [] if stop_at is None else ["--stop-at", str(stop_at)]
-    if stop_at is not None and (g.kind == "reference" or b.steps is None
+    if stop_at is not None and (not kind.trains or b.steps is None
                                 or not 0 < stop_at < b.steps):
         raise GridError(f"group {g.name}: cannot stop at step {stop_at}")
-    if g.kind in ("offline", "online") and (b.steps is None or b.eval_every is None):
+    if kind.trains and (b.steps is None or b.eval_every is None):
         raise GridError(f"profile {p!r} budget {b.name!r} needs steps and eval_every "
                         f"(group {g.name})")
     final = profile.get("final_episodes", 0)
-    finals = ["--final-episodes", str(final)] if final else []
-    cadence = ["--steps", str(b.steps), "--eval-every", str(b.eval_every),
-               "--eval-episodes", episodes, *finals]
-    inputs: tuple[str, ...] = ()
-    if g.kind == "offline":
-        data = labelled_file(grid, profile, g.dataset, g.labeller,  # type: ignore[arg-type]
-                             replicate or 0)
-        entry = learner["module"]
-        arguments = ["train", "--dataset", data, "--learner", g.learner,
-                     "--rewards", str(g.rewards), "--seeds", b.seeds, *cadence,
-                     *hyperparameter_arguments(g.hyperparameters), "--no-progress", *stop,
-                     "--out", run_dir]
-        inputs = (data,)
-    elif g.kind == "online":
-        workers = [] if chunk is None else ["--workers", str(len(chunk))]
-        entry = "baselines"
-        arguments = ["train", g.learner, "--seeds", b.seeds, *cadence,
-                     *hyperparameter_arguments(g.hyperparameters), *options, *workers,
-                     *stop, "--out", runs]
-    else:
-        entry = "baselines"
-        arguments = ["reference", g.learner, "--seeds", b.seeds, "--eval-episodes", episodes,
-                     *finals, *options, "--out", runs]
+    finals = ("--final-episodes", str(final)) if final else ()
+    data = (labelled_file(grid, profile, g.dataset, g.labeller,  # type: ignore[arg-type]
+                          replicate or 0) if kind.reads_data else None)
+    entry, arguments = kind.command(RunCommand(
+        learner=g.learner, seeds=b.seeds, out=runs if kind.nested_out else run_dir,
+        cadence=("--steps", str(b.steps), "--eval-every", str(b.eval_every),
+                 "--eval-episodes", episodes, *finals),
+        episodes=episodes, finals=finals,
+        hyperparameters=tuple(hyperparameter_arguments(g.hyperparameters)),
+        task_options=tuple(task_arguments(grid.tasks[g.task])),
+        stop=() if stop_at is None else ("--stop-at", str(stop_at)),
+        workers=() if chunk is None or kind.vectorised_seeds else ("--workers", str(len(chunk))),
+        module=grid.learners[g.learner].get("module"), data=data, rewards=g.rewards))
+    inputs: tuple[str, ...] = () if data is None else (data,)
     s = stamp(p, key) + sub + ("" if stop_at is None else f"-to{stop_at}")
     if after is not None:
         inputs = (*inputs, after.targets[0])
@@ -341,7 +327,7 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
              "chunk": chunk is not None, "stop_at": stop_at, "steps": trained,
              "run_dir": run_dir}
     stage_key = f"run-{key}{sub.replace('/', '-')}{'' if stop_at is None else f'-to{stop_at}'}"
-    if resumable and g.kind == "reference":
+    if resumable and not kind.trains:
         # deterministic evaluations, committed with the runs: made once, like the inputs
         targets = tuple(f"{runs}/{g.learner}/seed{seed}{suffix}" for seed in seeds
                         for suffix in (".jsonl", *([FINAL_SUFFIX] if final else [])))

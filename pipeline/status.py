@@ -26,8 +26,9 @@ from pathlib import Path
 from infra.cli import InputError, OneLineParser, bounded_int, entry_point
 from infra.jsonl import RecordError, read_jsonl
 from infra.paths import FINAL_SUFFIX, ROOT
-from pipeline.estimate import load_rates
+from pipeline.estimate import Rates, load_rates
 from pipeline.experiments import Grid, GridError, budget, load_grid
+from pipeline.kinds import LearnerKind
 from pipeline.profiles import load_profile
 from pipeline.stage_spec import StageSpec
 from pipeline.stages import stages
@@ -83,18 +84,19 @@ def reached_steps(run_dir: Path, seeds: Sequence[int]) -> tuple[dict[int, int], 
 IQL_CHECKPOINT, IQL_META = "checkpoint.npz", "__meta__"  # iql.train, iql.checkpoint
 
 
-def checkpoint_steps(run_dir: Path, seeds: Sequence[int], kind: str) -> dict[int, int]:
+def checkpoint_steps(run_dir: Path, seeds: Sequence[int], kind: LearnerKind) -> dict[int, int]:
     """The step each seed's own checkpoint (or finished summary) says it reached: what a
-    record alone cannot claim. Offline: OUT/checkpoint.npz's metadata (one for every seed of
-    the folder); online: seed<k>.summary.json (its `steps`) or checkpoints/seed<k>/state.json
-    at or below `run_dir`. Seeds without one are left out; InputError for a damaged file."""
+    record alone cannot claim. Vectorised seeds: OUT/checkpoint.npz's metadata (one for every
+    seed of the folder); else seed<k>.summary.json (its `steps`) or
+    checkpoints/seed<k>/state.json at or below `run_dir`. Seeds without one are left out;
+    InputError for a damaged file."""
     import json
 
     import numpy as np
 
     out: dict[int, int] = {}
     try:
-        if kind == "offline":
+        if kind.vectorised_seeds:
             path = run_dir / IQL_CHECKPOINT
             if path.is_file():
                 with np.load(path, allow_pickle=False) as f:
@@ -174,11 +176,11 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
         end = s.stop_at or b.steps or 0
         previous_end[unit] = end
         last, _ = seen[s.key]
-        if g.kind != "reference":  # a record counts as far as the run's checkpoint agrees
-            saved = checkpoint_steps(root / str(s.run_dir), s.seeds, g.kind)
+        if g.learner_kind.trains:  # a record counts as far as the run's checkpoint agrees
+            saved = checkpoint_steps(root / str(s.run_dir), s.seeds, g.learner_kind)
             last = {seed: min(step, saved.get(seed, -1)) for seed, step in last.items()}
         reached = min((last.get(seed, -1) for seed in s.seeds), default=-1)
-        why = "" if g.kind == "reference" else budget_mismatch(root / str(s.run_dir), {
+        why = "" if not g.learner_kind.trains else budget_mismatch(root / str(s.run_dir), {
             "steps": int(b.steps or 0), "eval_every": int(b.eval_every or 0),
             "eval_episodes": int(profile["eval_episodes"]),
             "final_episodes": int(profile.get("final_episodes", 0))})
@@ -197,29 +199,28 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
         if state in (DONE, REFUSED):
             left = 0.0
         else:
-            seconds_per_step = _seconds_per_step(per_group.get(str(s.group), []), g.kind,
-                                                 g.learner, len(s.seeds), fallback)
+            seconds_per_step = _seconds_per_step(per_group.get(str(s.group), []),
+                                                 g.learner_kind, g.learner, len(s.seeds),
+                                                 fallback)
             if seconds_per_step is not None:
                 left = (end - max(reached, start)) * seconds_per_step
         out.append(StageState(s, start, end, reached, state, left, why))
     return out
 
 
-def _seconds_per_step(measured: list[float], kind: str, learner: str, seeds: int,
-                      fallback: object) -> float | None:
-    """Seconds per step of one stage's process: its group's median measured rate, else the
-    benchmark's (IQL seed-steps per second, shared by the seeds of one process; SB3 env steps
-    per second of one process), else None (reference policies take no training time)."""
-    if kind == "reference":
+def _seconds_per_step(measured: list[float], kind: LearnerKind, learner: str, seeds: int,
+                      fallback: Rates | None) -> float | None:
+    """Seconds per step of one stage: its group's median measured rate, else the
+    benchmark's for its learner (seed-steps per second shared by vectorised seeds; env steps
+    per second of one process), else None; 0 for a policy that does not train."""
+    if not kind.trains:
         return 0.0
     if measured:
         return statistics.median(measured)
-    if fallback is None:
+    rate = None if fallback is None else fallback.steps_per_s(kind, learner)
+    if not rate:
         return None
-    if kind == "offline":
-        return seeds / fallback.iql_seed_steps_per_s  # type: ignore[attr-defined]
-    rate = fallback.sb3_env_steps_per_s.get(learner)  # type: ignore[attr-defined]
-    return None if not rate else 1.0 / rate
+    return seeds / rate if kind.vectorised_seeds else 1.0 / rate
 
 
 def _minutes(seconds: float | None) -> str:

@@ -27,7 +27,7 @@ def budget_problems(g: Group, loaded: GroupResults, profile: dict) -> list[str]:
     """What a group's records lack, or hold beyond, its budget: the runs (dataset replicate,
     training seed), the evaluation steps and the episodes per evaluation."""
     b = budget(profile, g.budget)
-    replicates = b.datasets if g.kind == "offline" else 1
+    replicates = b.datasets if g.learner_kind.reads_data else 1
     wanted = {(r, s) for r in range(replicates)
               for s in b.replicate_seeds(r if replicates > 1 else None)}
     found = set(loaded.runs)
@@ -41,7 +41,7 @@ def budget_problems(g: Group, loaded: GroupResults, profile: dict) -> list[str]:
         if found - wanted:
             out.append(f"holds {runs(found - wanted)}, not in budget {b.name} (seeds "
                        f"{b.seeds})")
-    steps = [0] if g.kind == "reference" or b.steps is None else list(
+    steps = [0] if not g.learner_kind.trains or b.steps is None else list(
         dict.fromkeys([*range(0, b.steps + 1, int(b.eval_every or b.steps)), b.steps]))
     if list(loaded.steps) != steps:
         out.append(f"evaluated at steps {loaded.steps[0]:,}..{loaded.steps[-1]:,} "

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from infra.cli import InputError
 from infra.jsonl import read_json
+from pipeline.kinds import LEARNER_KINDS
 
 Check = Callable[[object], bool]
 
@@ -43,7 +44,7 @@ TOP = {"profile": lambda v: isinstance(v, str), "groups": lambda v: isinstance(v
        "labelling": lambda v: isinstance(v, dict), "datasets": lambda v: isinstance(v, dict),
        "dataset_lengths": lambda v: isinstance(v, dict)}
 GROUP = {"label": lambda v: isinstance(v, str), "dir": lambda v: isinstance(v, str),
-         "kind": lambda v: v in ("offline", "online", "reference"), "learner": _optional_str,
+         "kind": lambda v: v in LEARNER_KINDS, "learner": _optional_str,
          "dataset": _optional_str, "labeller": _optional_str, "task": _optional_str,
          "seeds": _list_of(_integer), "episodes_per_evaluation": _integer,
          "final_step": _integer, "final_per_seed": _list_of(_number),
@@ -57,7 +58,7 @@ CURVE = {"steps": _list_of(_integer), "mean": _list_of(_number), "std": _list_of
          "iqm": _list_of(_number), "length_mean": _list_of(_number),
          "length_std": _list_of(_number)}
 WHAT = {"profile": "a string", "label": "a string", "dir": "a string", "kind":
-        "offline, online or reference", "groups": "a table", "final": "a table",
+        " or ".join(LEARNER_KINDS), "groups": "a table", "final": "a table",
         "curve": "a table", "labelling": "a table", "datasets": "a table",
         "dataset_lengths": "a table"}
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from pipeline.aggregate import final_units, group_score
 from pipeline.experiments import Grid
+from pipeline.kinds import labeller_kind
 from pipeline.stats import MIN_BOOTSTRAP_N, difference_ci
 
 # The paper's numbers for the groups it reports (Table 2), as printed there.
@@ -50,8 +51,8 @@ def comparison_rows(summary: dict, grid: Grid, task: str = "square") -> list[tup
             continue
         f = s["final"]
         step = f"{s['final_step']:,}"
-        grad, env = (step, "–") if g.kind == "offline" else (
-            ("–", step) if g.kind == "online" else ("–", "–"))
+        unit = g.learner_kind.step_abbrev
+        grad, env = (step if unit == "grad." else "–"), (step if unit == "env." else "–")
         iqm_text = (f"{f['iqm']:.3f} [{_cell(f['iqm_ci_low'])}, {_cell(f['iqm_ci_high'])}]"
                     if f.get("iqm_ci_low") is not None else
                     f"{f['iqm']:.3f} (no interval at n < {MIN_BOOTSTRAP_N})")
@@ -137,7 +138,6 @@ def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]
     return rows
 
 
-CONTROL_ORDER = {"constant": 0, "none": 1, "env": 2}  # labeller kinds of the controls, in order
 
 
 def regime_controls(grid: Grid) -> list[tuple[str, str, list[str]]]:
@@ -146,10 +146,11 @@ def regime_controls(grid: Grid) -> list[tuple[str, str, list[str]]]:
     out = []
     for dataset in grid.used_datasets():
         on_it = [g for g in grid.groups if g.dataset == dataset]
-        kind = {g.name: grid.labellers[g.labeller]["kind"] for g in on_it}  # type: ignore[index]
-        controls = sorted((g.name for g in on_it if kind[g.name] in CONTROL_ORDER),
-                          key=lambda n: CONTROL_ORDER[kind[n]])
-        out += [(dataset, g.name, controls) for g in on_it if kind[g.name] == "otr"]
+        kind = {g.name: labeller_kind(grid.labellers[g.labeller]["kind"])  # type: ignore[index]
+                for g in on_it}
+        controls = sorted((g.name for g in on_it if kind[g.name].control_order is not None),
+                          key=lambda n: kind[n].control_order)  # type: ignore[arg-type,return-value]
+        out += [(dataset, g.name, controls) for g in on_it if kind[g.name].under_test]
     return out
 
 

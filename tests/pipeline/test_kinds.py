@@ -1,0 +1,58 @@
+"""What a learner or labeller kind means lives in pipeline.kinds and nowhere else."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from infra.paths import ROOT
+from pipeline.experiments import load_grid
+from pipeline.kinds import (
+    LABELLER_KINDS,
+    LEARNER_KINDS,
+    OFFLINE,
+    ONLINE,
+    REFERENCE,
+    group_kind,
+    learner_kind,
+    processes,
+)
+
+KIND_NAMES = "|".join([*LEARNER_KINDS, *LABELLER_KINDS])
+# a comparison of a value with a kind's name: == "online", != "otr", in ("offline", ...)
+NAME_TEST = re.compile(rf"""(==|!=)\s*["']({KIND_NAMES})["']|\bin\s*\(\s*["']({KIND_NAMES})["']""")
+
+
+def test_every_kind_of_the_grid_is_in_the_table():
+    grid = load_grid()
+    assert {row["kind"] for row in grid.learners.values()} <= set(LEARNER_KINDS)
+    assert {row["kind"] for row in grid.labellers.values()} <= set(LABELLER_KINDS)
+
+
+def test_no_module_tests_a_kind_by_its_name():
+    sources = [*ROOT.glob("pipeline/*.py"), *ROOT.glob("benchmarks/*.py")]
+    found = [f"{path.relative_to(ROOT)}:{number}: {line.strip()}"
+             for path in sources if path.name != "kinds.py"
+             for number, line in enumerate(path.read_text().splitlines(), 1)
+             if NAME_TEST.search(line)]
+    assert found == []
+
+
+def test_the_pattern_finds_a_kind_test():
+    assert NAME_TEST.search('if g.kind == "offline":')
+    assert NAME_TEST.search("if kind in ('otr', 'constant'):")
+    assert not NAME_TEST.search('if s.kind == "run":')
+
+
+def test_kinds_answer_what_the_stages_and_estimates_ask():
+    assert OFFLINE.reads_data and OFFLINE.vectorised_seeds and OFFLINE.accelerated
+    assert ONLINE.learns_online and ONLINE.nested_out and not ONLINE.reads_data
+    assert not REFERENCE.trains and REFERENCE.config is None
+    assert processes(OFFLINE, 5) == 1 and processes(ONLINE, 5) == 5
+    assert processes(REFERENCE, 5) == 1
+    assert (OFFLINE.step_unit, ONLINE.step_abbrev) == ("gradient steps", "env.")
+    assert group_kind({"kind": "online"}) is ONLINE
+    with pytest.raises(KeyError, match="unknown learner kind 'tabular'"):
+        learner_kind("tabular")
+    assert [k for k, v in LABELLER_KINDS.items() if v.writes_labels] == ["otr", "constant"]
