@@ -23,7 +23,7 @@ from infra.cli import (
     seed_int,
 )
 from infra.seeds import parse_seed_list
-from iql.config import MAX_STEPS, IQLConfig, RunSettings
+from iql.config import MAX_STEPS, RunSettings
 from iql.registry import LEARNERS, check_rewards, learner_spec
 
 
@@ -107,7 +107,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.stop_at is not None and args.stop_at not in run.eval_steps():
         raise UsageError(f"--stop-at {args.stop_at} is not an evaluation step of --steps "
                          f"{run.steps} --eval-every {run.eval_every}")
-    scale = getattr(hp, "reward_scale", IQLConfig().reward_scale)  # unused by bc
+    scale = getattr(hp, "reward_scale", None)  # a learner without one: rewards as they are
     try:
         data = data_mod.load_dataset(args.dataset, rewards, scale)
         task, _ = resolve_task(args.dataset, args.trajectory)

@@ -64,16 +64,18 @@ def load_npz(path: str | os.PathLike, rewards: str) -> dict[str, np.ndarray]:
     return {k: arrays[k] for k in need}
 
 
-def prepare(arrays: dict[str, np.ndarray], rewards: str, reward_scale: float) -> OfflineData:
-    """Training arrays: rescaled rewards of source `rewards` (zeros for none), masks from
-    terminals only, actions clipped to [-1, 1]."""
+def prepare(arrays: dict[str, np.ndarray], rewards: str,
+            reward_scale: float | None) -> OfflineData:
+    """Training arrays: rewards of source `rewards` rescaled to `reward_scale` (as they are
+    for None; zeros for none), masks from terminals only, actions clipped to [-1, 1]."""
     field = reward_field(rewards)
     n = arrays["observations"].shape[0]
     if field is None:
         rewards, scale = np.zeros(n, np.float32), 0.0
     else:
         raw = arrays[field].astype(np.float32)
-        scale = return_range_scale(raw, arrays["episode_ids"], reward_scale)
+        scale = (1.0 if reward_scale is None
+                 else return_range_scale(raw, arrays["episode_ids"], reward_scale))
         rewards = (raw * np.float32(scale)).astype(np.float32)
     return OfflineData(
         observations=arrays["observations"].astype(np.float32),
@@ -85,6 +87,7 @@ def prepare(arrays: dict[str, np.ndarray], rewards: str, reward_scale: float) ->
     )
 
 
-def load_dataset(path: str | os.PathLike, rewards: str, reward_scale: float) -> OfflineData:
+def load_dataset(path: str | os.PathLike, rewards: str,
+                 reward_scale: float | None) -> OfflineData:
     """`load_npz` then `prepare`."""
     return prepare(load_npz(path, rewards), rewards, reward_scale)

@@ -26,10 +26,11 @@ from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import results_dir, stored_dir
 from pipeline.experiments import Grid, GridError, budget, load_grid
-from pipeline.kinds import labeller_kind, learner_kind
+from pipeline.kinds import learner_kind
 from pipeline.profiles import load_profile
 from pipeline.stats import t_interval
 from pipeline.summary_schema import read_summary
+from pipeline.tables import controls_for, tested_groups
 
 TABLE_HEADER = ["method", "units", "budget (std.)", "at std. budget", "peak (step)", "last",
                 "last − at std. budget", "along the curve", "std. profile final"]
@@ -138,10 +139,8 @@ def difference_rows(summary: dict, rows: list[CurveRow], grid: Grid) -> list[dic
     for dataset in dict.fromkeys(g.dataset for g in grid.groups if g.name in by_name
                                  and g.dataset):
         on_it = [g for g in grid.groups if g.dataset == dataset and g.name in by_name]
-        kind = {g.name: labeller_kind(grid.labellers[g.labeller]["kind"]) for g in on_it}
-        controls = sorted((g for g in on_it if kind[g.name].control_order is not None),
-                          key=lambda g: kind[g.name].control_order)  # type: ignore[arg-type,return-value]
-        for a in (g for g in on_it if kind[g.name].under_test):
+        for a in tested_groups(grid, on_it):
+            controls = controls_for(grid, a, on_it)
             ua, what = unit_curves(summary["groups"][a.name])
             j = list(summary["groups"][a.name]["curve"]["steps"]).index(by_name[a.name].read_at)
             for b in controls:

@@ -160,6 +160,8 @@ class LabellerKind:
     needs_value: bool = False  # `value`: the reward of every step
     under_test: bool = False  # the labeller the study tests (its groups get controls)
     control_order: int | None = None  # a control's place in the regime tables (None: none)
+    control_name: str | None = None  # the control's key in the report's numbers
+    imitation: bool = False  # gives no reward at all: a control for whatever learner is tested
     # its label stage's (entry, arguments, inputs); None: it writes no labels (the learner
     # reads the unlabeled file, whose true reward is stored with it)
     command: Callable[[LabelCommand], tuple[str, list[str], tuple[str, ...]]] | None = None
@@ -174,9 +176,10 @@ LABELLER_KINDS = {k.name: k for k in (
     LabellerKind("otr", rewards="labels", uses_demos=True, takes_options=True,
                  command=_otr_label, under_test=True),
     LabellerKind("constant", rewards="labels", uses_demos=False, needs_value=True,
-                 command=_constant_label, control_order=0),
-    LabellerKind("env", rewards="true", uses_demos=False, control_order=2),
-    LabellerKind("none", rewards="none", uses_demos=False, control_order=1),
+                 command=_constant_label, control_order=0, control_name="constant"),
+    LabellerKind("env", rewards="true", uses_demos=False, control_order=2, control_name="true"),
+    LabellerKind("none", rewards="none", uses_demos=False, control_order=1, control_name="bc",
+                 imitation=True),
 )}
 
 

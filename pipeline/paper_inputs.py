@@ -30,6 +30,7 @@ from infra.paths import ROOT, results_dir
 from infra.seeds import parse_seed_list
 from pipeline.aggregate import group_score
 from pipeline.experiments import load_grid
+from pipeline.kinds import labeller_kind
 from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.report import latex_escape, latex_tabular
 from pipeline.summary_schema import read_summary
@@ -133,9 +134,6 @@ def otr_values(name: str, sidecar: dict) -> list[str]:
     return lines
 
 
-REGIME_CONTROLS = {"constant": "constant", "none": "bc", "env": "true"}  # labeller kind -> key
-
-
 def regime_values(summary: dict, grid) -> list[str]:
     """OTR+IQL minus each control on every regime dataset (dataset-seed units), for the
     text: \\val{regimes-<constant|bc|true>}{diffs} lists each difference with its regime,
@@ -145,8 +143,8 @@ def regime_values(summary: dict, grid) -> list[str]:
     for c in regime_control_differences(summary, grid):
         if "replicates" not in summary["groups"][c["method"]]:
             continue  # the headline groups on a regime's dataset: training-seed units
-        kind = grid.labellers[grid.group(c["control"]).labeller]["kind"]
-        by.setdefault(REGIME_CONTROLS[kind], []).append((c["dataset"], *c["difference"]))
+        kind = labeller_kind(grid.labellers[grid.group(c["control"]).labeller]["kind"])
+        by.setdefault(str(kind.control_name), []).append((c["dataset"], *c["difference"]))
     lines = []
     for key, rows in by.items():
         diffs = ", ".join(f"{d:+.3f} ({latex_escape(str(name))})" for name, d, _, _ in rows)

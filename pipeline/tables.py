@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 
 import numpy as np
 
 from pipeline.aggregate import final_units, group_score
-from pipeline.experiments import Grid
-from pipeline.kinds import labeller_kind
+from pipeline.experiments import Grid, Group
+from pipeline.kinds import LabellerKind, labeller_kind
 from pipeline.stats import MIN_BOOTSTRAP_N, difference_ci
 
 # The paper's numbers for the groups it reports (Table 2), as printed there.
@@ -140,17 +141,31 @@ def control_rows(summary: dict, method: str, controls: list[str]) -> list[tuple]
 
 
 
+def controls_for(grid: Grid, tested: Group, on_it: Sequence[Group]) -> list[Group]:
+    """The controls of a tested group among `on_it` (the groups on its dataset), in control
+    order: those with a control labeller that train the tested group's learner, and those
+    that learn from no reward at all (BC), whatever their learner."""
+    def kind(g: Group) -> LabellerKind:
+        return labeller_kind(grid.labellers[str(g.labeller)]["kind"])
+
+    return sorted((g for g in on_it if kind(g).control_order is not None
+                   and (g.learner == tested.learner or kind(g).imitation)),
+                  key=lambda g: kind(g).control_order)  # type: ignore[arg-type,return-value]
+
+
+def tested_groups(grid: Grid, on_it: Sequence[Group]) -> list[Group]:
+    """The groups among `on_it` whose labeller is the one under test (OTR)."""
+    return [g for g in on_it if labeller_kind(grid.labellers[str(g.labeller)]["kind"]).under_test]
+
+
 def regime_controls(grid: Grid) -> list[tuple[str, str, list[str]]]:
-    """(dataset, OTR group, its controls on that dataset: constant reward, BC, true reward,
-    in that order) for every dataset of the grid."""
+    """(dataset, tested group, its controls on that dataset: constant reward, BC, true
+    reward, in that order) for every dataset of the grid."""
     out = []
     for dataset in grid.used_datasets():
         on_it = [g for g in grid.groups if g.dataset == dataset]
-        kind = {g.name: labeller_kind(grid.labellers[g.labeller]["kind"])  # type: ignore[index]
-                for g in on_it}
-        controls = sorted((g.name for g in on_it if kind[g.name].control_order is not None),
-                          key=lambda n: kind[n].control_order)  # type: ignore[arg-type,return-value]
-        out += [(dataset, g.name, controls) for g in on_it if kind[g.name].under_test]
+        out += [(dataset, g.name, [c.name for c in controls_for(grid, g, on_it)])
+                for g in tested_groups(grid, on_it)]
     return out
 
 

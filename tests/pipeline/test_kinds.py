@@ -56,3 +56,25 @@ def test_kinds_answer_what_the_stages_and_estimates_ask():
     with pytest.raises(KeyError, match="unknown learner kind 'tabular'"):
         learner_kind("tabular")
     assert [k for k, v in LABELLER_KINDS.items() if v.writes_labels] == ["otr", "constant"]
+
+
+def test_a_second_offline_learner_gets_its_own_controls_not_iqls():
+    """The regime tables pair a tested group with controls of its own learner (and BC,
+    which learns from no reward): another learner's constant-reward group is not IQL's
+    control, and IQL's is not the other learner's."""
+    import copy
+
+    from pipeline.experiments import parse_grid
+    from pipeline.tables import regime_controls
+    from tests.pipeline.test_grid import grid_data
+
+    data = copy.deepcopy(grid_data())
+    data["learners"]["td3bc"] = {**data["learners"]["iql"], "description": "another"}
+    base = {"dataset": "square-mixed-v1", "learner": "td3bc", "budget": "control"}
+    data["groups"] += [{"name": "otr10_td3bc", "labeller": "otr10", **base},
+                       {"name": "constant_td3bc", "labeller": "constant", **base}]
+    controls = {(ds, g): c for ds, g, c in regime_controls(parse_grid(data))}
+    iql = controls[("square-mixed-v1", "otr10")]
+    other = controls[("square-mixed-v1", "otr10_td3bc")]
+    assert "constant" in iql and "constant_td3bc" not in iql
+    assert other[0] == "constant_td3bc" and "constant" not in other and "bc" in other
