@@ -83,6 +83,40 @@ class IQLConfig(BCConfig):
 
 
 @dataclass(frozen=True)
+class TD3BCConfig:
+    """TD3+BC (Fujimoto & Gu 2021); defaults follow the paper's. Its Adam rates are constant
+    (no cosine decay), its kernels orthogonal like IQL's (the reference uses PyTorch's
+    default initialisation), and its rewards are used as they are (no reward scale)."""
+
+    hidden_dims: tuple[int, ...] = _f((256, 256), "hidden layer sizes of every network",
+                                      aliases=("--hidden",))
+    init_gain: float = _f(math.sqrt(2.0), "orthogonal init gain of every kernel",
+                          low=0.0, high=100.0, open_low=True)
+    actor_lr: float = _f(3e-4, "actor Adam rate", low=0.0, high=1.0, open_low=True)
+    critic_lr: float = _f(3e-4, "twin-Q Adam rate", low=0.0, high=1.0, open_low=True)
+    batch_size: int = _f(256, "transitions per gradient step", low=1, high=1 << 16)
+    discount: float = _f(0.99, "discount factor", low=0.0, high=1.0)
+    tau: float = _f(0.005, "Polyak rate of the target networks", low=0.0, high=1.0,
+                    open_low=True)
+    policy_noise: float = _f(0.2, "std of the target policy's smoothing noise", low=0.0,
+                             high=10.0)
+    noise_clip: float = _f(0.5, "clip of the smoothing noise", low=0.0, high=10.0)
+    policy_freq: int = _f(2, "critic steps per actor (and target) step", low=1, high=1000)
+    alpha: float = _f(2.5, "weight of the Q term against the BC term (lambda = alpha / "
+                           "mean |Q|)", low=0.0, high=1e6)
+    normalize_states: bool = _f(True, "standardise observations by the data set's mean and "
+                                      "std")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if not self.hidden_dims or min(self.hidden_dims) <= 0 or max(self.hidden_dims) > 8192:
+            raise ValueError(f"hidden_dims must be in [1, 8192], got {self.hidden_dims}")
+
+    to_dict = BCConfig.to_dict
+    from_dict = classmethod(BCConfig.from_dict.__func__)  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True)
 class RunSettings:
     """Budget, evaluation schedule and compilation of one run (not part of the algorithm)."""
 

@@ -5,12 +5,14 @@ from __future__ import annotations
 
 from infra.learner import LearnerSpec, OfflineLearner
 from iql.bc import BCLearner
-from iql.config import BCConfig, IQLConfig
+from iql.config import BCConfig, IQLConfig, TD3BCConfig
 from iql.learner import IQLLearner
+from iql.td3bc import TD3BCLearner
 
 LEARNERS: dict[str, LearnerSpec] = {
     "iql": LearnerSpec(IQLConfig, IQLLearner, ("labels", "true")),
     "bc": LearnerSpec(BCConfig, BCLearner, ("none",)),
+    "td3bc": LearnerSpec(TD3BCConfig, TD3BCLearner, ("labels", "true")),
 }
 
 
