@@ -137,9 +137,10 @@ def test_a_new_learner_and_regime_flow_through_specs_make_summary_tables_and_cla
     assert cells["OTR + IQL (10 demos)"]["square-tiny-v0"]["mean"] == pytest.approx(0.82)
     assert cells["CQL-test"]["square-tiny-v0"]["mean"] == pytest.approx(0.61)
     rows = [r for r in regime_control_rows(summary, grid) if r[0] == "square-tiny-v0"]
-    assert [r[1] for r in rows] == [  # every learner on OTR's labels minus each control
-        "OTR + IQL (10 demos), small data − IQL, constant reward, small data",
-        "CQL-test, small data − IQL, constant reward, small data"]
+    # each group on OTR's labels minus its own learner's controls: IQL's constant reward is
+    # no control for CQL, which has none of its own here
+    assert [r[1] for r in rows] == [
+        "OTR + IQL (10 demos), small data − IQL, constant reward, small data"]
     # a claim over every declared regime reaches the new one and judges it
     claim = {"id": "cql_beats_constant", "text": "CQL beats a constant reward ({regime})",
              "kind": "greater", "a": "cql_{regime}", "b": "constant_{regime}",
