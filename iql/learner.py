@@ -201,6 +201,20 @@ def vmapped_train_fn(steps_fn: Callable, setup: Setup) -> Callable:
                    compiler_options=setup.compiler_options())
 
 
+@lru_cache(maxsize=64)
+def jitted_init(init_fn: Callable, setup: Setup, obs_dim: int, act_dim: int) -> Callable:
+    """Jitted one-seed initialiser seed -> state of a learner's
+    `init_fn(setup, seed, obs_dim, act_dim)`, cached per learner and setup."""
+    return jax.jit(partial(init_fn, setup, obs_dim=obs_dim, act_dim=act_dim),
+                   compiler_options=setup.compiler_options())
+
+
+@lru_cache(maxsize=64)
+def cached_train_fn(steps_fn: Callable, setup: Setup) -> Callable:
+    """`vmapped_train_fn(steps_fn, setup)`, compiled once per learner and setup."""
+    return vmapped_train_fn(steps_fn, setup)
+
+
 @lru_cache(maxsize=32)
 def make_train_fn(setup: Setup) -> Callable[[TrainState, Batch, int], tuple[TrainState, dict]]:
     """Jitted seed-vectorised IQL training call (see `vmapped_train_fn`)."""

@@ -11,7 +11,7 @@ so it is an ordinary actor of iql.networks.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from functools import lru_cache, partial
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -28,9 +28,10 @@ from iql.learner import (
     Setup,
     actor_policy,
     apply_updates,
+    cached_train_fn,
+    jitted_init,
     scan_updates,
     stack_seeds,
-    vmapped_train_fn,
 )
 
 STD_FLOOR = 1e-3  # the paper's epsilon under the state std
@@ -138,15 +139,9 @@ def folded_actor(state: TD3BCState) -> nets.Params:
     return {"mean": layers, "log_std": state.actor["log_std"]}
 
 
-@lru_cache(maxsize=32)
-def _jitted_init(setup: Setup, obs_dim: int, act_dim: int):
-    return jax.jit(partial(init_state, setup, obs_dim=obs_dim, act_dim=act_dim),
-                   compiler_options=setup.compiler_options())
-
-
-@lru_cache(maxsize=32)
 def make_train_fn(setup: Setup):
-    return vmapped_train_fn(train_steps, setup)
+    """Jitted seed-vectorised TD3+BC training call."""
+    return cached_train_fn(train_steps, setup)
 
 
 class TD3BCLearner(ActorLearner):
@@ -155,7 +150,7 @@ class TD3BCLearner(ActorLearner):
     name = "td3bc"
 
     def init(self, seeds: Sequence[int], obs_dim: int, act_dim: int) -> TD3BCState:
-        return stack_seeds(_jitted_init(self.setup, obs_dim, act_dim), seeds)
+        return stack_seeds(jitted_init(init_state, self.setup, obs_dim, act_dim), seeds)
 
     def train(self, state: TD3BCState, data: Batch,
               n_updates: int) -> tuple[TD3BCState, dict]:
