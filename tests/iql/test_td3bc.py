@@ -53,8 +53,9 @@ def test_the_actor_and_its_targets_move_every_policy_freq_steps():
     state = state._replace(obs_mean=data.observations.mean(0),
                            obs_std=data.observations.std(0) + 1e-3)
     batch = jax.tree_util.tree_map(lambda x: x[:32], _batch(data))
-    one, metrics = jax.jit(lambda s: update(setup, s, batch))(state)
-    two, _ = jax.jit(lambda s: update(setup, s, batch))(one)
+    step = jax.jit(lambda s: update(setup, s, batch))
+    one, metrics = step(state)
+    two, _ = step(one)
     leaf = lambda p: np.asarray(p["mean"]["w"][0])  # noqa: E731
     assert np.array_equal(leaf(one.actor), leaf(state.actor))  # step 1: critics only
     assert not np.array_equal(leaf(two.actor), leaf(one.actor))  # step 2: the actor too
