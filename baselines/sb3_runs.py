@@ -49,10 +49,11 @@ from infra.run import (
     Records,
     Run,
     RunError,
+    Status,
     check_finite,
+    drive,
     writer_lock,
 )
-from infra.timing import Clock
 
 ALGORITHMS: dict[str, type[OffPolicyAlgorithm]] = {"sac": SAC, "ddpg": DDPG}
 Progress = Callable[[str], None]
@@ -111,137 +112,147 @@ def train_run(
     on_checkpoint: Callable[[int], None] | None = None,
     stop_at: int | None = None,
 ) -> dict[str, Any]:
-    """Train one seed to `run.steps` env steps (resuming if it can) and return its summary.
+    """Train one seed to `run.steps` env steps (resuming if it can) through the shared
+    lifecycle `infra.run.drive`, and return its summary.
 
     With `stop_at` (an evaluation step) training stops after that evaluation's checkpoint
     and the run stays partial, to be resumed later; the return value is then
     `{"method", "seed", "stopped_at"}`. `on_checkpoint(step)` is called after each
     committed checkpoint (tests use it to interrupt a run).
     """
-    if stop_at is not None and stop_at not in run.eval_steps():
-        raise ValueError(f"stop_at {stop_at} is not an evaluation step")
     hp = hp or default_hyperparameters(method)
-    paths = RunPaths.of(out, method, seed)
-    settings = run_settings(method, seed, hp, run)
-    run_status(paths, settings)  # refuse other settings before creating anything
-    with writer_lock(paths.lock):
-        return _train_locked(method, seed, run, out, hp, paths, settings, progress,
-                             on_checkpoint, run.steps if stop_at is None else stop_at)
+    trainer = OnlineRun(method, seed, run, Path(out), hp, progress, on_checkpoint)
+    return drive(trainer, run.eval_steps(), run.steps, stop_at)
 
 
-def _train_locked(
-    method: str, seed: int, run: RunSettings, out: Path, hp: Hyperparameters, paths: RunPaths,
-    settings: dict[str, Any], progress: Progress, on_checkpoint: Callable[[int], None] | None,
-    stop_at: int,
-) -> dict[str, Any]:  # fmt: skip
-    status = run_status(paths, settings)  # again, now that no one else can change it
-    if status == "done":
-        summary = finished_summary(paths)
-        progress(f"{method} seed {seed}: finished, skipped ({paths.summary})")
-        checkpoint.drop_training_state(paths.checkpoints)
+class OnlineRun:
+    """One SB3 seed's run as an `infra.run.Trainer`: OUT/<method>/seed<k>.* and its
+    checkpoint folder (baselines.run_state.RunPaths)."""
+
+    def __init__(self, method: str, seed: int, run: RunSettings, out: Path,
+                 hp: Hyperparameters, progress: Progress,
+                 on_checkpoint: Callable[[int], None] | None) -> None:
+        self.method, self.seed, self.run, self.out, self.hp = method, seed, run, out, hp
+        self.progress, self.on_checkpoint = progress, on_checkpoint
+        self.paths = RunPaths.of(out, method, seed)
+        self.lock = self.paths.lock
+        self.settings = run_settings(method, seed, hp, run)
+        self.session = Run(self.paths.files(), self.settings)
+        self.task = run.task()
+
+    def status(self) -> Status:
+        return run_status(self.paths, self.settings)
+
+    def committed_step(self) -> int:
+        state = read_state(self.paths.checkpoints)
+        assert state is not None  # a partial run has one
+        self.session.records.verify_finished(int(state["records_offset"]), [state["record"]],
+                                             state.get("records_sha256"))
+        return int(state["step"])
+
+    def final_missing(self) -> bool:
+        return (bool(self.run.final_episodes) and not self.paths.summary.exists()
+                and not self.paths.final.exists())
+
+    def done(self) -> dict[str, Any]:
+        summary = finished_summary(self.paths)
+        self.progress(f"{self.method} seed {self.seed}: finished, skipped ({self.paths.summary})")
+        checkpoint.drop_training_state(self.paths.checkpoints)
         return summary
 
-    state = read_state(paths.checkpoints) if status == "partial" else None
-    if state is not None and stop_at < run.steps and state["step"] >= stop_at:
-        progress(f"{method} seed {seed}: at step {state['step']}, nothing to train before "
-                 f"{stop_at}")
-        return {"method": method, "seed": seed, "stopped_at": int(state["step"])}
-    torch.set_num_threads(run.torch_threads)
-    task = run.task()
-    session = Run(paths.files(), settings)
-    if status == "partial":
-        where = paths.checkpoints
-        model, state = checkpoint.load(where, build_model(method, hp, run, seed))
-        if model.num_timesteps != state["step"]:
-            raise RunError(f"checkpoint {where} is at step {state['step']} but its model at "
-                           f"{model.num_timesteps}; {AFRESH}")
-        session.resume(state.get("time"), int(state["records_offset"]), [state["record"]],
-                       state.get("records_sha256"))
-        progress(f"{method} seed {seed}: resumed at step {state['step']}")
-    else:
-        session.start()
-        model = build_model(method, hp, run, seed)
-    clock = session.clock
-    machine = machine_info()
-    session.provenance(machine)
+    def stopped(self, step: int) -> dict[str, Any]:
+        self.progress(f"{self.method} seed {self.seed}: stopped at step {step} of "
+                      f"{self.run.steps} (resumable)")
+        return {"method": self.method, "seed": self.seed, "stopped_at": int(step)}
 
-    def evaluate_and_commit(step: int) -> None:
-        with clock.phase("eval_s"):
-            result = evaluate(sb3_policy(model, step), seed, run.eval_episodes, task)
-        check_finite("returns", {"returns": np.asarray(result.returns, np.float64)}, step)
-        spent = clock.totals()
-        record = eval_record(
-            method, seed, step, result.returns, result.lengths, max_steps=task.max_steps,
-            wall_s=spent["wall_s"], cpu_s=spent["cpu_s"], device="cpu",
-            **result.other_scale_fields(),
+    def open(self, status: Status) -> int:
+        torch.set_num_threads(self.run.torch_threads)
+        if status == "new":
+            self.session.start()
+            self.model = build_model(self.method, self.hp, self.run, self.seed)
+        else:
+            where = self.paths.checkpoints
+            self.model, state = checkpoint.load(
+                where, build_model(self.method, self.hp, self.run, self.seed))
+            if self.model.num_timesteps != state["step"]:
+                raise RunError(f"checkpoint {where} is at step {state['step']} but its model "
+                               f"at {self.model.num_timesteps}; {AFRESH}")
+            self.session.resume(state.get("time"), int(state["records_offset"]),
+                                [state["record"]], state.get("records_sha256"))
+            self.progress(f"{self.method} seed {self.seed}: resumed at step {state['step']}")
+        self.machine = machine_info()
+        self.session.provenance(self.machine)
+        return int(self.model.num_timesteps)
+
+    def train(self, step: int, target: int) -> None:
+        with self.session.clock.phase("train_s"):
+            self.model.learn(target - self.model.num_timesteps, reset_num_timesteps=False)
+        if self.model.num_timesteps != target:
+            raise RuntimeError(f"SB3 stopped at step {self.model.num_timesteps}, expected "
+                               f"{target}")
+
+    def _record(self, step: int, result: Any) -> dict[str, Any]:
+        spent = self.session.clock.totals()
+        return eval_record(
+            self.method, self.seed, step, result.returns, result.lengths,
+            max_steps=self.task.max_steps, wall_s=spent["wall_s"], cpu_s=spent["cpu_s"],
+            device="cpu", **result.other_scale_fields(),
         )  # fmt: skip
-        offset = session.records.size()
-        state = {"step": step, "settings": settings, "records_offset": offset, "record": record,
+
+    def commit(self, step: int) -> None:
+        clock, session = self.session.clock, self.session
+        with clock.phase("eval_s"):
+            result = evaluate(sb3_policy(self.model, step), self.seed, self.run.eval_episodes,
+                              self.task)
+        check_finite("returns", {"returns": np.asarray(result.returns, np.float64)}, step)
+        record = self._record(step, result)
+        state = {"step": step, "settings": self.settings,
+                 "records_offset": session.records.size(), "record": record,
                  "records_sha256": session.records.digest()}
         with clock.phase("checkpoint_s"):
-            checkpoint.save(paths.checkpoints, model, {**state, "time": clock.totals()})
+            checkpoint.save(self.paths.checkpoints, self.model, {**state, "time": clock.totals()})
         session.records.append([record])
-        session.provenance(machine)
-        progress(_progress_line(record, run.steps))
-        if on_checkpoint is not None:
-            on_checkpoint(step)
+        session.provenance(self.machine)
+        self.progress(_progress_line(record, self.run.steps))
+        if self.on_checkpoint is not None:
+            self.on_checkpoint(step)
 
-    if status == "new":
-        evaluate_and_commit(0)
-    for step in run.eval_steps():
-        if step <= model.num_timesteps:
-            continue
-        if step > stop_at:
-            break
-        with clock.phase("train_s"):
-            model.learn(step - model.num_timesteps, reset_num_timesteps=False)
-        if model.num_timesteps != step:
-            raise RuntimeError(f"SB3 stopped at step {model.num_timesteps}, expected {step}")
-        evaluate_and_commit(step)
-    if model.num_timesteps < run.steps:
-        progress(f"{method} seed {seed}: stopped at step {model.num_timesteps} of {run.steps} "
-                 f"(resumable)")
-        return {"method": method, "seed": seed, "stopped_at": int(model.num_timesteps)}
-    if run.final_episodes:
-        with clock.phase("eval_s"):
-            result = evaluate_final(sb3_policy(model, run.steps), seed, run.final_episodes,
-                                    task)
-        spent = clock.totals()
-        write_final_record(paths.final, eval_record(
-            method, seed, run.steps, result.returns, result.lengths, max_steps=task.max_steps,
-            wall_s=spent["wall_s"], cpu_s=spent["cpu_s"], device="cpu",
-            **result.other_scale_fields()))
-    return _finish(paths, settings, run, clock, out)
+    def close(self) -> None:
+        pass
 
+    def final(self) -> None:
+        with self.session.clock.phase("eval_s"):
+            result = evaluate_final(sb3_policy(self.model, self.run.steps), self.seed,
+                                    self.run.final_episodes, self.task)
+        write_final_record(self.paths.final, self._record(self.run.steps, result))
 
-def _finish(
-    paths: RunPaths, settings: dict[str, Any], run: RunSettings, clock: Clock, out: Path
-) -> dict[str, Any]:
-    records = Records(paths.records).read()
-    steps = [r["step"] for r in records]
-    if steps != list(run.eval_steps()):
-        raise RuntimeError(f"{paths.records} has evaluations at {steps}")
-    spent = clock.totals()
-    final = np.asarray(records[-1]["normalized_returns"])
-    model = checkpoint.model_path(paths.checkpoints)
-    summary = {
-        "method": settings["method"],
-        "seed": settings["seed"],
-        "finished": True,
-        "steps": run.steps,
-        "evaluations": len(records),
-        "final_normalized_mean": float(final.mean()),
-        **spent,
-        "train_env_steps_per_s": round(run.steps / max(spent["train_s"], 1e-9), 2),
-        "machine": machine_info(),
-        "model": str(model.relative_to(out)) if model is not None else None,
-        "settings": settings,
-        "records_sha256": Records(paths.records).digest(),
-        **({"final_sha256": file_sha256(paths.final)} if run.final_episodes else {}),
-    }
-    save_json(paths.summary, summary)
-    checkpoint.drop_training_state(paths.checkpoints)
-    return summary
+    def finish(self) -> dict[str, Any]:
+        paths, run = self.paths, self.run
+        records = Records(paths.records).read()
+        steps = [r["step"] for r in records]
+        if steps != list(run.eval_steps()):
+            raise RuntimeError(f"{paths.records} has evaluations at {steps}")
+        spent = self.session.clock.totals()
+        final = np.asarray(records[-1]["normalized_returns"])
+        model = checkpoint.model_path(paths.checkpoints)
+        summary = {
+            "method": self.settings["method"],
+            "seed": self.settings["seed"],
+            "finished": True,
+            "steps": run.steps,
+            "evaluations": len(records),
+            "final_normalized_mean": float(final.mean()),
+            **spent,
+            "train_env_steps_per_s": round(run.steps / max(spent["train_s"], 1e-9), 2),
+            "machine": machine_info(),
+            "model": str(model.relative_to(self.out)) if model is not None else None,
+            "settings": self.settings,
+            "records_sha256": Records(paths.records).digest(),
+            **({"final_sha256": file_sha256(paths.final)} if run.final_episodes else {}),
+        }
+        save_json(paths.summary, summary)
+        checkpoint.drop_training_state(paths.checkpoints)
+        return summary
 
 
 class WorkerFailed(RuntimeError):

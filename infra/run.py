@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import Any, Literal, Protocol, TypeVar
 
 import numpy as np
 
@@ -309,3 +309,85 @@ class Run:
     def provenance(self, machine: dict[str, object], **extra: object) -> None:
         write_provenance(self.files.provenance, self.clock, machine, **extra)
 
+
+
+class Trainer(Protocol):
+    """What one learner family supplies to `drive`: its run's status, model, training,
+    evaluations and summaries. `drive` holds the run's lock around every call but the
+    first `status`."""
+
+    lock: Path
+
+    def status(self) -> Status:
+        """'new', 'partial' or 'done'; RunError for a foreign or corrupt folder."""
+
+    def committed_step(self) -> int:
+        """The step of the committed checkpoint of a partial run, once its records are what
+        that checkpoint says it wrote (RunError otherwise)."""
+
+    def final_missing(self) -> bool:
+        """Whether a finished run still lacks the final evaluation it asks for."""
+
+    def done(self) -> dict:
+        """The summary of a finished run, left as it is."""
+
+    def open(self, status: Status) -> int:
+        """Start a new run or resume a partial or finished one; the step it stands at."""
+
+    def train(self, step: int, target: int) -> None:
+        """Train from `step` to evaluation step `target`."""
+
+    def commit(self, step: int) -> None:
+        """Evaluate at `step`, then write its checkpoint and records."""
+
+    def close(self) -> None:
+        """Finish every commit in flight (also when training failed)."""
+
+    def final(self) -> None:
+        """The finished policy's final evaluation."""
+
+    def stopped(self, step: int) -> dict:
+        """What a run left partial at `step` returns."""
+
+    def finish(self) -> dict:
+        """The summary of the run that just finished."""
+
+
+def drive(trainer: Trainer, eval_steps: Sequence[int], steps: int,
+          stop_at: int | None = None) -> dict:
+    """The run lifecycle of every learner: refuse a foreign folder before writing anything;
+    take the writer lock and check the status again; leave a finished run (or one already
+    at `stop_at`) untouched; otherwise start or resume it, evaluate and commit at step 0 and
+    at every evaluation step up to `stop_at` (default `steps`), and once at `steps` run the
+    final evaluation it asks for and return its summary."""
+    if stop_at is not None and stop_at not in eval_steps:
+        raise ValueError(f"stop_at {stop_at} is not an evaluation step")
+    until = steps if stop_at is None else stop_at
+    trainer.status()  # refuse before creating anything
+    with writer_lock(trainer.lock):
+        status = trainer.status()  # again, now that no one else can change it
+        if status == "done" and not trainer.final_missing():
+            return trainer.done()
+        if status == "partial" and until < steps:
+            at = trainer.committed_step()
+            if at >= until:
+                return trainer.stopped(at)
+        step = trainer.open(status)
+        try:
+            if status == "new":
+                trainer.commit(0)
+            for target in eval_steps:
+                if target <= step:
+                    continue
+                if target > until:
+                    break
+                trainer.train(step, target)
+                step = target
+                trainer.commit(target)
+        finally:
+            trainer.close()
+        if step < steps:
+            return trainer.stopped(step)
+        if trainer.final_missing():
+            trainer.final()
+        return trainer.finish()

@@ -39,10 +39,10 @@ from infra.run import (
     check_actions,
     check_finite,
     check_settings,
+    drive,
     load_or_fail,
     read_settings,
     settings_digest,
-    writer_lock,
 )
 from iql import checkpoint, learner
 from iql.config import RunSettings
@@ -258,9 +258,10 @@ def train_learner(
     stop_at: int | None = None,
 ) -> dict:
     """Train `fit` for every seed, evaluating at `run.eval_steps()` (beside training when
-    `overlap_eval`, by default on an accelerator: `overlap_default`). With `stop_at` (an
-    evaluation step) training stops after that evaluation's checkpoint: the run stays
-    partial, and a later call resumes it from there (a run already past it is left as it is).
+    `overlap_eval`, by default on an accelerator: `overlap_default`), through the shared
+    lifecycle `infra.run.drive`. With `stop_at` (an evaluation step) training stops after
+    that evaluation's checkpoint: the run stays partial, and a later call resumes it from
+    there (a run already past it is left as it is).
 
     Writes OUT/settings.json, OUT/results.jsonl (one record per seed and evaluation step),
     OUT/checkpoint.npz (after every evaluation), OUT/provenance.json, OUT/paths/step_<k>.npz
@@ -270,27 +271,10 @@ def train_learner(
     actions or returns stop the run (Diverged) before anything of that evaluation is
     written. Returns a short summary.
     """
-    seeds = [int(s) for s in seeds]
-    out = Path(out)
-    if stop_at is not None and stop_at not in run.eval_steps():
-        raise ValueError(f"stop_at {stop_at} is not an evaluation step")
-    run_status(out, settings)  # refuse a foreign folder before creating anything
-    out.mkdir(parents=True, exist_ok=True)
-    files = RunFiles.in_folder(out, RECORDS_FILE)
-    with writer_lock(files.lock):
-        status = run_status(out, settings)  # again, now that no one else can change it
-        session = Run(files, settings)
-        if status == "done" or (status == "partial" and stop_at is not None):
-            meta = _checkpoint_meta(out / CHECKPOINT_FILE)
-            if status == "done" or meta["step"] >= stop_at:  # nothing to train: untouched,
-                session.records.verify_finished(  # and its records must be what it wrote
-                    int(meta["records_offset"]), meta["records"], meta.get("records_sha256"))
-                if not (status == "done" and final_missing(out, run)):
-                    return summarize(session.records.read(), seeds)
-        return _train_locked(fit, run, data, seeds, session, backend, status, task,
-                             method or fit.name, progress,
-                             overlap_default() if overlap_eval is None else overlap_eval,
-                             run.steps if stop_at is None else stop_at)
+    trainer = OfflineRun(fit, run, data, [int(s) for s in seeds], Path(out), backend,
+                         settings, task, method or fit.name, progress,
+                         overlap_default() if overlap_eval is None else overlap_eval)
+    return drive(trainer, run.eval_steps(), run.steps, stop_at)
 
 
 def final_missing(out: Path, run: RunSettings) -> bool:
@@ -305,38 +289,122 @@ def overlap_default() -> bool:
     return jax.default_backend() != "cpu"
 
 
-def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seeds: list[int],
-                  session: Run, backend: EvalBackend, status: Status, task: TaskConfig | None,
-                  method: str, progress: bool, overlap: bool,
-                  stop_at: int) -> dict:
-    out = session.files.root
-    ckpt_path = out / CHECKPOINT_FILE
-    states = fit.init(seeds, data.obs_dim, data.act_dim)
-    if status == "new":
-        session.start()
+class OfflineRun:
+    """One offline run folder as an `infra.run.Trainer`: every seed's states in one
+    vectorised program. With `overlap`, the evaluation of step k (of its own immutable
+    states) runs in a thread while the device trains towards the next evaluation; commits
+    stay in step order, since each waits for the one before, and nothing of a later step is
+    written before an earlier evaluation has passed its checks."""
+
+    def __init__(self, fit: OfflineLearner, run: RunSettings, data: OfflineData,
+                 seeds: list[int], out: Path, backend: EvalBackend, settings: dict,
+                 task: TaskConfig | None, method: str, progress: bool, overlap: bool) -> None:
+        self.fit, self.run, self.data, self.seeds, self.out = fit, run, data, seeds, out
+        self.backend, self.settings, self.task, self.method = backend, settings, task, method
+        self.progress, self.overlap = progress, overlap
+        self.files = RunFiles.in_folder(out, RECORDS_FILE)
+        self.lock = self.files.lock
+        self.session = Run(self.files, settings)
+        self.ckpt_path = out / CHECKPOINT_FILE
+
+    def status(self) -> Status:
+        return run_status(self.out, self.settings)
+
+    def committed_step(self) -> int:
+        meta = _checkpoint_meta(self.ckpt_path)
+        self.session.records.verify_finished(
+            int(meta["records_offset"]), meta["records"], meta.get("records_sha256"))
+        return int(meta["step"])
+
+    def final_missing(self) -> bool:
+        return final_missing(self.out, self.run)
+
+    def done(self) -> dict:
+        self.committed_step()  # its records must be what it wrote
+        return self.finish()
+
+    def stopped(self, step: int) -> dict:
+        return self.finish()
+
+    def finish(self) -> dict:
+        return summarize(self.session.records.read(), self.seeds)
+
+    def open(self, status: Status) -> int:
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.states = self.fit.init(self.seeds, self.data.obs_dim, self.data.act_dim)
         step = 0
-    else:
-        template = fit.to_checkpoint(states)
-        tree, meta = load_or_fail(ckpt_path, "checkpoint",
-                                  lambda: checkpoint.load(ckpt_path, template))
-        states = fit.from_checkpoint(tree)
-        session.resume(meta.get("time", meta), int(meta["records_offset"]), meta["records"],
-                       meta.get("records_sha256"))
-        step = int(meta["step"])
-    machine = provenance_machine()
-    session.provenance(machine)
+        if status == "new":
+            self.session.start()
+        else:
+            template = self.fit.to_checkpoint(self.states)
+            tree, meta = load_or_fail(self.ckpt_path, "checkpoint",
+                                      lambda: checkpoint.load(self.ckpt_path, template))
+            self.states = self.fit.from_checkpoint(tree)
+            self.session.resume(meta.get("time", meta), int(meta["records_offset"]),
+                                meta["records"], meta.get("records_sha256"))
+            step = int(meta["step"])
+        self.machine = provenance_machine()
+        self.session.provenance(self.machine)
+        self.jdata = device_data(self.data)
+        self.episode_seeds = np.stack([
+            np.asarray(self.backend.evaluation_seeds(s, self.run.eval_episodes), np.int64)
+            for s in self.seeds])
+        self.path_steps = set(self.run.path_steps())
+        self.metrics: dict | None = None
+        self.pool = ThreadPoolExecutor(max_workers=1) if self.overlap else None
+        self.pending: list[Future] = []
+        self.bar = tqdm(total=self.run.steps, initial=step, disable=not self.progress,
+                        unit="step", desc=f"{self.method} x{len(self.seeds)} seeds",
+                        dynamic_ncols=True)
+        return step
 
-    jdata = device_data(data)
-    episode_seeds = np.stack([
-        np.asarray(backend.evaluation_seeds(s, run.eval_episodes), np.int64) for s in seeds])
-    path_steps = set(run.path_steps())
-    clock = session.clock
+    def train(self, step: int, target: int) -> None:
+        while step < target:
+            n = min(self.run.updates_per_call, target - step)
+            with self.session.clock.phase("train_s"):
+                self.states, metrics = self.fit.train(self.states, self.jdata, n)
+                self.metrics = jax.device_get(metrics)  # one host sync per chunk
+            step += n
+            check_finite("losses", self.metrics, step)
+            self.bar.update(n)
+        if self.fit.step(self.states) != step:
+            raise RuntimeError(f"state step {self.fit.step(self.states)} != loop step {step}")
 
-    def evaluate_and_commit(at: int, states: Any, metrics: dict | None) -> None:
-        keep = run.keep_paths if at in path_steps else 0
-        policy = checked_policy(fit.policy(states), data.obs_dim, data.act_dim, at)
+    def commit(self, step: int) -> None:
+        self._wait()
+        metrics = self.metrics if step else None
+        if self.pool is None:
+            self._evaluate_and_commit(step, self.states, metrics)
+        else:  # a copy: the next training call donates (invalidates) the state buffers
+            snapshot = jax.tree_util.tree_map(jnp.copy, self.states)
+            self.pending.append(self.pool.submit(self._evaluate_and_commit, step, snapshot,
+                                                 metrics))
+
+    def _wait(self) -> None:
+        while self.pending:
+            self.pending.pop().result()
+
+    def close(self) -> None:
+        try:
+            self._wait()
+        finally:
+            if self.pool is not None:
+                self.pool.shutdown(wait=True)  # an in-flight commit finishes (or fails) whole
+            self.bar.close()
+
+    def final(self) -> None:
+        _final_evaluation(self.fit, self.states, self.run, self.data, self.seeds, self.out,
+                          self.backend, self.task, self.method, self.session.clock)
+
+    def _evaluate_and_commit(self, at: int, states: Any, metrics: dict | None) -> None:
+        out, run, session, clock, seeds = (self.out, self.run, self.session,
+                                           self.session.clock, self.seeds)
+        keep = run.keep_paths if at in self.path_steps else 0
+        policy = checked_policy(self.fit.policy(states), self.data.obs_dim, self.data.act_dim,
+                                at)
         with clock.phase("eval_s"):
-            result = backend.rollout_batch(policy, episode_seeds, keep_paths=keep, task=task)
+            result = self.backend.rollout_batch(policy, self.episode_seeds, keep_paths=keep,
+                                                task=self.task)
         check_finite("returns", {"returns": np.asarray(result.returns, np.float64)}, at)
         extra: dict[str, Any] = {}
         if keep and result.paths:
@@ -346,13 +414,13 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
             extra["paths_file"] = rel
             (out / POLICIES_DIR).mkdir(exist_ok=True)
             checkpoint.save(out / POLICIES_DIR / f"step_{at:08d}.npz",
-                            fit.policy_params(states), {"step": at, "seeds": seeds})
+                            self.fit.policy_params(states), {"step": at, "seeds": seeds})
         spent = clock.totals()
         records = []
         for i, seed in enumerate(seeds):
             losses = {k: float(v[i]) for k, v in (metrics or {}).items()}
-            records.append(backend.eval_record(
-                method, seed, at, result.returns[i], result.lengths[i],
+            records.append(self.backend.eval_record(
+                self.method, seed, at, result.returns[i], result.lengths[i],
                 max_steps=int(getattr(result, "max_steps", 500)),
                 losses=losses, wall_s=spent["wall_s"], cpu_s=spent["cpu_s"],
                 device=jax.default_backend(), **extra,
@@ -361,58 +429,10 @@ def _train_locked(fit: OfflineLearner, run: RunSettings, data: OfflineData, seed
                 "records_sha256": session.records.digest(), "time": spent,
                 "settings_sha256": run_identity(session.settings)}
         with clock.phase("checkpoint_s"):
-            checkpoint.save(ckpt_path, fit.to_checkpoint(states), meta)
+            checkpoint.save(self.ckpt_path, self.fit.to_checkpoint(states), meta)
         session.records.append(records)
-        session.provenance(machine)
-        bar.set_postfix(step=at, norm_return=f"{np.mean(result.normalized):.3f}")
-
-    bar = tqdm(total=run.steps, initial=step, disable=not progress, unit="step",
-               desc=f"{method} x{len(seeds)} seeds", dynamic_ncols=True)
-    # With `overlap`, the evaluation of step k (of its own immutable states) runs in a thread
-    # while the device trains towards the next evaluation; commits stay in step order, since
-    # each waits for the one before, and nothing of a later step is written before an earlier
-    # evaluation has passed its checks.
-    pool = ThreadPoolExecutor(max_workers=1) if overlap else None
-    pending: list[Future] = []
-
-    def commit(at: int, states_at: Any, metrics: dict | None) -> None:
-        while pending:
-            pending.pop().result()
-        if pool is None:
-            evaluate_and_commit(at, states_at, metrics)
-        else:  # a copy: the next training call donates (invalidates) the state buffers
-            snapshot = jax.tree_util.tree_map(jnp.copy, states_at)
-            pending.append(pool.submit(evaluate_and_commit, at, snapshot, metrics))
-
-    try:
-        if status == "new":
-            commit(0, states, None)
-        for target in run.eval_steps():
-            if target <= step:
-                continue
-            if target > stop_at:
-                break
-            metrics = None
-            while step < target:
-                n = min(run.updates_per_call, target - step)
-                with clock.phase("train_s"):
-                    states, metrics = fit.train(states, jdata, n)
-                    metrics = jax.device_get(metrics)  # one host sync per chunk
-                step += n
-                check_finite("losses", metrics, step)
-                bar.update(n)
-            if fit.step(states) != step:
-                raise RuntimeError(f"state step {fit.step(states)} != loop step {step}")
-            commit(target, states, metrics)
-        while pending:
-            pending.pop().result()
-    finally:
-        if pool is not None:
-            pool.shutdown(wait=True)  # an in-flight commit finishes (or fails) whole
-        bar.close()
-    if step == run.steps and final_missing(out, run):
-        _final_evaluation(fit, states, run, data, seeds, out, backend, task, method, clock)
-    return summarize(session.records.read(), seeds)
+        session.provenance(self.machine)
+        self.bar.set_postfix(step=at, norm_return=f"{np.mean(result.normalized):.3f}")
 
 
 def _final_evaluation(fit: OfflineLearner, states: Any, run: RunSettings, data: OfflineData,
