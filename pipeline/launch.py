@@ -18,6 +18,7 @@ Ray is an optional dependency (`make setup-ray`); --dry-run lists the tasks with
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import signal
@@ -36,6 +37,7 @@ from pipeline.grid import spec_file, write_makefile, write_specs
 from pipeline.kinds import processes
 from pipeline.profiles import load_profile
 from pipeline.stage import REPLICATE_DIR, is_fresh
+from pipeline.stage_graph import stage_needs, stale_keys, with_prerequisites
 from pipeline.stage_spec import StageSpec
 from pipeline.stages import run_stage, seed_chunks, stages, stamp
 
@@ -72,14 +74,10 @@ def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float
     largest machine's), the rest one CPU. With `seeds_per_task` > 0, offline and online
     groups with more seeds than that are split into seed chunks. With `groups`, only those
     groups' run stages and the stages that make their inputs."""
-    made_by: dict[str, str] = {}
     tasks: list[Task] = []
 
     def add(stage: StageSpec, cpus: float, gpus: float, **where: object) -> None:
-        needs = sorted({made_by[p] for p in stage.inputs if p in made_by})
-        tasks.append(Task(stage, tuple(needs), cpus, gpus, **where))  # type: ignore[arg-type]
-        for target in stage.targets:
-            made_by[target] = stage.key
+        tasks.append(Task(stage, (), cpus, gpus, **where))  # type: ignore[arg-type]
 
     for stage in stages(grid, profile):
         if stage.group is None:
@@ -102,6 +100,8 @@ def plan(grid: Grid, profile: dict, seeds_per_task: int = 0, gpu_per_task: float
             kind = g.learner_kind
             add(one, min(processes(kind, len(chunk)), max_cpus),
                 gpu_per_task if kind.accelerated else 0, **where)
+    needs = stage_needs(t.stage for t in tasks)
+    tasks = [dataclasses.replace(t, needs=needs[t.key]) for t in tasks]
     return tasks if groups is None else only_groups(tasks, grid, profile, groups)
 
 
@@ -113,14 +113,8 @@ def only_groups(tasks: Sequence[Task], grid: Grid, profile: dict,
     if unknown or not groups:
         raise GridError(f"profile {profile['name']!r} has no group {', '.join(unknown)}"
                         if unknown else "--groups names no group")
-    by_key = {t.key: t for t in tasks}
-    wanted = {t.key for t in tasks if t.group in groups}
-    todo = list(wanted)
-    while todo:
-        for need in by_key[todo.pop()].needs:
-            if need not in wanted:
-                wanted.add(need)
-                todo.append(need)
+    wanted = with_prerequisites((t.key for t in tasks if t.group in groups),
+                                {t.key: t.needs for t in tasks})
     return [t for t in tasks if t.key in wanted]
 
 
@@ -138,11 +132,9 @@ def stage_argv(profile: str, key: str) -> list[str]:
 
 def stale_tasks(profile: str, tasks: Sequence[Task]) -> set[str]:
     """Keys of the tasks make would run: a stage not fresh, or one after a stale stage."""
-    stale: set[str] = set()
-    for t in tasks:  # dependencies first
-        if any(n in stale for n in t.needs) or not is_fresh(t.stage, spec_file(profile, t.key)):
-            stale.add(t.key)
-    return stale
+    by_key = {t.key: t for t in tasks}
+    return stale_keys(list(by_key), {t.key: t.needs for t in tasks},
+                      lambda key: is_fresh(by_key[key].stage, spec_file(profile, key)))
 
 
 def prepare_chunked_unit(profile: dict, chunk_tasks: Sequence[Task], stale: set[str]) -> bool:

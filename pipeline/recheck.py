@@ -17,8 +17,6 @@ import shutil
 import sys
 import tempfile
 from collections.abc import Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
-from dataclasses import dataclass
 
 from infra.cli import InputError, OneLineParser, UsageError, bounded_int, entry_point
 from infra.jsonl import read_json
@@ -28,6 +26,7 @@ from pipeline.check import Comparison, load_tolerances
 from pipeline.experiments import Grid, load_grid
 from pipeline.profiles import load_profile
 from pipeline.stage import execute
+from pipeline.stage_graph import GraphError, run_when_ready, stage_needs
 from pipeline.stage_spec import StageSpec
 from pipeline.stages import stages
 from pipeline.summary import build_summary
@@ -53,67 +52,34 @@ def rechecked(grid: Grid, key: str, datasets: Sequence[str] | None = None,
     return not re.match(r"-r\d+(-|$)", rest)
 
 
-@dataclass(frozen=True)
-class ScratchStage:
-    """One rechecked stage: its spec, moved to write under the scratch folder, and the keys
-    of the rechecked stages that make its inputs."""
-
-    spec: StageSpec
-    needs: tuple[str, ...]
-
-    @property
-    def key(self) -> str:
-        return self.spec.key
-
-
 def scratch_stages(profile_name: str, scratch: str, datasets: Sequence[str] | None = None,
-                   labellers: Sequence[str] | None = None) -> list[ScratchStage]:
+                   labellers: Sequence[str] | None = None) -> list[StageSpec]:
     """The deterministic stages (of `datasets` and `labellers` only, when given), in
     dependency order, writing under `scratch` instead of data/ and results/."""
     grid, profile = load_grid(), load_profile(profile_name)
     moves = {f"data/{profile_name}/": f"{scratch}/data/",
              f"results/{profile_name}/": f"{scratch}/results/"}
-    out: list[ScratchStage] = []
-    made_by: dict[str, str] = {}
-    for stage in stages(grid, profile):
-        if not rechecked(grid, stage.key, datasets, labellers):
-            continue
-        moved = stage.relocated(moves)
-        needs = tuple(sorted({made_by[p] for p in moved.inputs if p in made_by}))
-        out.append(ScratchStage(moved, needs))
-        made_by.update(dict.fromkeys(moved.targets, stage.key))
-    return out
+    return [stage.relocated(moves) for stage in stages(grid, profile)
+            if rechecked(grid, stage.key, datasets, labellers)]
 
 
-def run_stage(stage: ScratchStage) -> None:
+def run_stage(spec: StageSpec) -> None:
     """Run one stage with its bookkeeping; InputError with the last line of a failure."""
     with tempfile.TemporaryFile("w+") as log:
-        if execute(stage.spec, stdout=log) != 0:
+        if execute(spec, stdout=log) != 0:
             log.seek(0)
             last = (log.read().strip().splitlines() or ["no message"])[-1]
-            raise InputError(f"{stage.spec.command[:60]} ... failed: {last}")
+            raise InputError(f"{spec.command[:60]} ... failed: {last}")
 
 
-def run_stages(todo: list[ScratchStage], workers: int) -> None:
-    """Run every stage once the stages it needs have finished, `workers` at a time; the
-    first failure stops the rest (those running finish) and is raised."""
-    done: set[str] = set()
-    pending = list(todo)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        running: dict[Future, ScratchStage] = {}
-        while pending or running:
-            for stage in [s for s in pending if set(s.needs) <= done]:
-                if len(running) >= workers:
-                    break
-                pending.remove(stage)
-                running[pool.submit(run_stage, stage)] = stage
-            if not running:
-                raise InputError(f"recheck: stages wait for each other: {pending[0].key}")
-            finished, _ = wait(running, return_when=FIRST_COMPLETED)
-            for future in finished:
-                stage = running.pop(future)
-                future.result()  # a failure stops here; the pool lets the others finish
-                done.add(stage.key)
+def run_all(todo: list[StageSpec], workers: int) -> None:
+    """Run every stage once the stages it needs have finished, `workers` at a time."""
+    by_key = {s.key: s for s in todo}
+    try:
+        run_when_ready(list(by_key), stage_needs(todo), workers,
+                       lambda key: run_stage(by_key[key]))
+    except GraphError as error:
+        raise InputError(f"recheck: {error}") from None
 
 
 def _names(text: str | None, known: dict, option: str) -> list[str] | None:
@@ -152,7 +118,7 @@ def main(argv: Sequence[str] | None) -> int:
     todo = scratch_stages(args.profile, scratch, datasets, labellers)
     if not todo:
         raise InputError(f"profile {args.profile} has no deterministic stage to recheck there")
-    run_stages(todo, args.jobs)
+    run_all(todo, args.jobs)
     ours, _ = build_summary(args.profile, results=ROOT / scratch / "results")
     tolerances = load_tolerances()
     c = Comparison()

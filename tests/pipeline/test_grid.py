@@ -190,7 +190,7 @@ def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(t
 def test_recheck_stages_write_only_into_the_scratch_folder():
     from pipeline.recheck import scratch_stages
 
-    moved = [s.spec for s in scratch_stages("standard", "build/recheck/standard")]
+    moved = scratch_stages("standard", "build/recheck/standard")
     text = " ".join(" ".join([s.command, *s.targets, *s.clear, *(b for _, b in s.copies)])
                     for s in moved)
     assert "data/standard/" not in text.replace("build/recheck/standard/data/", "")
@@ -379,6 +379,7 @@ def test_the_extended_profile_reaches_past_every_standard_budget():
 
 def test_recheck_selects_datasets_and_labellers():
     from pipeline.recheck import scratch_stages
+    from pipeline.stage_graph import stage_needs
 
     keys = [s.key for s in scratch_stages("standard", "build/recheck/x", ["square-mixed-v1"],
                                           ["otr10", "otr1"])]
@@ -386,8 +387,7 @@ def test_recheck_selects_datasets_and_labellers():
                     "label-square-mixed-v1-otr10", "label-square-mixed-v1-otr1"]
     every = scratch_stages("standard", "build/recheck/x")
     assert {s.key for s in every} > set(keys)
-    label = next(s for s in every if s.key == "label-square-mixed-v1-otr10")
-    assert label.needs == ("data-square-mixed-v1",)
+    assert stage_needs(every)["label-square-mixed-v1-otr10"] == ("data-square-mixed-v1",)
 
 
 def test_the_grids_copies_of_env_names_agree():
