@@ -12,7 +12,6 @@ other seeds), and replay datasets are left to the smoke profile's check (each tr
 
 from __future__ import annotations
 
-import re
 import shutil
 import sys
 import tempfile
@@ -28,28 +27,19 @@ from pipeline.profiles import load_profile
 from pipeline.stage import execute
 from pipeline.stage_graph import GraphError, run_when_ready, stage_needs
 from pipeline.stage_spec import StageSpec
-from pipeline.stages import stages
+from pipeline.stages import DatasetStage, dataset_stages
 from pipeline.summary import build_summary
 
-DETERMINISTIC_STAGES = ("data-", "subset-", "label-")
 
-
-def rechecked(grid: Grid, key: str, datasets: Sequence[str] | None = None,
+def rechecked(grid: Grid, stage: DatasetStage, datasets: Sequence[str] | None = None,
               labellers: Sequence[str] | None = None) -> bool:
     """Whether a deterministic stage is rerun: replicate 0 of a collected (not replay) dataset
     (of `datasets` only, when given), and its labels (by `labellers` only, when given)."""
-    if not key.startswith(DETERMINISTIC_STAGES):
+    if stage.replicate != 0 or grid.datasets[stage.dataset].get("source", "mixture") != "mixture":
         return False
-    name = key.split("-", 1)[1]
-    dataset = next((d for d in grid.datasets if name == d or name.startswith(f"{d}-")), None)
-    if dataset is None or grid.datasets[dataset].get("source", "mixture") != "mixture":
+    if datasets is not None and stage.dataset not in datasets:
         return False
-    if datasets is not None and dataset not in datasets:
-        return False
-    rest = name[len(dataset):]
-    if labellers is not None and key.startswith("label-") and rest[1:] not in labellers:
-        return False
-    return not re.match(r"-r\d+(-|$)", rest)
+    return labellers is None or stage.labeller is None or stage.labeller in labellers
 
 
 def scratch_stages(profile_name: str, scratch: str, datasets: Sequence[str] | None = None,
@@ -59,8 +49,8 @@ def scratch_stages(profile_name: str, scratch: str, datasets: Sequence[str] | No
     grid, profile = load_grid(), load_profile(profile_name)
     moves = {f"data/{profile_name}/": f"{scratch}/data/",
              f"results/{profile_name}/": f"{scratch}/results/"}
-    return [stage.relocated(moves) for stage in stages(grid, profile)
-            if rechecked(grid, stage.key, datasets, labellers)]
+    return [stage.spec.relocated(moves) for stage in dataset_stages(grid, profile)
+            if rechecked(grid, stage, datasets, labellers)]
 
 
 def run_stage(spec: StageSpec) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import cache
 
 from infra.paths import FINAL_SUFFIX
@@ -180,37 +181,53 @@ def export_stage(profile: dict, ds: str) -> StageSpec:
                 ["--data", d, "--name", f"{MINARI_NAMESPACE}/{ds}", "--out", root])
 
 
+@dataclass(frozen=True)
+class DatasetStage:
+    """A data, subset or label stage with what it makes: replicate `replicate` of dataset
+    `dataset` (labelled by `labeller`, for a label stage)."""
+
+    spec: StageSpec
+    dataset: str
+    replicate: int
+    labeller: str | None = None
+
+
 def stages(grid: Grid, profile: dict) -> list[StageSpec]:
-    """Every stage of `profile`, in dependency order. In a resumable profile the datasets,
-    demo subsets and labels are made once and committed (StageSpec.once), and their stages
-    empty no folder: a dataset's folder holds the committed labels made from it, so a data
-    stage rerun for one deleted file writes its set over what is there, and the labels'
-    recorded input hashes (infra.fileset) then say whether they still fit."""
-    once = bool(profile.get("resumable", False))
-    return [dataclasses.replace(s, once=True, clear=())
-            if once and s.kind in ("data", "subset", "label") else s
-            for s in _stages(grid, profile)]
+    """Every stage of `profile`, in dependency order."""
+    grid = grid.for_profile(profile)
+    out = [d.spec for d in dataset_stages(grid, profile)]
+    out += [export_stage(profile, ds) for ds in grid.used_datasets()]
+    for g in grid.groups:
+        out += run_stages(grid, profile, g)
+    return out
 
 
-def _stages(grid: Grid, profile: dict) -> list[StageSpec]:
+def dataset_stages(grid: Grid, profile: dict) -> list[DatasetStage]:
+    """The data, subset and label stages of `profile`, in dependency order. In a resumable
+    profile the datasets, demo subsets and labels are made once and committed
+    (StageSpec.once), and their stages empty no folder: a dataset's folder holds the
+    committed labels made from it, so a data stage rerun for one deleted file writes its set
+    over what is there, and the labels' recorded input hashes (infra.fileset) then say
+    whether they still fit."""
     grid = grid.for_profile(profile)
     _check_disjoint_seeds(grid, profile)
-    out: list[StageSpec] = []
+    out: list[DatasetStage] = []
     pairs = grid.replicates(profile)
     for ds, n in grid.dataset_replicates(profile).items():
         for r in range(n):
-            out.append(data_stage(grid, profile, ds, r))
+            out.append(DatasetStage(data_stage(grid, profile, ds, r), ds, r))
             subsets = sorted({grid.labellers[lab]["demos"] for (ds2, lab), m in pairs.items()
                               if ds2 == ds and r < m
                               and labeller_kind(grid.labellers[lab]["kind"]).uses_demos
                               and grid.labellers[lab]["demos"] < profile["experts"]})
-            out += [subset_stage(profile, ds, r, k) for k in subsets]
+            out += [DatasetStage(subset_stage(profile, ds, r, k), ds, r) for k in subsets]
     for (ds, lab), n in pairs.items():
         if labeller_kind(grid.labellers[lab]["kind"]).writes_labels:
-            out += [label_stage(grid, profile, ds, lab, r) for r in range(n)]
-    out += [export_stage(profile, ds) for ds in grid.used_datasets()]
-    for g in grid.groups:
-        out += run_stages(grid, profile, g)
+            out += [DatasetStage(label_stage(grid, profile, ds, lab, r), ds, r, lab)
+                    for r in range(n)]
+    if profile.get("resumable", False):
+        out = [dataclasses.replace(d, spec=dataclasses.replace(d.spec, once=True, clear=()))
+               for d in out]
     return out
 
 
