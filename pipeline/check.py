@@ -158,8 +158,8 @@ REPLICATE_SUFFIX = re.compile(r"-r\d+$")
 def trained_datasets(names: Sequence[str], grid: Grid) -> set[str]:
     """The dataset replicates among `names` whose unlabeled part an online learner's training
     made (`source = "replay"`): like a trained group, they need not repeat across machines."""
-    return {n for n in names if grid.datasets.get(REPLICATE_SUFFIX.sub("", n), {}).get(
-        "source", "mixture") == "replay"}
+    return {n for n in names if (d := grid.datasets.get(REPLICATE_SUFFIX.sub("", n)))
+            is not None and not d.collected}
 
 
 def compare_trained_dataset(c: Comparison, name: str, a: dict, b: dict, det: dict,

@@ -17,38 +17,35 @@ from pathlib import Path
 
 from infra.paths import ROOT
 from infra.seeds import MAX_SEED, parse_seed_list
-from pipeline.kinds import LABELLER_KINDS, LEARNER_KINDS, LearnerKind, learner_kind
-from pipeline.profiles import SAFE_NAME, ConfigError, load_profile, nearest, unknown_keys
-from pipeline.sources import module_constant
+from pipeline.kinds import LearnerKind, learner_kind
+from pipeline.profiles import load_profile, nearest
+from pipeline.rows import (  # noqa: F401 - re-exported: the grid's vocabulary
+    MIXTURE_NAMES,
+    OTR_LABEL_OPTIONS,
+    REWARD_SOURCES,
+    TASK_OPTIONS,
+    Dataset,
+    GridError,
+    Labeller,
+    Learner,
+    Method,
+    Task,
+    check_closed,
+    check_name,
+    parse_dataset,
+    parse_labeller,
+    parse_learner,
+    parse_method,
+    parse_task,
+    require,
+)
 
 EXPERIMENTS_FILE = ROOT / "experiments.toml"
-REWARD_SOURCES = ("labels", "true", "none")  # a copy of contract.dataset's (a test checks)
 # The groups that figures, tables and the report single out, each named once in [roles].
 ROLES = {"headline": "the paper's setting: OTR with 10 demonstrations and IQL, the headline "
                      "dataset",
          "one_demo": "the same with one demonstration (the demonstration-count comparison)"}
-# The options a [tasks.<name>] row may set and their values: env/task.py's TASK_OPTIONS, read
-# from its source (this module may not import env, whose package imports gymnasium). Every
-# stage that runs the environment gets a row's options as --<option> <value>.
-TASK_OPTIONS: dict[str, tuple[str, ...]] = module_constant(  # type: ignore[assignment]
-    "env.task", "TASK_OPTIONS")
-TRAJECTORIES = TASK_OPTIONS["trajectory"]
-DATASET_SOURCES = ("mixture", "replay")  # env collect --mixture | baselines replay <learner>
-# The options of `otr label` a labeller's `options` may set (the stage sets --experts,
-# --dataset and --out itself; a test checks them against otr's parser).
-OTR_LABEL_OPTIONS = ("--preset", "--alpha", "--beta", "--normalize-beta-by-dim",
-                     "--no-normalize-beta-by-dim", "--epsilon", "--iterations", "--tolerance",
-                     "--check-every", "--cost", "--cosine-ridge", "--standardize",
-                     "--no-standardize", "--use-actions", "--no-use-actions",
-                     "--absorb-threshold", "--chunk-size", "--workers", "--pad-multiple",
-                     "--dtype", "--features")
-# The behaviour mixtures of env/behaviour.py (MIXTURES; a test checks they agree).
-MIXTURE_NAMES = ("mixed-v1", "medium-v1", "low-v1")
 MAX_REPLICATES = 50  # replicate r of a dataset is collected with data_seed + seed_offset + r
-
-
-class GridError(ValueError):
-    """An experiments.toml or profiles.toml entry that does not fit the grid."""
 
 
 @dataclass(frozen=True)
@@ -128,13 +125,13 @@ class Group:
 class Grid:
     """The validated contents of experiments.toml."""
 
-    tasks: dict[str, dict]
-    datasets: dict[str, dict]
-    labellers: dict[str, dict]
-    learners: dict[str, dict]
+    tasks: dict[str, Task]
+    datasets: dict[str, Dataset]
+    labellers: dict[str, Labeller]
+    learners: dict[str, Learner]
     groups: tuple[Group, ...]
     diagnostics: tuple[tuple[str, str], ...] = ()  # (dataset, labeller) labelled only
-    methods: dict[str, dict] = dataclasses.field(default_factory=dict)  # regime methods
+    methods: dict[str, Method] = dataclasses.field(default_factory=dict)  # regime methods
     regimes: tuple[str, ...] = ()  # the [[regimes]] names, in order
     roles: dict[str, str] = dataclasses.field(default_factory=dict)  # role -> group name
 
@@ -204,45 +201,6 @@ def replicate_name(dataset: str, replicate: int) -> str:
     return dataset if replicate == 0 else f"{dataset}-r{replicate}"
 
 
-def _require(table: dict, key: str, where: str) -> object:
-    if key not in table:
-        raise GridError(f"{where}: missing key {key!r}")
-    return table[key]
-
-
-def _name_ok(name: str, where: str) -> None:
-    """GridError unless `name` is a safe path component, as profile names must be (names of
-    the grid become folders, make targets and command-line values)."""
-    if not SAFE_NAME.fullmatch(name):
-        raise GridError(f"{where}: name {name!r} may hold only ASCII letters, digits, - and _, "
-                        "a letter or digit first")
-
-
-def _kind(table: dict, where: str, kinds: Mapping[str, object]) -> str:
-    """The checked name and `kind` of one labeller or learner row."""
-    _name_ok(where.split(".", 1)[1], where)
-    kind = _require(table, "kind", where)
-    if kind not in kinds:
-        raise GridError(f"{where}: kind must be one of {tuple(kinds)}")
-    return str(kind)
-
-
-# The closed sets of keys of experiments.toml's tables (a task row's options are
-# TASK_OPTIONS and `description`).
-GRID_KEYS = {
-    "": ("tasks", "datasets", "labellers", "learners", "groups", "methods", "regimes",
-         "roles", "diagnostics"),
-    "datasets": ("task", "mixture", "source", "learner", "seed_offset", "description"),
-    "labellers": ("kind", "demos", "options", "value", "description"),
-    "learners": ("kind", "module", "rewards", "description"),
-    "groups": ("name", "label", "learner", "dataset", "labeller", "task", "budget",
-               "profiles", "hyperparameters"),
-    "methods": ("label", "learner", "labeller", "hyperparameters", "description"),
-    "regimes": ("name", "label", "dataset", "budget", "methods", "profiles"),
-    "diagnostics": ("dataset", "labeller"),
-}
-
-
 def _hyperparameters(value: object, where: str) -> tuple[tuple[str, object], ...]:
     """A `hyperparameters` table as (name, value) pairs: names of the learner's dataclass
     fields (checked against its bounds by pipeline.hyperparameters), values numbers, strings,
@@ -278,24 +236,17 @@ def hyperparameter_arguments(pairs: tuple[tuple[str, object], ...]) -> list[str]
     return out
 
 
-def expand_regimes(data: dict) -> list[dict]:
+def expand_regimes(methods: Mapping[str, Method], rows: object) -> list[dict]:
     """The group rows of the regime x method cross product: for each [[regimes]] row (in
     order) each method it names (default: every [methods.<name>], in order), as group
     `<method>_<regime>` labelled "<method label>, <regime label>"."""
-    methods = data.get("methods", {})
-    if not isinstance(methods, dict):
-        raise GridError("experiments.toml: [methods] must hold named tables")
-    for name, row in methods.items():
-        _closed(row, "methods", f"experiments.toml methods.{name}")
-        _name_ok(name, f"methods.{name}")
-    rows = data.get("regimes", [])
     if not isinstance(rows, list):
         raise GridError("experiments.toml: regimes must be [[regimes]] rows")
     out = []
     for i, regime in enumerate(rows):
-        _closed(regime, "regimes", f"experiments.toml regimes[{i}]")
-        name = str(_require(regime, "name", f"regimes[{i}]"))
-        _name_ok(name, f"regimes[{i}]")
+        check_closed(regime, "regimes", f"experiments.toml regimes[{i}]")
+        name = str(require(regime, "name", f"regimes[{i}]"))
+        check_name(name, f"regimes[{i}]")
         where = f"regime {name}"
         chosen = regime.get("methods", list(methods))
         if not (isinstance(chosen, list) and chosen):
@@ -305,173 +256,102 @@ def expand_regimes(data: dict) -> list[dict]:
                 raise GridError(f"{where}: unknown method {m!r}{nearest(str(m), methods)}")
             method = methods[m]
             row = {"name": f"{m}_{name}",
-                   "label": f"{_require(method, 'label', f'methods.{m}')}, "
-                            f"{regime.get('label', name)}",
-                   "learner": _require(method, "learner", f"methods.{m}"),
-                   "labeller": _require(method, "labeller", f"methods.{m}"),
-                   "dataset": _require(regime, "dataset", where),
-                   "budget": _require(regime, "budget", where),
+                   "label": f"{method.label}, {regime.get('label', name)}",
+                   "learner": method.learner, "labeller": method.labeller,
+                   "dataset": require(regime, "dataset", where),
+                   "budget": require(regime, "budget", where),
                    "_method": m, "_regime": name}
-            for key in ("profiles",):
-                if key in regime:
-                    row[key] = regime[key]
-            if "hyperparameters" in method:
-                row["hyperparameters"] = method["hyperparameters"]
+            if "profiles" in regime:
+                row["profiles"] = regime["profiles"]
+            if method.hyperparameters is not None:
+                row["hyperparameters"] = method.hyperparameters
             out.append(row)
     return out
 
 
-def _closed(table: object, section: str, where: str) -> None:
-    """GridError naming the first unknown key of one experiments.toml table."""
+def _named_tables(data: dict, section: str) -> dict:
+    table = data.get(section, {})
     if not isinstance(table, dict):
-        raise GridError(f"{where}: not a table")
-    try:
-        unknown_keys(table, GRID_KEYS[section], where)
-    except ConfigError as error:
-        raise GridError(str(error)) from None
+        raise GridError(f"experiments.toml: [{section}] must hold named tables")
+    return table
+
+
+def parse_group(row: dict, i: int, tasks: Mapping[str, Task], datasets: Mapping[str, Dataset],
+                labellers: Mapping[str, Labeller], learners: Mapping[str, Learner]) -> Group:
+    """One group row, checked against the rows it names."""
+    where = f"groups[{i}]"
+    name = str(require(row, "name", where))
+    check_name(name, where)
+    where = f"group {name}"
+    learner_name = str(require(row, "learner", where))
+    if learner_name not in learners:
+        raise GridError(f"{where}: unknown learner {learner_name!r}")
+    learner = learners[learner_name]
+    dataset = labeller = rewards = None
+    if learner.learner_kind.reads_data:
+        dataset = str(require(row, "dataset", where))
+        labeller = str(require(row, "labeller", where))
+        if dataset not in datasets:
+            raise GridError(f"{where}: unknown dataset {dataset!r}")
+        if labeller not in labellers:
+            raise GridError(f"{where}: unknown labeller {labeller!r}")
+        rewards = labellers[labeller].labeller_kind.rewards
+        if rewards not in learner.rewards:
+            raise GridError(f"{where}: learner {learner_name!r} cannot use a "
+                            f"{labellers[labeller].kind!r} labeller (it trains on "
+                            f"{', '.join(learner.rewards)} rewards, that labeller gives "
+                            f"{rewards})")
+        task = datasets[dataset].task
+        if "task" in row and row["task"] != task:
+            raise GridError(f"{where}: task {row['task']!r} differs from its dataset's")
+    else:
+        task = str(require(row, "task", where))
+        if task not in tasks:
+            raise GridError(f"{where}: unknown task {task!r}")
+    profiles = row.get("profiles")
+    if profiles is not None and not (isinstance(profiles, list) and profiles and all(
+            isinstance(x, str) for x in profiles)):
+        raise GridError(f"{where}: profiles must be a non-empty list of profile names")
+    hyperparameters = _hyperparameters(row.get("hyperparameters"), where)
+    if hyperparameters and not learner.learner_kind.trains:
+        raise GridError(f"{where}: a reference policy has no hyperparameters")
+    return Group(name=name, label=str(row.get("label", name)), learner=learner_name,
+                 kind=learner.kind, task=task, budget=str(require(row, "budget", where)),
+                 dataset=dataset, labeller=labeller,
+                 profiles=None if profiles is None else tuple(profiles), rewards=rewards,
+                 hyperparameters=hyperparameters, method=row.get("_method"),
+                 regime=row.get("_regime"))
 
 
 def parse_grid(data: dict) -> Grid:
     """Check every key and every reference between the tables; GridError naming the entry
     otherwise."""
-    _closed(data, "", "experiments.toml")
-    for section in ("tasks", "datasets", "labellers", "learners"):
-        if not isinstance(data.get(section, {}), dict):
-            raise GridError(f"experiments.toml: [{section}] must hold named tables")
-        for name, row in data.get(section, {}).items():
-            if section == "tasks":
-                if not isinstance(row, dict):
-                    raise GridError(f"tasks.{name}: not a table")
-                continue  # its options are checked below, against TASK_OPTIONS
-            _closed(row, section, f"experiments.toml {section}.{name}")
+    check_closed(data, "", "experiments.toml")
     for section in ("groups", "diagnostics"):
         rows = data.get(section, [])
         if not isinstance(rows, list):
             raise GridError(f"experiments.toml: {section} must be [[{section}]] rows")
         for i, row in enumerate(rows):
             label = row.get("name", i) if isinstance(row, dict) else i
-            _closed(row, section, f"experiments.toml {section}[{label}]")
-    tasks = data.get("tasks", {})
-    datasets = data.get("datasets", {})
-    labellers = data.get("labellers", {})
-    learners = data.get("learners", {})
-    for name, task in tasks.items():
-        _name_ok(name, f"tasks.{name}")
-        if task.get("trajectory") not in TRAJECTORIES:
-            raise GridError(f"tasks.{name}: trajectory must be one of {TRAJECTORIES}")
-        for key, value in task.items():
-            if key == "description":
-                continue
-            if key not in TASK_OPTIONS:
-                raise GridError(f"tasks.{name}: unknown option {key!r} (known: "
-                                f"{', '.join(TASK_OPTIONS)})")
-            if value not in TASK_OPTIONS[key]:
-                raise GridError(f"tasks.{name}: {key} must be one of {TASK_OPTIONS[key]}")
-    for name, ds in datasets.items():
-        _name_ok(name, f"datasets.{name}")
-        if _require(ds, "task", f"datasets.{name}") not in tasks:
-            raise GridError(f"datasets.{name}: unknown task {ds['task']!r}")
-        source = ds.get("source", "mixture")
-        if source not in DATASET_SOURCES:
-            raise GridError(f"datasets.{name}: source must be one of {DATASET_SOURCES}")
-        if source == "mixture":
-            mixture = _require(ds, "mixture", f"datasets.{name}")
-            if mixture not in MIXTURE_NAMES:
-                raise GridError(f"datasets.{name}: unknown mixture {mixture!r} (known: "
-                                f"{', '.join(MIXTURE_NAMES)})")
-        else:
-            online = str(_require(ds, "learner", f"datasets.{name}"))
-            if not (online in learners
-                    and learner_kind(learners[online]["kind"]).learns_online):
-                raise GridError(f"datasets.{name}: a replay dataset needs an online learner, "
-                                f"got {online!r}")
-        offset = _require(ds, "seed_offset", f"datasets.{name}")
-        if not isinstance(offset, int) or not 0 <= offset <= 900:
-            raise GridError(f"datasets.{name}: seed_offset must be an integer in [0, 900]")
-    offsets = [ds["seed_offset"] for ds in datasets.values()]
+            check_closed(row, section, f"experiments.toml {section}[{label}]")
+    tasks = {n: parse_task(n, r) for n, r in _named_tables(data, "tasks").items()}
+    learners = {n: parse_learner(n, r) for n, r in _named_tables(data, "learners").items()}
+    datasets = {n: parse_dataset(n, r, tasks, learners)
+                for n, r in _named_tables(data, "datasets").items()}
+    offsets = [ds.seed_offset for ds in datasets.values()]
     if len(set(offsets)) != len(offsets):  # replicates are checked per profile (stages)
         raise GridError("datasets must have distinct seed_offset values (disjoint episode seeds)")
-    for name, lab in labellers.items():
-        kind = _kind(lab, f"labellers.{name}", LABELLER_KINDS)
-        if LABELLER_KINDS[kind].uses_demos and not (isinstance(lab.get("demos"), int)
-                                                    and lab["demos"] >= 1):
-            raise GridError(f"labellers.{name}: an {kind} labeller needs demos >= 1")
-        options = lab.get("options", [])
-        if LABELLER_KINDS[kind].takes_options and not (isinstance(options, list) and all(
-                isinstance(o, str) and o and all(c.isalnum() or c in "-_.=," for c in o)
-                for o in options) and (not options or options[0].startswith("--"))):
-            raise GridError(f"labellers.{name}: options must be a list of otr label options "
-                            "and values (letters, digits, - _ . = ,)")
-        for option in (o.split("=", 1)[0] for o in options if o.startswith("--")):
-            if option not in OTR_LABEL_OPTIONS:
-                raise GridError(f"labellers.{name}: unknown otr label option {option!r}"
-                                f"{nearest(option, OTR_LABEL_OPTIONS)}")
-        if LABELLER_KINDS[kind].needs_value and (not isinstance(lab.get("value"), int | float)
-                                   or isinstance(lab.get("value"), bool)
-                                   or not math.isfinite(lab["value"])):
-            raise GridError(f"labellers.{name}: a {kind} labeller needs a finite numeric "
-                            "value")
-    for name, learner in learners.items():
-        if LEARNER_KINDS[_kind(learner, f"learners.{name}", LEARNER_KINDS)].reads_data:
-            _require(learner, "module", f"learners.{name}")
-            rewards = learner.get("rewards")
-            if not (isinstance(rewards, list) and rewards
-                    and all(r in REWARD_SOURCES for r in rewards)):
-                raise GridError(f"learners.{name}: an offline learner needs rewards, a list "
-                                f"of the reward sources it trains on ({', '.join(REWARD_SOURCES)})")
-    groups = []
+    labellers = {n: parse_labeller(n, r) for n, r in _named_tables(data, "labellers").items()}
+    methods = {n: parse_method(n, r) for n, r in _named_tables(data, "methods").items()}
     explicit = list(data.get("groups", []))
-    expanded = expand_regimes(data)
+    expanded = expand_regimes(methods, data.get("regimes", []))
     # the regime groups follow the last explicit group trained on one of their datasets
     # (table order: the groups sharing data stay together), or come last
     shared = {row["dataset"] for row in expanded}
     at = max((i + 1 for i, row in enumerate(explicit)
               if isinstance(row, dict) and row.get("dataset") in shared), default=len(explicit))
-    for i, row in enumerate([*explicit[:at], *expanded, *explicit[at:]]):
-        where = f"groups[{i}]"
-        name = str(_require(row, "name", where))
-        _name_ok(name, where)
-        where = f"group {name}"
-        learner = str(_require(row, "learner", where))
-        if learner not in learners:
-            raise GridError(f"{where}: unknown learner {learner!r}")
-        kind = learners[learner]["kind"]
-        dataset = labeller = None
-        if learner_kind(kind).reads_data:
-            dataset = str(_require(row, "dataset", where))
-            labeller = str(_require(row, "labeller", where))
-            if dataset not in datasets:
-                raise GridError(f"{where}: unknown dataset {dataset!r}")
-            if labeller not in labellers:
-                raise GridError(f"{where}: unknown labeller {labeller!r}")
-            rewards = LABELLER_KINDS[labellers[labeller]["kind"]].rewards
-            if rewards not in learners[learner]["rewards"]:
-                raise GridError(f"{where}: learner {learner!r} cannot use a "
-                                f"{labellers[labeller]['kind']!r} labeller (it trains on "
-                                f"{', '.join(learners[learner]['rewards'])} rewards, that "
-                                f"labeller gives {rewards})")
-            task = datasets[dataset]["task"]
-            if "task" in row and row["task"] != task:
-                raise GridError(f"{where}: task {row['task']!r} differs from its dataset's")
-        else:
-            task = str(_require(row, "task", where))
-            if task not in tasks:
-                raise GridError(f"{where}: unknown task {task!r}")
-        profiles = row.get("profiles")
-        if profiles is not None and not (isinstance(profiles, list) and profiles and all(
-                isinstance(x, str) for x in profiles)):
-            raise GridError(f"{where}: profiles must be a non-empty list of profile names")
-        hyperparameters = _hyperparameters(row.get("hyperparameters"), where)
-        if hyperparameters and not learner_kind(kind).trains:
-            raise GridError(f"{where}: a reference policy has no hyperparameters")
-        groups.append(Group(name=name, label=str(row.get("label", name)), learner=learner,
-                            kind=kind, task=task, budget=str(_require(row, "budget", where)),
-                            dataset=dataset, labeller=labeller,
-                            profiles=None if profiles is None else tuple(profiles),
-                            rewards=None if labeller is None else
-                            LABELLER_KINDS[labellers[labeller]["kind"]].rewards,
-                            hyperparameters=hyperparameters,
-                            method=row.get("_method"), regime=row.get("_regime")))
+    groups = [parse_group(row, i, tasks, datasets, labellers, learners)
+              for i, row in enumerate([*explicit[:at], *expanded, *explicit[at:]])]
     names = [g.name for g in groups]
     if len(set(names)) != len(names):
         raise GridError(f"group names repeat: {sorted({n for n in names if names.count(n) > 1})}")
@@ -480,10 +360,10 @@ def parse_grid(data: dict) -> Grid:
     diagnostics = []
     for i, row in enumerate(data.get("diagnostics", [])):
         where = f"diagnostics[{i}]"
-        dataset, labeller = _require(row, "dataset", where), _require(row, "labeller", where)
+        dataset, labeller = require(row, "dataset", where), require(row, "labeller", where)
         if dataset not in datasets or labeller not in labellers:
             raise GridError(f"{where}: unknown dataset or labeller ({dataset}, {labeller})")
-        if not LABELLER_KINDS[labellers[labeller]["kind"]].writes_labels:
+        if not labellers[str(labeller)].labeller_kind.writes_labels:
             raise GridError(f"{where}: labeller {labeller!r} writes no labels to diagnose")
         diagnostics.append((str(dataset), str(labeller)))
     roles = data.get("roles", {})
@@ -498,7 +378,7 @@ def parse_grid(data: dict) -> Grid:
     if missing:
         raise GridError(f"roles: no group plays {missing[0]!r} ({ROLES[missing[0]]})")
     return Grid(tasks, datasets, labellers, learners, tuple(groups), tuple(diagnostics),
-                roles=dict(roles), methods=dict(data.get("methods", {})),
+                roles=dict(roles), methods=methods,
                 regimes=tuple(str(r["name"]) for r in data.get("regimes", [])))
 
 

@@ -15,14 +15,13 @@ from collections.abc import Sequence
 
 from infra.cli import InputError, OneLineParser, entry_point
 from pipeline.experiments import Grid, GridError, Group, load_grid
-from pipeline.kinds import learner_kind
 from pipeline.profiles import load_profile
 
 
 def learner_config(grid: Grid, learner: str) -> type:
     """The hyper-parameter dataclass of a trained (offline or online) learner of the grid."""
     row = grid.learners[learner]
-    kind = learner_kind(row["kind"])
+    kind = row.learner_kind
     if kind.config is None:
         raise GridError(f"learners.{learner}: a {kind.name} learner has no hyper-parameters")
     try:
@@ -57,9 +56,9 @@ def check_labellers(grid: Grid) -> int:
     from otr.cli import build_parser
 
     used = {g.labeller for g in grid.groups if g.labeller is not None}
-    named = [n for n in sorted(used) if grid.labellers[n].get("options")]
+    named = [n for n in sorted(used) if grid.labellers[n].options]
     for name in named:
-        options = list(grid.labellers[name]["options"])
+        options = list(grid.labellers[name].options)
         try:
             build_parser().parse_args(["label", "--experts", "e.npz", "--dataset", "d.npz",
                                        "--out", "o.npz", *options])

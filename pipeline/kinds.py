@@ -14,6 +14,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -52,9 +53,9 @@ def _reference_command(c: RunCommand) -> tuple[str, list[str]]:
                          c.episodes, *c.finals, *c.task_options, "--out", c.out]
 
 
-def _registry_config(row: Mapping, learner: str) -> type:
+def _registry_config(row: Any, learner: str) -> type:
     """An offline learner's dataclass: <its module>.registry.LEARNERS[learner].config."""
-    module = row["module"]
+    module = row.module
     try:
         registry = importlib.import_module(f"{module}.registry").LEARNERS
     except (ImportError, AttributeError):
@@ -65,7 +66,7 @@ def _registry_config(row: Mapping, learner: str) -> type:
     return registry[learner].config
 
 
-def _baselines_config(row: Mapping, learner: str) -> type:
+def _baselines_config(row: Any, learner: str) -> type:
     """A stable-baselines3 learner's dataclass: baselines.config.HYPERPARAMETERS[learner]."""
     from baselines.config import HYPERPARAMETERS
 
@@ -91,7 +92,7 @@ class LearnerKind:
     command: Callable[[RunCommand], tuple[str, list[str]]]
     # the hyper-parameter dataclass of a learner (its [learners] row, its name); None for a
     # policy without hyper-parameters; LookupError naming what is missing
-    config: Callable[[Mapping, str], type] | None = None
+    config: Callable[[Any, str], type] | None = None  # (its pipeline.rows.Learner, name)
 
 
 OFFLINE = LearnerKind("offline", reads_data=True, trains=True, step_unit="gradient steps",

@@ -30,7 +30,6 @@ from infra.paths import ROOT, results_dir
 from infra.seeds import parse_seed_list
 from pipeline.aggregate import group_score
 from pipeline.experiments import load_grid
-from pipeline.kinds import labeller_kind
 from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.report import latex_escape, latex_tabular
 from pipeline.summary_schema import read_summary
@@ -143,7 +142,7 @@ def regime_values(summary: dict, grid) -> list[str]:
     for c in regime_control_differences(summary, grid):
         if "replicates" not in summary["groups"][c["method"]]:
             continue  # the headline groups on a regime's dataset: training-seed units
-        kind = labeller_kind(grid.labellers[grid.group(c["control"]).labeller]["kind"])
+        kind = grid.labellers[str(grid.group(c["control"]).labeller)].labeller_kind
         by.setdefault(str(kind.control_name), []).append((c["dataset"], *c["difference"]))
     lines = []
     for key, rows in by.items():

@@ -35,7 +35,7 @@ def rechecked(grid: Grid, stage: DatasetStage, datasets: Sequence[str] | None = 
               labellers: Sequence[str] | None = None) -> bool:
     """Whether a deterministic stage is rerun: replicate 0 of a collected (not replay) dataset
     (of `datasets` only, when given), and its labels (by `labellers` only, when given)."""
-    if stage.replicate != 0 or grid.datasets[stage.dataset].get("source", "mixture") != "mixture":
+    if stage.replicate != 0 or not grid.datasets[stage.dataset].collected:
         return False
     if datasets is not None and stage.dataset not in datasets:
         return False

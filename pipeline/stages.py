@@ -16,7 +16,6 @@ from functools import cache
 from infra.paths import FINAL_SUFFIX
 from infra.seeds import MAX_SEED
 from pipeline.experiments import (
-    TASK_OPTIONS,
     Budget,
     Grid,
     GridError,
@@ -25,7 +24,7 @@ from pipeline.experiments import (
     hyperparameter_arguments,
     replicate_name,
 )
-from pipeline.kinds import LabelCommand, RunCommand, labeller_kind
+from pipeline.kinds import LabelCommand, RunCommand
 from pipeline.sources import import_closure
 from pipeline.stage_spec import StageSpec
 
@@ -45,11 +44,6 @@ def spec(key: str, kind: str, targets: Sequence[str], inputs: Sequence[str],
                      **rest)  # type: ignore[arg-type]
 
 
-def task_arguments(task: dict) -> list[str]:
-    """The options of a task row as command-line arguments, in TASK_OPTIONS order."""
-    return [word for key in TASK_OPTIONS if key in task for word in (f"--{key}", task[key])]
-
-
 def dataset_dir(profile: dict, dataset: str) -> str:
     """Where a dataset replicate and its labels live: data/<profile>/<dataset> (made by every
     checkout), or, in a resumable profile, results/<profile>/data/<dataset>: committed with
@@ -65,7 +59,8 @@ def experts_file(grid: Grid, profile: dict, dataset: str, labeller: str,
                  replicate: int = 0) -> str:
     """The demonstrations an OTR labeller uses: all of them, or a best-k subset."""
     d = dataset_dir(profile, replicate_name(dataset, replicate))
-    demos = grid.labellers[labeller]["demos"]
+    demos = grid.labellers[labeller].demos
+    assert demos is not None  # an OTR labeller has them (pipeline.rows)
     if demos > profile["experts"]:
         raise GridError(f"labeller {labeller!r} wants {demos} demos; profile "
                         f"{profile['name']!r} collects {profile['experts']}")
@@ -76,7 +71,7 @@ def labelled_file(grid: Grid, profile: dict, dataset: str, labeller: str,
                   replicate: int = 0) -> str:
     """The dataset file an offline learner reads for (dataset replicate, labeller)."""
     d = dataset_dir(profile, replicate_name(dataset, replicate))
-    if labeller_kind(grid.labellers[labeller]["kind"]).writes_labels:
+    if grid.labellers[labeller].labeller_kind.writes_labels:
         return f"{d}/labels-{labeller}.npz"
     return f"{d}/unlabeled.npz"  # the true reward is stored with the data; none needs none
 
@@ -89,7 +84,7 @@ def stamp(profile: str, group: str) -> str:
 
 def dataset_seed(grid: Grid, profile: dict, dataset: str, replicate: int) -> int:
     """The collection seed of replicate r: data_seed + seed_offset + r."""
-    return profile["data_seed"] + grid.datasets[dataset]["seed_offset"] + replicate
+    return profile["data_seed"] + grid.datasets[dataset].seed_offset + replicate
 
 
 def _check_disjoint_seeds(grid: Grid, profile: dict) -> None:
@@ -115,19 +110,19 @@ def data_stage(grid: Grid, profile: dict, ds: str, replicate: int) -> StageSpec:
     name = replicate_name(ds, replicate)
     d = dataset_dir(profile, name)
     row = grid.datasets[ds]
-    options = task_arguments(grid.tasks[row["task"]])
+    options = grid.tasks[row.task].arguments()
     seed = str(dataset_seed(grid, profile, ds, replicate))
     experts = str(profile["experts"])
-    if row.get("source", "mixture") == "mixture":
+    if row.collected:
         entry = "env"
         arguments = ["collect", "--out", d, "--seed", seed, "--experts", experts,
                      "--unlabeled", str(profile["unlabeled"]), *options,
-                     "--mixture", row["mixture"]]
+                     "--mixture", str(row.mixture)]
     else:
         if "replay_steps" not in profile:
             raise GridError(f"profile {p!r} lacks replay_steps (dataset {ds} is a replay)")
         entry = "baselines"
-        arguments = ["replay", row["learner"], "--seed", seed,
+        arguments = ["replay", str(row.learner), "--seed", seed,
                      "--steps", str(profile["replay_steps"]), "--experts", experts,
                      *options, "--out", d]
     keep = f"results/{p}/datasets/{name}"
@@ -153,13 +148,14 @@ def label_stage(grid: Grid, profile: dict, ds: str, lab: str, replicate: int) ->
     name = replicate_name(ds, replicate)
     d = dataset_dir(profile, name)
     target = labelled_file(grid, profile, ds, lab, replicate)
-    row, kind = grid.labellers[lab], labeller_kind(grid.labellers[lab]["kind"])
+    row = grid.labellers[lab]
+    kind = row.labeller_kind
     if kind.command is None:
         raise GridError(f"labeller {lab!r} ({kind.name}) writes no labels")
     entry, arguments, inputs = kind.command(LabelCommand(
         unlabeled=f"{d}/unlabeled.npz", out=target,
         experts=experts_file(grid, profile, ds, lab, replicate) if kind.uses_demos else None,
-        options=tuple(row.get("options", [])), value=row.get("value")))
+        options=row.options, value=row.value))
     stats = (f"{target.removesuffix('.npz')}.json", f"results/{p}/labels/{name}/{lab}.json")
     return spec(f"label-{name}-{lab}", "label", (target, stats[1]), inputs, entry, arguments,
                 copies=(stats,))
@@ -216,13 +212,12 @@ def dataset_stages(grid: Grid, profile: dict) -> list[DatasetStage]:
     for ds, n in grid.dataset_replicates(profile).items():
         for r in range(n):
             out.append(DatasetStage(data_stage(grid, profile, ds, r), ds, r))
-            subsets = sorted({grid.labellers[lab]["demos"] for (ds2, lab), m in pairs.items()
-                              if ds2 == ds and r < m
-                              and labeller_kind(grid.labellers[lab]["kind"]).uses_demos
-                              and grid.labellers[lab]["demos"] < profile["experts"]})
+            demos = [grid.labellers[lab].demos for (ds2, lab), m in pairs.items()
+                     if ds2 == ds and r < m and grid.labellers[lab].labeller_kind.uses_demos]
+            subsets = sorted({k for k in demos if k is not None and k < profile["experts"]})
             out += [DatasetStage(subset_stage(profile, ds, r, k), ds, r) for k in subsets]
     for (ds, lab), n in pairs.items():
-        if labeller_kind(grid.labellers[lab]["kind"]).writes_labels:
+        if grid.labellers[lab].labeller_kind.writes_labels:
             out += [DatasetStage(label_stage(grid, profile, ds, lab, r), ds, r, lab)
                     for r in range(n)]
     if profile.get("resumable", False):
@@ -330,10 +325,10 @@ def run_stage(grid: Grid, profile: dict, g: Group, replicate: int | None = None,
                  "--eval-episodes", episodes, *finals),
         episodes=episodes, finals=finals,
         hyperparameters=tuple(hyperparameter_arguments(g.hyperparameters)),
-        task_options=tuple(task_arguments(grid.tasks[g.task])),
+        task_options=tuple(grid.tasks[g.task].arguments()),
         stop=() if stop_at is None else ("--stop-at", str(stop_at)),
         workers=() if chunk is None or kind.vectorised_seeds else ("--workers", str(len(chunk))),
-        module=grid.learners[g.learner].get("module"), data=data, rewards=g.rewards))
+        module=grid.learners[g.learner].module, data=data, rewards=g.rewards))
     inputs: tuple[str, ...] = () if data is None else (data,)
     s = stamp(p, key) + sub + ("" if stop_at is None else f"-to{stop_at}")
     if after is not None:

@@ -10,7 +10,7 @@ import numpy as np
 
 from pipeline.aggregate import final_units, group_score
 from pipeline.experiments import Grid, Group
-from pipeline.kinds import LabellerKind, labeller_kind
+from pipeline.kinds import LabellerKind
 from pipeline.stats import MIN_BOOTSTRAP_N, difference_ci
 
 # The paper's numbers for the groups it reports (Table 2), as printed there.
@@ -146,7 +146,7 @@ def controls_for(grid: Grid, tested: Group, on_it: Sequence[Group]) -> list[Grou
     order: those with a control labeller that train the tested group's learner, and those
     that learn from no reward at all (BC), whatever their learner."""
     def kind(g: Group) -> LabellerKind:
-        return labeller_kind(grid.labellers[str(g.labeller)]["kind"])
+        return grid.labellers[str(g.labeller)].labeller_kind
 
     return sorted((g for g in on_it if kind(g).control_order is not None
                    and (g.learner == tested.learner or kind(g).imitation)),
@@ -155,7 +155,7 @@ def controls_for(grid: Grid, tested: Group, on_it: Sequence[Group]) -> list[Grou
 
 def tested_groups(grid: Grid, on_it: Sequence[Group]) -> list[Group]:
     """The groups among `on_it` whose labeller is the one under test (OTR)."""
-    return [g for g in on_it if labeller_kind(grid.labellers[str(g.labeller)]["kind"]).under_test]
+    return [g for g in on_it if grid.labellers[str(g.labeller)].labeller_kind.under_test]
 
 
 def regime_controls(grid: Grid) -> list[tuple[str, str, list[str]]]:
@@ -202,7 +202,7 @@ def regime_cells(summary: dict, grid: Grid) -> dict[str, dict[str, dict]]:
         s = summary["groups"].get(g.name)
         if g.dataset not in datasets or s is None or "replicates" not in s:
             continue
-        label = grid.methods[g.method]["label"] if g.method is not None else g.label
+        label = grid.methods[g.method].label if g.method is not None else g.label
         cells.setdefault(label, {})[g.dataset] = s["final"]  # type: ignore[index]
     return cells
 

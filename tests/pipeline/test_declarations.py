@@ -169,8 +169,8 @@ def test_the_repository_grid_has_valid_hyperparameters_and_reward_sources():
     assert hyperparameters.check_grid(grid) >= 0
     assert GRID_REWARD_SOURCES == tuple(REWARD_SOURCES)
     for name, learner in grid.learners.items():
-        if learner["kind"] == "offline" and learner["module"] == "iql":
-            assert tuple(learner["rewards"]) == LEARNERS[name].rewards, name
+        if learner.kind == "offline" and learner.module == "iql":
+            assert learner.rewards == LEARNERS[name].rewards, name
     with_iql = dataclasses.replace(grid.group("otr10"), hyperparameters=(("expectile", 1.5),))
     with pytest.raises(GridError, match="expectile"):
         hyperparameters.check_group(grid, with_iql)

@@ -2,6 +2,7 @@
 declared in a temporary experiments file flowing through summary, check and tables."""
 
 import copy
+import dataclasses
 import tomllib
 
 import numpy as np
@@ -117,7 +118,8 @@ def test_replicated_groups_train_on_disjoint_dataset_replicates():
                 f"results/smoke/runs/otr10_low/d{r}") in text
     assert "baselines replay sac --seed 402 " in text
     clash = {**profile, "data_seed": 0}
-    grid.datasets["square-medium-v1"]["seed_offset"] = 298  # replicates 298, 299, 300
+    medium = dataclasses.replace(grid.datasets["square-medium-v1"], seed_offset=298)
+    grid.datasets["square-medium-v1"] = medium  # replicates 298, 299, 300
     with pytest.raises(GridError, match="share collection seed 300"):
         makefile(grid, clash)
 

@@ -26,8 +26,8 @@ NAME_TEST = re.compile(rf"""(==|!=)\s*["']({KIND_NAMES})["']|\bin\s*\(\s*["']({K
 
 def test_every_kind_of_the_grid_is_in_the_table():
     grid = load_grid()
-    assert {row["kind"] for row in grid.learners.values()} <= set(LEARNER_KINDS)
-    assert {row["kind"] for row in grid.labellers.values()} <= set(LABELLER_KINDS)
+    assert {row.kind for row in grid.learners.values()} <= set(LEARNER_KINDS)
+    assert {row.kind for row in grid.labellers.values()} <= set(LABELLER_KINDS)
 
 
 def test_no_module_tests_a_kind_by_its_name():

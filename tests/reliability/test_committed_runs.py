@@ -245,7 +245,6 @@ def test_an_edited_record_of_a_partial_sb3_run_is_refused_on_resume(tmp_path):
     (["--iterations", "many"], "--iterations"),
 ])
 def test_labeller_option_values_are_checked_with_the_grid(options, message):
-    import copy
     import dataclasses
 
     from pipeline.experiments import GridError, load_grid
@@ -253,8 +252,8 @@ def test_labeller_option_values_are_checked_with_the_grid(options, message):
 
     grid = load_grid()
     assert check_grid(grid) >= 0  # the repository's own options pass
-    labellers = copy.deepcopy(grid.labellers)
-    labellers["otr10-std"]["options"] = options
+    labellers = dict(grid.labellers)
+    labellers["otr10-std"] = dataclasses.replace(labellers["otr10-std"], options=tuple(options))
     with pytest.raises(GridError, match=rf"labellers\.otr10-std: .*{message}"):
         check_grid(dataclasses.replace(grid, labellers=labellers))
 
