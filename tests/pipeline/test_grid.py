@@ -436,3 +436,20 @@ def test_distinct_seeds_give_each_dataset_replicate_seeds_of_its_own():
         "seeds": "0-1", "steps": 10, "eval_every": 5, "datasets": 3,
         "distinct_seeds": True}}}, "r")
     assert [b.replicate_seeds(r) for r in range(3)] == [[0, 1], [2, 3], [4, 5]]
+
+
+def test_grid_rows_are_typed_and_frozen():
+    from pipeline.rows import Dataset, Labeller, Learner, Method, Task
+
+    grid = load_grid()
+    kinds = ((grid.tasks, Task), (grid.datasets, Dataset), (grid.labellers, Labeller),
+             (grid.learners, Learner), (grid.methods, Method))
+    for rows, cls in kinds:
+        assert rows and all(isinstance(r, cls) and r.name == n for n, r in rows.items())
+    mixed = grid.datasets["square-mixed-v1"]
+    assert mixed.collected and mixed.mixture == "mixed-v1"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        mixed.seed_offset = 1  # type: ignore[misc]
+    task = grid.tasks[mixed.task]
+    assert task.arguments()[:2] == ["--trajectory", dict(task.options)["trajectory"]]
+    assert grid.labellers["otr10"].labeller_kind.uses_demos and grid.labellers["otr10"].demos == 10
