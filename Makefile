@@ -39,10 +39,10 @@ prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1) $(2))
 help:
 	@echo "make setup   - create .venv from environment.lock and check the Vulkan renderer"
 	@echo "make setup-ray / setup-gpu - add the Ray extra / the CUDA build of JAX (own locks)"
-	@echo "make test    - the checks for every change (about 10 min on 2 cores): fast unit tests,"
-	@echo "               the tiny profile end to end, the launcher on a few stages, stored results"
+	@echo "make test    - the checks for every change (what CI runs): fast unit tests, the tiny"
+	@echo "               profile end to end, the stored results"
 	@echo "make test-full - every unit test, the smoke profile end to end with its report, the"
-	@echo "               launcher on all of smoke, stored results (before changing stored results)"
+	@echo "               launcher on tiny and smoke, stored results (before changing stored results)"
 	@echo "make data    - write expert demos and unlabeled trajectories to $(DATA_DIR)"
 	@echo "make bench   - the environment speed benchmark (benchmarks/env_speed.py; the others:"
 	@echo "               .venv/bin/python benchmarks/<iql_speed|otr_speed|sb3_profile>.py)"
@@ -96,20 +96,22 @@ setup-gpu: setup $(VENV)/.installed-gpu
 unit: setup
 	$(PY) -m pytest $(UNIT_ARGS)
 
-# make test: the checks for every change, about 10 minutes on a clean clone of a 2-core
-# machine (docs/setup.md). Unit tests without the slow ones, two at a time; the tiny
-# profile end to end (every kind of stage once, checked against results/stored/tiny/); the
-# Ray launcher on a few of its stages against make's results; and the committed results
+# make test: the checks for every change on a clean clone (times in docs/setup.md). Unit
+# tests without the slow ones, two at a time; the tiny profile end to end (every kind of
+# stage once, checked against results/stored/tiny/); and the committed results
 # (test-stored). make test-full: every unit test, every group of the grid (the smoke
-# profile) end to end with its report, the whole smoke profile through the launcher, and
-# test-stored; run it before changing stored results, the grid or the pipeline's stages.
+# profile) end to end with its report, the Ray launcher on a few tiny stages and on the
+# whole smoke profile against make's results, and test-stored with the full standard
+# recheck; run it before changing stored results, the grid, the launcher or the pipeline's
+# stages.
 UNIT_ARGS = -q -n 2 -p no:cacheprovider
 test: tex unit-fast
 	$(MAKE) -j2 reproduce PROFILE=tiny
-	$(MAKE) test-launch
 	$(MAKE) test-stored RECHECK="--datasets square-mixed-v1 --labellers otr10,otr1"
 
 test-full: tex unit
+	$(MAKE) -j2 reproduce PROFILE=tiny
+	$(MAKE) test-launch
 	$(MAKE) -j2 reproduce PROFILE=smoke
 	$(MAKE) paper PROFILE=smoke
 	$(MAKE) test-launch LAUNCH_PROFILE=smoke LAUNCH_GROUPS=

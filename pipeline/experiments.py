@@ -100,6 +100,8 @@ class Group:
     hyperparameters: tuple[tuple[str, object], ...] = ()  # the learner's, set for this group
     method: str | None = None  # a regime group: the [methods.<name>] it runs
     regime: str | None = None  # and the [[regimes]] row it runs on
+    paper: str | None = None  # the paper's number for this setting, as printed there
+    paper_value: float | None = None  # that number, where it is on this task's reward scale
 
     @property
     def learner_kind(self) -> LearnerKind:
@@ -315,12 +317,20 @@ def parse_group(row: dict, i: int, tasks: Mapping[str, Task], datasets: Mapping[
     hyperparameters = _hyperparameters(row.get("hyperparameters"), where)
     if hyperparameters and not learner.learner_kind.trains:
         raise GridError(f"{where}: a reference policy has no hyperparameters")
+    paper, paper_value = row.get("paper"), row.get("paper_value")
+    if paper is not None and not isinstance(paper, str):
+        raise GridError(f"{where}: paper must be the paper's number as text")
+    if paper_value is not None and (paper is None or isinstance(paper_value, bool)
+                                    or not isinstance(paper_value, int | float)
+                                    or not 0 <= paper_value <= 1):
+        raise GridError(f"{where}: paper_value must be a number in [0, 1] beside paper")
     return Group(name=name, label=str(row.get("label", name)), learner=learner_name,
                  kind=learner.kind, task=task, budget=str(require(row, "budget", where)),
                  dataset=dataset, labeller=labeller,
                  profiles=None if profiles is None else tuple(profiles), rewards=rewards,
                  hyperparameters=hyperparameters, method=row.get("_method"),
-                 regime=row.get("_regime"))
+                 regime=row.get("_regime"), paper=paper,
+                 paper_value=None if paper_value is None else float(paper_value))
 
 
 def parse_grid(data: dict) -> Grid:

@@ -42,7 +42,7 @@ GRID_KEYS = {
     "labellers": ("kind", "demos", "options", "value", "description"),
     "learners": ("kind", "module", "rewards", "description"),
     "groups": ("name", "label", "learner", "dataset", "labeller", "task", "budget",
-               "profiles", "hyperparameters"),
+               "profiles", "hyperparameters", "paper", "paper_value"),
     "methods": ("label", "learner", "labeller", "hyperparameters", "description"),
     "regimes": ("name", "label", "dataset", "budget", "methods", "profiles"),
     "diagnostics": ("dataset", "labeller"),

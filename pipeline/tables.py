@@ -13,21 +13,11 @@ from pipeline.experiments import Grid, Group
 from pipeline.kinds import LabellerKind
 from pipeline.stats import MIN_BOOTSTRAP_N, difference_ci
 
-# The paper's numbers for the groups it reports (Table 2), as printed there.
-# They are on SurRoL's reward scale, which only the authors' task shares; the rows of our
-# own task show them for orientation, marked as such.
-PAPER_NUMBERS = {"otr10_authors": "0.81 ± 0.08 (250k steps)",
-                 "sac_authors": "0.79 ± 0.08 (100k, cited)",
-                 "ddpg_authors": "0.67 ± 0.08 (100k, cited; 0.76 in text)",
-                 "sac_dex_authors": "0.79 ± 0.08 (100k, cited)",
-                 "ddpg_dex_authors": "0.67 ± 0.08 (100k, cited; 0.76 in text)",
-                 "otr10": "0.81 (SurRoL's scale)", "sac": "0.79 (SurRoL's scale)",
-                 "ddpg": "0.67 (SurRoL's scale)"}
-# The same numbers as values (SurRoL's reward scale), for placing them on the authors' task's
-# zero-action-to-oracle range.
+# The paper's Table 2 (and DDPG's number in its text) as values on SurRoL's reward scale, for
+# placing them on the authors' task's zero-action-to-oracle range in the report. The groups
+# that reproduce a row carry its number themselves (`paper`, `paper_value` in
+# experiments.toml).
 PAPER_TABLE2 = {"otr": 0.81, "sac": 0.79, "ddpg": 0.67, "ddpgtext": 0.76}
-PAPER_VALUE_OF = {"otr10_authors": "otr", "sac_authors": "sac", "ddpg_authors": "ddpg",
-                  "sac_dex_authors": "sac", "ddpg_dex_authors": "ddpg"}
 COMPARISON_HEADER = ["method", "seeds", "gradient steps", "env. steps", "mean ± std",
                      "IQM [95 % CI]", "score", "500-step episodes", "paper"]
 
@@ -57,10 +47,9 @@ def comparison_rows(summary: dict, grid: Grid, task: str = "square") -> list[tup
         iqm_text = (f"{f['iqm']:.3f} [{_cell(f['iqm_ci_low'])}, {_cell(f['iqm_ci_high'])}]"
                     if f.get("iqm_ci_low") is not None else
                     f"{f['iqm']:.3f} (no interval at n < {MIN_BOOTSTRAP_N})")
-        paper = PAPER_NUMBERS.get(g.name, "–")
-        if g.name in PAPER_VALUE_OF:  # the paper's number on this task's score scale too
-            paper_score = group_score(summary["groups"], PAPER_TABLE2[PAPER_VALUE_OF[g.name]],
-                                      task=task)
+        paper = g.paper or "–"
+        if g.paper_value is not None:  # the paper's number on this task's score scale too
+            paper_score = group_score(summary["groups"], g.paper_value, task=task)
             if paper_score is not None:  # an assumption: the paper does not define its scale
                 paper += f"; score {paper_score:.0f} if its [0, 1] is return / 500"
         rows.append((g.label, f["n"], grad, env, f"{f['mean']:.3f} ± {f['std']:.3f}",

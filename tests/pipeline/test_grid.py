@@ -453,3 +453,20 @@ def test_grid_rows_are_typed_and_frozen():
     task = grid.tasks[mixed.task]
     assert task.arguments()[:2] == ["--trajectory", dict(task.options)["trajectory"]]
     assert grid.labellers["otr10"].labeller_kind.uses_demos and grid.labellers["otr10"].demos == 10
+
+
+def test_the_papers_numbers_are_declared_with_their_groups():
+    grid = load_grid()
+    assert grid.group("otr10_authors").paper_value == 0.81
+    assert grid.group("otr10").paper and grid.group("otr10").paper_value is None
+    lines = (ROOT / "pipeline" / "tables.py").read_text().splitlines()
+    code = "\n".join(line for line in lines if not line.startswith("PAPER_TABLE2 = "))
+    assert not any(f'"{g.name}"' in code for g in grid.groups)  # no group typed there
+    for bad, message in (({"paper_value": 0.5}, "beside paper"),
+                         ({"paper": "0.5", "paper_value": 5}, r"in \[0, 1\]"),
+                         ({"paper": 0.5}, "as text")):
+        data = copy.deepcopy(grid_data())
+        data["groups"][0].pop("paper", None)
+        data["groups"][0].update(bad)
+        with pytest.raises(GridError, match=message):
+            parse_grid(data)
