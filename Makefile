@@ -333,15 +333,17 @@ store: setup
 	mkdir -p results/stored/$(P) && cp $(R)/summary.json results/stored/$(P)/summary.json
 	$(PY) -m pipeline.readme --profile $(P) --if-block
 
-# Rerun recordings (not committed): the expert and OTR+IQL (10 demos, seed 0) at the first,
-# middle and last evaluation, on the first three evaluation episodes of seed 0.
+# Rerun recordings (not committed): the expert and the headline group (OTR+IQL, 10 demos,
+# seed 0; the `headline` role of experiments.toml) at the first, middle and last
+# evaluation, on the first three evaluation episodes of seed 0.
 REC_EPISODES = 0 1 2
-recordings: build/stamps/$(P)/otr10.done | setup
+HEADLINE = $(shell $(PYTHON_BASE) -m pipeline.grid role headline)
+recordings: build/stamps/$(P)/$(HEADLINE).done | setup
 	for j in $(REC_EPISODES); do \
 		$(PY) -m env record --policy expert --run-seed 0 --eval-episode $$j \
 			--out recordings/$(P)/expert/seed0_ep$$j.rrd; done
-	$(PY) -m iql record --run $(R)/runs/otr10 --seed 0 --episodes 3 \
-		--out-dir recordings/$(P)/otr10
+	$(PY) -m iql record --run $(R)/runs/$(HEADLINE) --seed 0 --episodes 3 \
+		--out-dir recordings/$(P)/$(HEADLINE)
 
 # ---------------------------------------------------------------------------------------
 # The report: paper/report.tex with numbers and tables generated from results/$(P).

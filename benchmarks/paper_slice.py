@@ -92,7 +92,8 @@ def time_iql(group: str, profile: str, seeds: list[int], steps: int, eval_every:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="benchmarks/paper_slice.py")
     parser.add_argument("--profile", default="paper", help="whose data and estimate")
-    parser.add_argument("--group", default="otr10")
+    parser.add_argument("--group", default=load_grid().role("headline").name,
+                        help="an offline group (default: the headline role's)")
     parser.add_argument("--seeds", default="0-9")
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--eval-every", type=int, default=10_000)

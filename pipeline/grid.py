@@ -142,10 +142,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     mk.add_argument("--out", type=Path, required=True)
     gr = sub.add_parser("groups", help="list the groups of the grid")
     gr.add_argument("--profile", required=True)
+    ro = sub.add_parser("role", help="the group that plays a role ([roles] of experiments.toml)")
+    ro.add_argument("role")
     args = parser.parse_args(argv)
     try:
         if args.command == "makefile":
             write_makefile(args.profile, args.out)
+        elif args.command == "role":
+            print(load_grid().role(args.role).name)
         else:
             profile = load_profile(args.profile)
             grid = load_grid().for_profile(profile)
