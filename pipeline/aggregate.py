@@ -12,6 +12,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -242,12 +243,25 @@ def reference_group(groups: dict, learner: str, task: str | None) -> dict | None
     return None
 
 
+@cache
+def score_anchors() -> tuple[str | None, str | None]:
+    """The grid's score anchors (pipeline.experiments.Grid.score_anchors)."""
+    from pipeline.experiments import load_grid
+
+    return load_grid().score_anchors()
+
+
 def group_score(groups: dict, value: float, difference: bool = False,
-                task: str | None = None) -> float | None:
-    """The D4RL-style normalised score (0 = the zero-action group, 100 = the expert group,
-    both on `task`, whose reward the value must be on) of a return, or of a difference of
-    returns; None without both reference groups."""
-    zero_g, expert_g = (reference_group(groups, name, task) for name in ("zero", "expert"))
+                task: str | None = None,
+                anchors: tuple[str | None, str | None] | None = None) -> float | None:
+    """The D4RL-style normalised score (0 = the group of the floor reference policy, the zero
+    action; 100 = the ceiling's, the expert; both on `task`, whose reward the value must be
+    on) of a return, or of a difference of returns; None without both reference groups.
+    `anchors`: the (floor, ceiling) learners, by default the grid's."""
+    floor, ceiling = anchors or score_anchors()
+    if floor is None or ceiling is None:
+        return None
+    zero_g, expert_g = (reference_group(groups, name, task) for name in (floor, ceiling))
     if zero_g is None or expert_g is None:
         return None
     zero, expert = zero_g["final"]["mean"], expert_g["final"]["mean"]

@@ -161,6 +161,12 @@ class Grid:
                             "(not in experiments.toml, or excluded by their profiles row)")
         return dataclasses.replace(self, groups=tuple(g for g in kept if g.name in listed))
 
+    def score_anchors(self) -> tuple[str | None, str | None]:
+        """The reference learners whose groups are a task's score 0 and 100 (`score_anchor`
+        of experiments.toml's learners; None where none is declared)."""
+        by = {lr.score_anchor: lr.name for lr in self.learners.values()}
+        return by.get("floor"), by.get("ceiling")
+
     def group(self, name: str) -> Group:
         for g in self.groups:
             if g.name == name:
@@ -346,6 +352,9 @@ def parse_grid(data: dict) -> Grid:
             check_closed(row, section, f"experiments.toml {section}[{label}]")
     tasks = {n: parse_task(n, r) for n, r in _named_tables(data, "tasks").items()}
     learners = {n: parse_learner(n, r) for n, r in _named_tables(data, "learners").items()}
+    anchors = [lr.score_anchor for lr in learners.values() if lr.score_anchor is not None]
+    if len(set(anchors)) != len(anchors):
+        raise GridError("learners: each score_anchor may be declared by one learner only")
     datasets = {n: parse_dataset(n, r, tasks, learners)
                 for n, r in _named_tables(data, "datasets").items()}
     offsets = [ds.seed_offset for ds in datasets.values()]

@@ -31,6 +31,8 @@ OTR_LABEL_OPTIONS = ("--preset", "--alpha", "--beta", "--normalize-beta-by-dim",
                      "--no-standardize", "--use-actions", "--no-use-actions",
                      "--absorb-threshold", "--chunk-size", "--workers", "--pad-multiple",
                      "--dtype", "--features")
+# The reference policies that fix a task's normalised score (D4RL's): its 0 and its 100.
+SCORE_ANCHORS = ("floor", "ceiling")
 # The behaviour mixtures of env/behaviour.py (MIXTURES; a test checks they agree).
 MIXTURE_NAMES = ("mixed-v1", "medium-v1", "low-v1")
 # The closed sets of keys of experiments.toml's tables (a task row's options are
@@ -40,7 +42,7 @@ GRID_KEYS = {
          "roles", "diagnostics"),
     "datasets": ("task", "mixture", "source", "learner", "seed_offset", "description"),
     "labellers": ("kind", "demos", "options", "value", "description"),
-    "learners": ("kind", "module", "rewards", "description"),
+    "learners": ("kind", "module", "rewards", "score_anchor", "description"),
     "groups": ("name", "label", "learner", "dataset", "labeller", "task", "budget",
                "profiles", "hyperparameters", "paper", "paper_value"),
     "methods": ("label", "learner", "labeller", "hyperparameters", "description"),
@@ -222,6 +224,7 @@ class Learner:
     kind: str
     module: str | None = None
     rewards: tuple[str, ...] = ()
+    score_anchor: str | None = None  # a reference policy: the score's 0 or 100 (SCORE_ANCHORS)
     description: str = ""
 
     @property
@@ -243,10 +246,14 @@ def parse_learner(name: str, row: object) -> Learner:
                 and all(r in REWARD_SOURCES for r in rewards)):
             raise GridError(f"{where}: an offline learner needs rewards, a list of the reward "
                             f"sources it trains on ({', '.join(REWARD_SOURCES)})")
+    anchor = row.get("score_anchor")
+    if anchor is not None and (anchor not in SCORE_ANCHORS or LEARNER_KINDS[kind].trains):
+        raise GridError(f"{where}: score_anchor must be one of {SCORE_ANCHORS}, on a reference "
+                        "policy")
     module = row.get("module")
     return Learner(name, kind, None if module is None else str(module),
                    tuple(str(r) for r in rewards) if isinstance(rewards, list) else (),
-                   str(row.get("description", "")))
+                   anchor, str(row.get("description", "")))
 
 
 @dataclass(frozen=True)

@@ -470,3 +470,22 @@ def test_the_papers_numbers_are_declared_with_their_groups():
         data["groups"][0].update(bad)
         with pytest.raises(GridError, match=message):
             parse_grid(data)
+
+
+def test_the_score_anchors_are_declared_reference_policies():
+    from pipeline.aggregate import group_score
+
+    grid = load_grid()
+    assert grid.score_anchors() == ("zero", "expert")
+    groups = {"z": {"learner": "zero", "task": "square", "final": {"mean": 100.0}},
+              "e": {"learner": "expert", "task": "square", "final": {"mean": 300.0}}}
+    assert group_score(groups, 200.0, task="square") == 50.0
+    assert group_score(groups, 200.0, task="square", anchors=("expert", "zero")) == 50.0
+    assert group_score(groups, 200.0, task="square", anchors=(None, "expert")) is None
+    for bad, message in ((("iql", "floor"), "on a reference policy"),
+                         (("random", "middle"), "must be one of"),
+                         (("random", "floor"), "one learner only")):
+        data = copy.deepcopy(grid_data())
+        data["learners"][bad[0]]["score_anchor"] = bad[1]
+        with pytest.raises(GridError, match=message):
+            parse_grid(data)
