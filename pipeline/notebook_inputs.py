@@ -8,6 +8,8 @@ Standard library only: pipeline.grid emits the rules with the system Python.
 
 from __future__ import annotations
 
+import os
+import re
 import tomllib
 from pathlib import Path
 
@@ -18,19 +20,56 @@ from pipeline.stages import dataset_dir, labelled_file, run_stages
 
 INPUTS_FILE = ROOT / "notebooks" / "inputs.toml"
 KINDS = ("dataset", "labels", "run")
+OUTPUT = re.compile(r"(figures|tables)/[a-z0-9_]+")
+EXTENSIONS = {"figures": ("png", "pdf"), "tables": ("md", "tex")}
+NOTEBOOK_ENV = "PIPELINE_NOTEBOOK"  # set by pipeline.notebooks while a notebook runs
 
 
-def declarations(path: Path = INPUTS_FILE) -> dict[str, list[tuple[str, str]]]:
-    """{notebook: [(kind, role), ...]}; GridError naming the file and the entry otherwise."""
+def _tables(path: Path) -> dict[str, dict]:
     try:
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as error:
         raise GridError(f"{path}: cannot read the notebooks' inputs ({error})") from None
-    out: dict[str, list[tuple[str, str]]] = {}
     for notebook, table in data.items():
-        reads = table.get("reads") if isinstance(table, dict) else None
-        if not isinstance(reads, list) or set(table) != {"reads"}:
-            raise GridError(f"{path}: [{notebook}] must hold only reads = [...]")
+        if not (isinstance(table, dict) and set(table) == {"reads", "makes"}
+                and isinstance(table["reads"], list) and isinstance(table["makes"], list)):
+            raise GridError(f"{path}: [{notebook}] must hold reads = [...] and makes = [...]")
+        bad = [m for m in table["makes"] if not (isinstance(m, str) and OUTPUT.fullmatch(m))]
+        if bad:
+            raise GridError(f"{path}: [{notebook}] makes {bad[0]!r}: expected figures/<name> "
+                            "or tables/<name>")
+    return data
+
+
+def outputs(path: Path = INPUTS_FILE) -> dict[str, list[str]]:
+    """{notebook: [figures/<name> or tables/<name>, ...]}: what each notebook makes."""
+    return {notebook: list(table["makes"]) for notebook, table in _tables(path).items()}
+
+
+def output_files(profile: str, notebook: str, path: Path = INPUTS_FILE) -> list[Path]:
+    """The files `notebook` declares it makes for `profile`, every extension of each."""
+    out = []
+    for name in outputs(path).get(notebook, []):
+        folder, _, stem = name.partition("/")
+        out += [ROOT / "results" / profile / folder / f"{stem}.{ext}"
+                for ext in EXTENSIONS[folder]]
+    return out
+
+
+def check_declared_output(folder: str, name: str, path: Path = INPUTS_FILE) -> None:
+    """GridError unless the notebook running now (NOTEBOOK_ENV; none: nothing to check)
+    declares `folder`/`name` among what it makes."""
+    notebook = os.environ.get(NOTEBOOK_ENV)
+    if notebook and f"{folder}/{name}" not in outputs(path).get(notebook, []):
+        raise GridError(f"{path}: notebook {notebook} writes {folder}/{name}, which its "
+                        "makes = [...] does not declare")
+
+
+def declarations(path: Path = INPUTS_FILE) -> dict[str, list[tuple[str, str]]]:
+    """{notebook: [(kind, role), ...]}; GridError naming the file and the entry otherwise."""
+    out: dict[str, list[tuple[str, str]]] = {}
+    for notebook, table in _tables(path).items():
+        reads = table["reads"]
         pairs = []
         for item in reads:
             kind, _, role = str(item).partition(":")

@@ -6,12 +6,15 @@ results/<profile>/notebooks/<name>.ipynb so a reader sees the outputs.
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from infra.cli import InputError, OneLineParser, entry_point
-from infra.paths import ROOT, results_dir
+from infra.paths import ROOT, repo_relative, results_dir
+from pipeline.notebook_inputs import INPUTS_FILE, NOTEBOOK_ENV, output_files
 
 
 def execute(source: Path, profile: str) -> Path:
@@ -31,11 +34,21 @@ def execute(source: Path, profile: str) -> Path:
         raw = Path(tmp) / f"{source.stem}.ipynb"
         jupytext.write(notebook, raw)
         executed = Path(tmp) / "executed.ipynb"
-        papermill.execute_notebook(
-            str(raw), str(executed), parameters={"profile": profile}, cwd=str(ROOT),
-            kernel_name="python3", progress_bar=False, request_save_on_cell_execute=False,
-            kernel_manager_class=_ipc_kernel_manager(sockets),
-        )
+        started = time.time()
+        os.environ[NOTEBOOK_ENV] = source.stem  # the kernel checks what it writes
+        try:
+            papermill.execute_notebook(
+                str(raw), str(executed), parameters={"profile": profile}, cwd=str(ROOT),
+                kernel_name="python3", progress_bar=False, request_save_on_cell_execute=False,
+                kernel_manager_class=_ipc_kernel_manager(sockets),
+            )
+        finally:
+            os.environ.pop(NOTEBOOK_ENV, None)
+        unwritten = [f for f in output_files(profile, source.stem)
+                     if not f.is_file() or f.stat().st_mtime < started - 1]
+        if unwritten:
+            raise InputError(f"{source}: did not write {repo_relative(unwritten[0])}, which "
+                             f"{repo_relative(INPUTS_FILE)} says it makes")
         _strip_volatile(executed)
         executed.replace(out)
     return out

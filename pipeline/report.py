@@ -8,10 +8,13 @@ from pathlib import Path
 
 from infra.atomic import atomic_open
 from infra.paths import results_dir
+from pipeline.notebook_inputs import check_declared_output
 
 
 def save_figure(fig, profile: str, name: str) -> list[Path]:
-    """Save a matplotlib figure as results/<profile>/figures/<name>.{png,pdf}."""
+    """Save a matplotlib figure as results/<profile>/figures/<name>.{png,pdf} (a notebook
+    may write only the figures notebooks/inputs.toml says it makes)."""
+    check_declared_output("figures", name)
     out = results_dir(profile) / "figures"
     paths = []
     for ext in ("png", "pdf"):
@@ -97,7 +100,9 @@ def table_texts(header: Sequence[str], rows: Sequence[Sequence[object]]) -> dict
 def save_table(
     header: Sequence[str], rows: Sequence[Sequence[object]], profile: str, name: str
 ) -> list[Path]:
-    """Save a table as results/<profile>/tables/<name>.{md,tex} (booktabs tabular)."""
+    """Save a table as results/<profile>/tables/<name>.{md,tex} (booktabs tabular; a notebook
+    may write only the tables notebooks/inputs.toml says it makes)."""
+    check_declared_output("tables", name)
     out = results_dir(profile) / "tables"
     paths = []
     for ext, text in table_texts(header, rows).items():

@@ -72,9 +72,25 @@ def test_bad_roles_are_named(edit, message):
 
 def test_a_bad_declaration_is_one_error_naming_the_file(tmp_path: Path):
     bad = tmp_path / "inputs.toml"
-    bad.write_text('["01_environment"]\nreads = ["pictures:headline"]\n')
+    bad.write_text('["01_environment"]\nreads = ["pictures:headline"]\nmakes = []\n')
     with pytest.raises(GridError, match="expected <kind>:<role>"):
         declarations(bad)
-    bad.write_text('["01_environment"]\nreads = ["dataset:villain"]\n')
+    bad.write_text('["01_environment"]\nreads = ["dataset:villain"]\nmakes = []\n')
     with pytest.raises(GridError, match="no role 'villain'"):
         resolve(load_grid(), load_profile("tiny"), "01_environment", bad)
+    bad.write_text('["01_environment"]\nreads = []\n')
+    with pytest.raises(GridError, match="must hold reads"):
+        declarations(bad)
+    bad.write_text('["01_environment"]\nreads = []\nmakes = ["figures/../x"]\n')
+    with pytest.raises(GridError, match="expected figures/<name>"):
+        declarations(bad)
+
+
+def test_a_notebook_may_write_only_what_it_declares(monkeypatch):
+    from pipeline.notebook_inputs import NOTEBOOK_ENV, check_declared_output
+
+    check_declared_output("figures", "anything")  # outside a notebook: not checked
+    monkeypatch.setenv(NOTEBOOK_ENV, "05_demo_count")
+    check_declared_output("figures", "demo_count")
+    with pytest.raises(GridError, match="05_demo_count writes figures/scene"):
+        check_declared_output("figures", "scene")

@@ -58,21 +58,29 @@ def test_named_files_ignores_comments(tmp_path):
     assert names == ["figures/a.pdf", "figures/c.pdf", "tables/t.tex", "paper/values.tex"]
 
 
-def test_every_file_the_report_includes_is_produced_by_a_stage():
-    """Each figure/table the report names is saved by a notebook (or, for the extended
-    profile's curves, by pipeline/curves.py); each generated input is written by
-    pipeline/paper_inputs.py."""
-    sources = [*(ROOT / "notebooks").glob("[0-9][0-9]_*.py"), ROOT / "pipeline" / "curves.py"]
-    notebooks = "\n".join(p.read_text() for p in sources)
-    figures = set(re.findall(r'save_figure\(.*?profile,\s*"(\w+)"', notebooks, re.S))
-    tables = set(re.findall(r'save_table\(.*?profile,\s*"(\w+)"', notebooks, re.S))
-    assert len(figures) >= 8 and len(tables) >= 6
+def test_every_file_the_report_includes_is_produced_by_one_stage():
+    """Each figure/table the report names is declared by exactly one notebook's `makes`
+    (notebooks/inputs.toml), or, for the extended profile's curves, saved by
+    pipeline/curves.py; each generated input is written by pipeline/paper_inputs.py."""
+    from pipeline.notebook_inputs import outputs
+
+    made: dict[str, list[str]] = {}
+    for notebook, names in outputs().items():
+        for name in names:
+            made.setdefault(name, []).append(notebook)
+    curves = (ROOT / "pipeline" / "curves.py").read_text()
+    for kind in ("figure", "table"):
+        for name in re.findall(rf'save_{kind}\(.*?profile,\s*"(\w+)"', curves, re.S):
+            made.setdefault(f"{kind}s/{name}", []).append("pipeline.curves")
+    assert sum(n.startswith("figures/") for n in made) >= 8
     generated = set(re.findall(r'"(\w+\.tex)":', (ROOT / "pipeline/paper_inputs.py").read_text()))
     for path in named_files(REPORT_TEX.read_text(), ROOT / "results" / "x"):
-        kind, name = path.parent.name, path.name
-        produced = {"figures": {f"{f}.pdf" for f in figures},
-                    "tables": {f"{t}.tex" for t in tables}, "paper": generated}[kind]
-        assert name in produced, f"report includes {kind}/{name}, which no stage writes"
+        kind, name = path.parent.name, path.stem
+        if kind == "paper":
+            assert path.name in generated, f"report includes paper/{path.name}: no stage writes it"
+            continue
+        producers = made.get(f"{kind}/{name}", [])
+        assert len(producers) == 1, f"report includes {kind}/{name}, made by {producers}"
 
 
 @pytest.fixture
