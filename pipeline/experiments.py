@@ -247,7 +247,8 @@ def hyperparameter_arguments(pairs: tuple[tuple[str, object], ...]) -> list[str]
 def expand_regimes(methods: Mapping[str, Method], rows: object) -> list[dict]:
     """The group rows of the regime x method cross product: for each [[regimes]] row (in
     order) each method it names (default: every [methods.<name>], in order), as group
-    `<method>_<regime>` labelled "<method label>, <regime label>"."""
+    `<method>_<regime>` labelled "<method label>, <regime label>", run by the profiles both
+    the regime and the method allow."""
     if not isinstance(rows, list):
         raise GridError("experiments.toml: regimes must be [[regimes]] rows")
     out = []
@@ -269,8 +270,11 @@ def expand_regimes(methods: Mapping[str, Method], rows: object) -> list[dict]:
                    "dataset": require(regime, "dataset", where),
                    "budget": require(regime, "budget", where),
                    "_method": m, "_regime": name}
-            if "profiles" in regime:
-                row["profiles"] = regime["profiles"]
+            allowed = [p for p in (regime.get("profiles"), method.profiles) if p is not None]
+            if allowed:
+                row["profiles"] = [p for p in allowed[0] if all(p in a for a in allowed)]
+                if not row["profiles"]:
+                    continue  # no profile runs this method on this regime
             if method.hyperparameters is not None:
                 row["hyperparameters"] = method.hyperparameters
             out.append(row)

@@ -139,9 +139,12 @@ def regime_values(summary: dict, grid) -> list[str]:
     {above} and {below} count the regimes whose 95 % CI lies above or below zero, and {n}
     the regimes."""
     by: dict[str, list[tuple[str, float, float | None, float | None]]] = {}
+    headline_learner = grid.role("headline").learner  # the text speaks of OTR + IQL
     for c in regime_control_differences(summary, grid):
         if "replicates" not in summary["groups"][c["method"]]:
             continue  # the headline groups on a regime's dataset: training-seed units
+        if grid.group(c["method"]).learner != headline_learner:
+            continue  # another learner's rows are in the regime tables, not in this text
         kind = grid.labellers[str(grid.group(c["control"]).labeller)].labeller_kind
         by.setdefault(str(kind.control_name), []).append((c["dataset"], *c["difference"]))
     lines = []

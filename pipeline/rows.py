@@ -45,7 +45,7 @@ GRID_KEYS = {
     "learners": ("kind", "module", "rewards", "score_anchor", "description"),
     "groups": ("name", "label", "learner", "dataset", "labeller", "task", "budget",
                "profiles", "hyperparameters", "paper", "paper_value"),
-    "methods": ("label", "learner", "labeller", "hyperparameters", "description"),
+    "methods": ("label", "learner", "labeller", "hyperparameters", "profiles", "description"),
     "regimes": ("name", "label", "dataset", "budget", "methods", "profiles"),
     "diagnostics": ("dataset", "labeller"),
 }
@@ -265,6 +265,7 @@ class Method:
     learner: str
     labeller: str
     hyperparameters: object = None  # checked with the groups it makes
+    profiles: tuple[str, ...] | None = None  # the profiles that run it (None: every one)
     description: str = ""
 
 
@@ -273,6 +274,11 @@ def parse_method(name: str, row: object) -> Method:
     check_closed(row, "methods", f"experiments.toml {where}")
     assert isinstance(row, dict)
     check_name(name, where)
+    profiles = row.get("profiles")
+    if profiles is not None and not (isinstance(profiles, list) and profiles
+                                     and all(isinstance(x, str) for x in profiles)):
+        raise GridError(f"{where}: profiles must be a non-empty list of profile names")
     return Method(name, str(require(row, "label", where)), str(require(row, "learner", where)),
                   str(require(row, "labeller", where)), row.get("hyperparameters"),
+                  None if profiles is None else tuple(profiles),
                   str(row.get("description", "")))

@@ -197,18 +197,20 @@ def regime_cells(summary: dict, grid: Grid) -> dict[str, dict[str, dict]]:
 
 
 def regime_rows(summary: dict, grid: Grid) -> tuple[list[str], list[tuple]]:
-    """(header, rows) of the method × regime table: final normalised return, mean [95 % t CI
-    over dataset seeds], one column per regime."""
+    """(header, rows) of the method × regime table: the method, its learner, then the final
+    normalised return, mean [95 % t CI over dataset seeds], one column per regime."""
     datasets = regime_datasets(grid, summary)
+    learner_of = {(grid.methods[g.method].label if g.method is not None else g.label): g.learner
+                  for g in grid.groups}
     rows = []
     for label, by in regime_cells(summary, grid).items():
-        row = [label]
+        row = [label, learner_of[label]]
         for d in datasets:
             f = by.get(d)
             row.append("–" if f is None else f"{f['mean']:.3f} [{_cell(f['mean_ci_low'])}, "
                                              f"{_cell(f['mean_ci_high'])}]")
         rows.append(tuple(row))
-    return ["method", *datasets], rows
+    return ["method", "learner", *datasets], rows
 
 
 DATASET_HEADER = ["dataset", "part", "episodes", "mean", "median", "10–90 %",

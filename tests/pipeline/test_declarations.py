@@ -180,7 +180,8 @@ def test_the_regimes_expand_into_the_compared_groups():
     grid = load_grid()
     names = [g.name for g in grid.groups if g.regime is not None]
     assert names == [f"{m}_{r}" for r in ("mixed", "medium", "low", "replay")
-                     for m in ("otr10", "constant", "true_reward", "bc")]
+                     for m in ("otr10", "constant", "true_reward", "bc", "td3bc_otr10",
+                               "td3bc_constant", "td3bc_true_reward")]
     low = grid.group("true_reward_low")
     assert (low.label, low.learner, low.labeller, low.rewards, low.dataset, low.budget) == (
         "IQL, true reward, low data", "iql", "true", "true", "square-low-v1", "regime")

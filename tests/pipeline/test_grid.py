@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from env.evaluation import eval_record
-from infra.jsonl import append_jsonl
+from infra.jsonl import append_jsonl, read_json
 from infra.paths import ROOT
 from pipeline.check import TOLERANCES, compare
 from pipeline.experiments import EXPERIMENTS_FILE, GridError, budget, load_grid, parse_grid
@@ -93,7 +93,7 @@ def test_makefile_has_one_rule_per_stage_and_only_untracked_stamps():
     grid = load_grid()
     profile = load_profile("smoke")
     text = rules_and_commands(grid, profile)
-    for g in grid.groups:
+    for g in grid.for_profile(profile).groups:
         n = budget(profile, g.budget).datasets if g.kind == "offline" else 1
         keys = [g.name] if n == 1 else [f"{g.name}-d{r}" for r in range(n)]
         for key in keys:
@@ -489,3 +489,30 @@ def test_the_score_anchors_are_declared_reference_policies():
         data["learners"][bad[0]]["score_anchor"] = bad[1]
         with pytest.raises(GridError, match=message):
             parse_grid(data)
+
+
+def test_a_methods_profiles_limit_where_its_regime_groups_run():
+    from pipeline.tables import regime_rows
+
+    grid = load_grid()
+    td3bc = [g for g in grid.groups if g.learner == "td3bc"]
+    assert {g.method for g in td3bc} == {"td3bc_otr10", "td3bc_constant", "td3bc_true_reward"}
+    assert all(g.profiles == ("tiny", "paper") for g in td3bc)
+    for profile in ("standard", "smoke"):
+        assert not [g for g in grid.for_profile(profile).groups if g.learner == "td3bc"]
+    paper = grid.for_profile("paper")
+    assert len([g for g in paper.groups if g.learner == "td3bc"]) == 3 * len(grid.regimes)
+    assert [g.name for g in grid.for_profile("tiny").groups
+            if g.learner == "td3bc"] == ["td3bc_otr10_low"]
+    data = copy.deepcopy(grid_data())
+    data["methods"]["td3bc_otr10"]["profiles"] = ["nowhere"]
+    data["regimes"][0]["profiles"] = ["tiny"]  # no profile allows both: no group
+    names = {g.name for g in parse_grid(data).groups}
+    assert f"td3bc_otr10_{data['regimes'][0]['name']}" not in names
+    data["methods"]["td3bc_otr10"]["profiles"] = "smoke"
+    with pytest.raises(GridError, match="profiles must be a non-empty list"):
+        parse_grid(data)
+    stored = read_json(ROOT / "results/stored/standard/summary.json")
+    header, rows = regime_rows(stored, grid)
+    assert header[:2] == ["method", "learner"]
+    assert {r[1] for r in rows} == {"iql", "bc"}
