@@ -80,6 +80,15 @@ def check_closed(table: object, section: str, where: str) -> None:
         raise GridError(str(error)) from None
 
 
+def _opened(section: str, name: str, row: object) -> tuple[dict, str]:
+    """One named row of `section`, its keys and name checked, and where it is."""
+    where = f"{section}.{name}"
+    check_closed(row, section, f"experiments.toml {where}")
+    assert isinstance(row, dict)
+    check_name(name, where)
+    return row, where
+
+
 def _kind(table: Mapping, where: str, kinds: Mapping[str, object]) -> str:
     kind = require(table, "kind", where)
     if kind not in kinds:
@@ -140,10 +149,7 @@ class Dataset:
 
 def parse_dataset(name: str, row: object, tasks: Mapping[str, Task],
                   learners: Mapping[str, Learner]) -> Dataset:
-    where = f"datasets.{name}"
-    check_closed(row, "datasets", f"experiments.toml {where}")
-    assert isinstance(row, dict)
-    check_name(name, where)
+    row, where = _opened("datasets", name, row)
     task = str(require(row, "task", where))
     if task not in tasks:
         raise GridError(f"{where}: unknown task {task!r}")
@@ -186,10 +192,7 @@ class Labeller:
 
 
 def parse_labeller(name: str, row: object) -> Labeller:
-    where = f"labellers.{name}"
-    check_closed(row, "labellers", f"experiments.toml {where}")
-    assert isinstance(row, dict)
-    check_name(name, where)
+    row, where = _opened("labellers", name, row)
     kind_name = _kind(row, where, LABELLER_KINDS)
     kind = LABELLER_KINDS[kind_name]
     demos = row.get("demos")
@@ -234,10 +237,7 @@ class Learner:
 
 
 def parse_learner(name: str, row: object) -> Learner:
-    where = f"learners.{name}"
-    check_closed(row, "learners", f"experiments.toml {where}")
-    assert isinstance(row, dict)
-    check_name(name, where)
+    row, where = _opened("learners", name, row)
     kind = _kind(row, where, LEARNER_KINDS)
     rewards = row.get("rewards", [])
     if LEARNER_KINDS[kind].reads_data:
@@ -270,10 +270,7 @@ class Method:
 
 
 def parse_method(name: str, row: object) -> Method:
-    where = f"methods.{name}"
-    check_closed(row, "methods", f"experiments.toml {where}")
-    assert isinstance(row, dict)
-    check_name(name, where)
+    row, where = _opened("methods", name, row)
     profiles = row.get("profiles")
     if profiles is not None and not (isinstance(profiles, list) and profiles
                                      and all(isinstance(x, str) for x in profiles)):
