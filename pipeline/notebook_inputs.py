@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import re
 import tomllib
+from functools import lru_cache
 from pathlib import Path
 
 from infra.paths import ROOT
@@ -56,11 +57,18 @@ def output_files(profile: str, notebook: str, path: Path = INPUTS_FILE) -> list[
     return out
 
 
+@lru_cache(maxsize=8)
+def _outputs_of(path: Path, mtime_ns: int, notebook: str) -> tuple[str, ...]:
+    """What `notebook` makes, read once per version of the declarations file."""
+    return tuple(outputs(path).get(notebook, []))
+
+
 def check_declared_output(folder: str, name: str, path: Path = INPUTS_FILE) -> None:
     """GridError unless the notebook running now (NOTEBOOK_ENV; none: nothing to check)
     declares `folder`/`name` among what it makes."""
     notebook = os.environ.get(NOTEBOOK_ENV)
-    if notebook and f"{folder}/{name}" not in outputs(path).get(notebook, []):
+    if notebook and f"{folder}/{name}" not in _outputs_of(path, path.stat().st_mtime_ns,
+                                                          notebook):
         raise GridError(f"{path}: notebook {notebook} writes {folder}/{name}, which its "
                         "makes = [...] does not declare")
 
