@@ -55,7 +55,7 @@ help:
 	@echo "make reproduce-inputs / reproduce-outputs - its datasets, labels and runs / what is made from them"
 	@echo "make check [PROFILE=...]  - compare results/PROFILE with results/stored/PROFILE"
 	@echo "make status [PROFILE=...] - run stages done, partial and to run; the time left"
-	@echo "make sitting PROFILE=confirm UNTIL=HH:MM [JOBS=1] - run a resumable profile's stages till then,"
+	@echo "make sitting PROFILE=confirm UNTIL=HH:MM [JOBS=2] - run a resumable profile's stages till then,"
 	@echo "               committing each finished stage's run folder"
 	@echo "make store [PROFILE=...]  - accept results/PROFILE as the stored reference (standard: also the README's claims block)"
 	@echo "make recordings [PROFILE=...] - rerun .rrd files of the expert and of OTR+IQL"
@@ -318,9 +318,10 @@ check: setup
 status: setup
 	$(PY) -m pipeline.status --profile $(P)
 
-# One sitting of a resumable profile (pipeline/sitting.py): its stages, two at a time, each
-# committed as it finishes; UNTIL (HH:MM) is when the last one should end.
-# UNTIL and JOBS (stages at once, default 2) reach the sitting through the environment,
+# One sitting of a resumable profile (pipeline/sitting.py): its stages on JOBS CPU threads
+# (an IQL stage takes them all, an online stage one per seed), each committed as it
+# finishes; UNTIL (HH:MM) is when the last one should end.
+# UNTIL and JOBS (threads, default 2) reach the sitting through the environment,
 # never through the recipe's text.
 sitting: export SITTING_UNTIL = $(value UNTIL)
 sitting: export SITTING_JOBS = $(value JOBS)

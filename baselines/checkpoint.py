@@ -1,7 +1,9 @@
 """Resumable checkpoints of one SB3 run, written at every evaluation, that load no code.
 
 A checkpoint is named by its step: `model.zip` (SB3's own archive, of which a resume reads
-only the tensors, loaded with torch's `weights_only`), `training.json` and `training.npz`
+only the tensors, loaded with torch's `weights_only`) or, for an sbx model, `model.msgpack`
+(its JAX train states, optimiser states and random keys, flax's msgpack serialisation of
+plain arrays), `training.json` and `training.npz`
 (the replay buffer, the training env's wrappers and simulator, the model's counters and every
 RNG state, as plain data: see baselines.plain_state) and, for a run that standardises its
 observations, `normalizer.json` (the running statistics as plain numbers, kept with the
@@ -36,6 +38,54 @@ from infra.run import AFRESH, RunError, load_or_fail
 TRAINING_FORMAT = 1
 PICKLED_PARTS = ("replay.pkl", "extra.pkl")  # an older layout, never loaded
 TRAINING_PARTS = ("training.json", "training.npz")
+MODEL_PARTS = ("model.zip", "model.msgpack")  # SB3 (torch), sbx (JAX)
+
+
+def is_jax(model: OffPolicyAlgorithm) -> bool:
+    """Whether `model` is an sbx model (its networks are JAX train states)."""
+    return hasattr(model.policy, "actor_state")
+
+
+def _jax_parts(model: OffPolicyAlgorithm) -> dict[str, Any]:
+    """The JAX state of an sbx model: train states (parameters, targets, optimiser states)
+    and random keys, under fixed names."""
+    policy = model.policy
+    parts = {"actor_state": policy.actor_state, "qf_state": policy.qf_state,
+             "key": model.key, "policy_key": policy.key, "noise_key": policy.noise_key}
+    if hasattr(model, "ent_coef_state"):
+        parts["ent_coef_state"] = model.ent_coef_state
+    return parts
+
+
+def _set_jax_parts(model: OffPolicyAlgorithm, parts: dict[str, Any]) -> None:
+    policy = model.policy
+    policy.actor_state, policy.qf_state = parts["actor_state"], parts["qf_state"]
+    model.key, policy.key, policy.noise_key = parts["key"], parts["policy_key"], parts["noise_key"]
+    if "ent_coef_state" in parts:
+        model.ent_coef_state = parts["ent_coef_state"]
+
+
+def _save_jax(handle: Any, model: OffPolicyAlgorithm) -> None:
+    from flax import serialization
+
+    handle.write(serialization.to_bytes(_jax_parts(model)))
+
+
+def _load_jax(model: OffPolicyAlgorithm, path: Path) -> None:
+    """The saved JAX state onto `model` (built from the run's settings); ValueError if its
+    structure, shapes or dtypes differ from the model's."""
+    import jax
+    from flax import serialization
+
+    template = _jax_parts(model)
+    restored = serialization.from_bytes(template, path.read_bytes())
+    def layout(tree: Any) -> Any:
+        return jax.tree_util.tree_map(lambda a: (np.shape(a), np.asarray(a).dtype.kind), tree)
+
+    want, got = layout(template), layout(restored)
+    if want != got:
+        raise ValueError("the saved networks do not fit the run's model")
+    _set_jax_parts(model, restored)
 
 
 def _tag(step: int) -> str:
@@ -162,8 +212,12 @@ def save(directory: Path, model: OffPolicyAlgorithm, state: dict[str, Any]) -> N
     earlier checkpoints are removed once the new one is committed.
     """
     tag = _tag(int(state["step"]))
-    with atomic_open(directory / f"{tag}.model.zip") as handle:
-        model.save(handle)
+    if is_jax(model):
+        with atomic_open(directory / f"{tag}.model.msgpack") as handle:
+            _save_jax(handle, model)
+    else:
+        with atomic_open(directory / f"{tag}.model.zip") as handle:
+            model.save(handle)
     env = model.get_env()
     if isinstance(env, VecNormalize):
         save_json(directory / f"{tag}.normalizer.json", normalizer_state(env))
@@ -202,8 +256,12 @@ def load(directory: Path, model: OffPolicyAlgorithm) -> tuple[OffPolicyAlgorithm
         if (directory / f"{tag}.{part}").exists():
             raise RunError(f"checkpoint {directory / f'{tag}.{part}'} is pickled, and pickles "
                            f"are never loaded (they can run code); {AFRESH}")
-    model_zip = directory / f"{tag}.model.zip"
-    load_or_fail(model_zip, "checkpoint model", lambda: _load_tensors(model, model_zip))
+    if is_jax(model):
+        model_file = directory / f"{tag}.model.msgpack"
+        load_or_fail(model_file, "checkpoint model", lambda: _load_jax(model, model_file))
+    else:
+        model_file = directory / f"{tag}.model.zip"
+        load_or_fail(model_file, "checkpoint model", lambda: _load_tensors(model, model_file))
     normalizer = directory / f"{tag}.normalizer.json"
     env = model.get_env()
     if isinstance(env, VecNormalize) != normalizer.exists():
@@ -232,9 +290,12 @@ def normalizer_path(directory: Path) -> Path | None:
 
 
 def model_path(directory: Path) -> Path | None:
-    """The model zip of the committed checkpoint."""
+    """The model file of the committed checkpoint (SB3's zip or sbx's msgpack)."""
     state = read_state(directory)
-    return None if state is None else directory / f"{state['tag']}.model.zip"
+    if state is None:
+        return None
+    found = [directory / f"{state['tag']}.{part}" for part in MODEL_PARTS]
+    return next((path for path in found if path.exists()), found[0])
 
 
 def drop_training_state(directory: Path) -> None:

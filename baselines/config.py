@@ -5,6 +5,13 @@ which every value is checked (NaN and infinity are always refused).
 Defaults are stable-baselines3 2.9's own defaults, except DDPG's exploration noise (SB3 adds
 none unless asked; we use Gaussian noise with sigma 0.1, as SB3's docs and RL Zoo do). The
 replay buffer is capped at the run's step budget, which changes nothing but its size.
+
+`library` picks the implementation: stable-baselines3 (torch, the default) or sbx, the SB3
+authors' JAX port of the same algorithms, which runs the same training loop, replay buffer,
+exploration and observation normaliser (it subclasses SB3's off-policy algorithm) with the
+networks and updates in JAX. What differs is the numerics: the networks' initialisation
+(flax's LeCun-normal kernels, zero biases, against torch's uniform fan-in ones), the random
+streams of the updates (JAX keys) and the floating-point order of the updates.
 """
 
 from __future__ import annotations
@@ -23,9 +30,16 @@ from infra.run import check_evaluation_count, check_final_episodes
 
 METHODS = ("sac", "ddpg")
 ACTIVATIONS = ("relu", "tanh")
+LIBRARIES = ("sb3", "sbx")
+LIBRARY_NAMES = {"sb3": "SB3", "sbx": "sbx"}  # as tables and claims name them
 
 
-def _activation(name: str) -> type:
+def _activation(name: str, library: str) -> Any:
+    """The hidden activation: a torch module class for SB3, a flax function for sbx."""
+    if library == "sbx":
+        import flax.linen
+
+        return {"relu": flax.linen.relu, "tanh": flax.linen.tanh}[name]
     from torch import nn
 
     return {"relu": nn.ReLU, "tanh": nn.Tanh}[name]
@@ -93,6 +107,8 @@ class OffPolicyConfig:
     observation_epsilon: float = _f(1e-8, "added to the running variance (1e-4: a std "
                                           "floor of 0.01)", low=0.0, high=1.0,
                                     omit_at_default=True)
+    library: str = _f("sb3", "implementation: sb3 (stable-baselines3, torch) or sbx (its JAX "
+                             "port)", choices=LIBRARIES, omit_at_default=True)
 
     def __post_init__(self) -> None:
         _check_common(self)
@@ -120,14 +136,20 @@ class SACConfig(OffPolicyConfig):
         _check_common(self)
         _check_auto_or_float("ent_coef", self.ent_coef, 0.0, positive=True)
         _check_auto_or_float("target_entropy", self.target_entropy, 0.0, positive=False)
+        if self.library == "sbx" and self.target_update_interval != 1:
+            raise ValueError("target_update_interval must be 1 with library sbx (sbx updates "
+                             "the targets after every update)")
 
     def sb3_kwargs(self, steps: int) -> dict[str, Any]:
-        """Keyword arguments of `stable_baselines3.SAC` for a run of `steps` env steps."""
+        """Keyword arguments of `stable_baselines3.SAC` (or `sbx.SAC`) for a run of `steps`
+        env steps."""
+        interval = ({"target_update_interval": self.target_update_interval}
+                    if self.library == "sb3" else {})
         return {
             **_off_policy_kwargs(self, steps),
             "ent_coef": self.ent_coef,
             "target_entropy": self.target_entropy,
-            "target_update_interval": self.target_update_interval,
+            **interval,
         }
 
 
@@ -143,7 +165,8 @@ class DDPGConfig(OffPolicyConfig):
                                          "dimension (then clipped)", low=0.0, high=10.0)
 
     def sb3_kwargs(self, steps: int) -> dict[str, Any]:
-        """Keyword arguments of `stable_baselines3.DDPG` for a run of `steps` env steps."""
+        """Keyword arguments of `stable_baselines3.DDPG` (or `sbx.DDPG`) for a run of
+        `steps` env steps."""
         from stable_baselines3.common.noise import NormalActionNoise
 
         return {
@@ -158,8 +181,11 @@ Hyperparameters = SACConfig | DDPGConfig
 
 
 def _off_policy_kwargs(config: Hyperparameters, steps: int) -> dict[str, Any]:
-    """The keyword arguments SB3's SAC and DDPG share."""
+    """The keyword arguments SAC and DDPG share (in SB3 and in sbx; sbx runs on the CPU
+    JAX finds and takes no `device`)."""
+    device = {"device": "cpu"} if config.library == "sb3" else {}
     return {
+        **device,
         "learning_rate": config.learning_rate,
         "buffer_size": _replay_size(config.buffer_size, steps),
         "learning_starts": config.learning_starts,
@@ -171,7 +197,7 @@ def _off_policy_kwargs(config: Hyperparameters, steps: int) -> dict[str, Any]:
         "replay_buffer_kwargs": {"handle_timeout_termination": config.handle_timeout_termination},
         "policy_kwargs": {
             "net_arch": list(config.net_arch),
-            "activation_fn": _activation(config.activation),
+            "activation_fn": _activation(config.activation, config.library),
             "n_critics": config.n_critics,
         },
     }
@@ -241,11 +267,17 @@ def to_dict(config: Hyperparameters | RunSettings) -> dict[str, Any]:
     return settings_fields(config)
 
 
-def sb3_machine_info() -> dict[str, object]:
-    """The machine and the library versions an SB3 run used."""
+def sb3_machine_info(library: str = "sb3") -> dict[str, object]:
+    """The machine and the library versions an SB3 (or sbx) run used."""
+    import os
+
     import torch
 
     from infra.machine import machine_info
 
-    return machine_info(("torch", "stable-baselines3", "gymnasium", "numpy"), device="cpu",
-                        torch_threads=torch.get_num_threads())
+    packages = ("torch", "stable-baselines3", "gymnasium", "numpy")
+    if library == "sbx":
+        return machine_info((*packages, "sbx-rl", "jax", "jaxlib", "flax"), device="cpu",
+                            torch_threads=torch.get_num_threads(),
+                            xla_flags=os.environ.get("XLA_FLAGS", ""))
+    return machine_info(packages, device="cpu", torch_threads=torch.get_num_threads())

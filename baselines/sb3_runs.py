@@ -1,4 +1,5 @@
-"""Train SAC or DDPG (stable-baselines3) on ActiveTrack, one seed per process.
+"""Train SAC or DDPG (stable-baselines3, or its JAX port sbx) on ActiveTrack, one seed per
+process.
 
 A run evaluates at step 0 and every `eval_every` env steps, appending one shared-schema
 record per evaluation to OUT/<method>/seed<k>.jsonl, and checkpoints itself after each
@@ -22,7 +23,6 @@ from typing import Any
 
 import numpy as np
 import torch
-from stable_baselines3 import DDPG, SAC
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
@@ -55,8 +55,30 @@ from infra.run import (
     writer_lock,
 )
 
-ALGORITHMS: dict[str, type[OffPolicyAlgorithm]] = {"sac": SAC, "ddpg": DDPG}
 Progress = Callable[[str], None]
+XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+
+
+def algorithm(method: str, library: str) -> type[OffPolicyAlgorithm]:
+    """The class of `method` ("sac", "ddpg") in `library` ("sb3", "sbx"); sbx is imported
+    only when asked for."""
+    if library == "sbx":
+        import sbx
+
+        return {"sac": sbx.SAC, "ddpg": sbx.DDPG}[method]
+    import stable_baselines3
+
+    return {"sac": stable_baselines3.SAC, "ddpg": stable_baselines3.DDPG}[method]
+
+
+def limit_threads(threads: int, library: str) -> None:
+    """Run the learner's maths on `threads` threads: torch's (process-wide) and, for sbx
+    with one thread, XLA's (through XLA_FLAGS, read when JAX first runs in this process)."""
+    torch.set_num_threads(threads)
+    if library == "sbx" and threads == 1:
+        flags = os.environ.get("XLA_FLAGS", "")
+        if "intra_op_parallelism_threads" not in flags:
+            os.environ["XLA_FLAGS"] = f"{flags} {XLA_ONE_THREAD}".strip()
 
 
 def report(line: str) -> None:
@@ -66,21 +88,20 @@ def report(line: str) -> None:
 
 def build_model(method: str, hp: Hyperparameters, run: RunSettings, seed: int,
                 env: VecEnv | None = None) -> OffPolicyAlgorithm:
-    """A fresh SB3 model on its own training env (or `env`; standardised by a VecNormalize
-    where `hp` asks for it), seeded with the run seed, on the CPU.
+    """A fresh model of `hp.library` on its own training env (or `env`; standardised by a
+    VecNormalize where `hp` asks for it), seeded with the run seed, on the CPU.
 
-    Also limits torch to `run.torch_threads` threads (process-wide).
+    Also limits the maths to `run.torch_threads` threads (`limit_threads`).
     """
-    torch.set_num_threads(run.torch_threads)
+    limit_threads(run.torch_threads, hp.library)
     env = env if env is not None else make_vec_env(run.task())
     normalizer = hp.normalizer_kwargs()
     if normalizer is not None:
         env = VecNormalize(env, **normalizer)
-    return silenced(ALGORITHMS[method](
+    return silenced(algorithm(method, hp.library)(
         "MlpPolicy",
         env,
         seed=seed,
-        device="cpu",
         verbose=0,
         **hp.sb3_kwargs(run.steps),
     ))
@@ -166,7 +187,7 @@ class OnlineRun:
         return {"method": self.method, "seed": self.seed, "stopped_at": int(step)}
 
     def open(self, status: Status) -> int:
-        torch.set_num_threads(self.run.torch_threads)
+        limit_threads(self.run.torch_threads, self.hp.library)
         if status == "new":
             self.session.start()
             self.model = build_model(self.method, self.hp, self.run, self.seed)
@@ -180,7 +201,7 @@ class OnlineRun:
             self.session.resume(state.get("time"), int(state["records_offset"]),
                                 [state["record"]], state.get("records_sha256"))
             self.progress(f"{self.method} seed {self.seed}: resumed at step {state['step']}")
-        self.machine = machine_info()
+        self.machine = machine_info(self.hp.library)
         self.session.provenance(self.machine)
         return int(self.model.num_timesteps)
 
@@ -196,8 +217,13 @@ class OnlineRun:
         return eval_record(
             self.method, self.seed, step, result.returns, result.lengths,
             max_steps=self.task.max_steps, wall_s=spent["wall_s"], cpu_s=spent["cpu_s"],
-            device="cpu", **result.other_scale_fields(),
+            device="cpu", **self._library(), **result.other_scale_fields(),
         )  # fmt: skip
+
+    def _library(self) -> dict[str, str]:
+        """The record's `library` field: named for sbx; an SB3 record, as before sbx came
+        in, leaves it out."""
+        return {} if self.hp.library == "sb3" else {"library": self.hp.library}
 
     def commit(self, step: int) -> None:
         clock, session = self.session.clock, self.session
@@ -244,7 +270,7 @@ class OnlineRun:
             "final_normalized_mean": float(final.mean()),
             **spent,
             "train_env_steps_per_s": round(run.steps / max(spent["train_s"], 1e-9), 2),
-            "machine": machine_info(),
+            "machine": machine_info(self.hp.library),
             "model": str(model.relative_to(self.out)) if model is not None else None,
             "settings": self.settings,
             "records_sha256": Records(paths.records).digest(),

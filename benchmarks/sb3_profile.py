@@ -1,8 +1,7 @@
 """Where the time of an SB3 training step goes, what torch threads change, and how fast
-sbx (the JAX implementation of the same algorithms, optional) runs the same steps.
+sbx (the JAX implementation of the same algorithms, `library = "sbx"`) runs the same steps.
 
 `python benchmarks/sb3_profile.py [--steps 1000] [--methods sac ddpg] [--sbx] [--out F.json]`
-(`--sbx` needs `pip install -r benchmarks/requirements-sbx.txt`.)
 
 For each method: a model is built as a training run builds it (baselines.sb3_runs), warmed
 up for `learning_starts` random steps, then `--steps` training steps (one gradient step per
@@ -86,33 +85,12 @@ def timed(method: str, steps: int, threads: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def sbx_model(method: str, steps: int):
-    """The sbx model of `method` with our SB3 settings (same env, budget, buffer, one update
-    per step, network sizes, DDPG's Gaussian noise and learning rates)."""
-    import numpy as np
-    import sbx
-    from stable_baselines3.common.noise import NormalActionNoise
-
-    from baselines.training_env import make_vec_env
-
-    hp = default_hyperparameters(method)
-    run = dataclasses.replace(RunSettings(), steps=hp.learning_starts + steps)
-    common = dict(learning_rate=hp.learning_rate, buffer_size=min(hp.buffer_size, run.steps),
-                  learning_starts=hp.learning_starts, batch_size=hp.batch_size, tau=hp.tau,
-                  gamma=hp.gamma, train_freq=hp.train_freq, gradient_steps=hp.gradient_steps,
-                  policy_kwargs={"net_arch": list(hp.net_arch)}, seed=0, verbose=0)
-    env = make_vec_env(run.task())
-    if method == "sac":
-        return sbx.SAC("MlpPolicy", env, qf_learning_rate=hp.learning_rate, **common)
-    noise = NormalActionNoise(mean=np.zeros(3), sigma=np.full(3, hp.action_noise_sigma))
-    return sbx.DDPG("MlpPolicy", env, qf_learning_rate=hp.learning_rate, action_noise=noise,
-                    **common)
-
-
 def timed_sbx(method: str, steps: int) -> float:
-    """Environment steps per second of sbx on `steps` training steps, compile excluded."""
-    model = sbx_model(method, steps + 50)
-    hp = default_hyperparameters(method)
+    """Environment steps per second of sbx on `steps` training steps (the same settings as
+    SB3's, one thread), compile excluded."""
+    hp = dataclasses.replace(default_hyperparameters(method), library="sbx")
+    run = dataclasses.replace(RunSettings(), steps=hp.learning_starts + steps + 50)
+    model = build_model(method, hp, run, seed=0)
     model.learn(hp.learning_starts + 50)  # warm-up and the first (compiling) updates
     start = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)

@@ -1,10 +1,12 @@
 """One sitting of a resumable profile: `python -m pipeline.sitting --profile table2 --until
 12:50 [--jobs 2] [--commit]` (`make sitting PROFILE=table2 UNTIL=12:50`).
 
-It keeps `--jobs` run stages going, each as `make PROFILE=P <its target>` at low priority
-(make brings its inputs and the stage before it up to date), choosing among the stages that
-can start (pipeline.status: their earlier stages done) the longest whose estimate, times
-`--pace`, ends before `--until`. With `--commit`, each run folder is committed alone
+It keeps `--jobs` CPU threads busy with run stages, each as `make PROFILE=P <its target>` at
+low priority (make brings its inputs and the stage before it up to date), choosing among the
+stages that can start (pipeline.status: their earlier stages done) the longest whose
+estimate, times `--pace`, ends before `--until` and whose threads are free
+(pipeline.kinds.threads: a vectorised IQL stage takes all of them, an online stage one per
+seed). With `--commit`, each run folder is committed alone
 (`git commit -- <run folder>`) once its last stage finishes; a finished earlier stage whose
 later stage is still to come is held back, so that its resume state (SB3's replay buffer,
 about 10 MB) does not enter the history, and is committed when the sitting ends without
@@ -22,12 +24,13 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from infra.cli import InputError, OneLineParser, UsageError, bounded_int, entry_point
 from infra.paths import ROOT
-from pipeline.experiments import GridError, load_grid
+from pipeline.experiments import Grid, GridError, load_grid
+from pipeline.kinds import threads
 from pipeline.profiles import load_profile
 from pipeline.status import DONE, StageState, ready, stage_states
 
@@ -35,13 +38,32 @@ POLL_SECONDS = 20
 
 
 def pick(states: Sequence[StageState], running: set[str], minutes_left: float, slots: int,
-         pace: float = 1.0) -> list[StageState]:
+         pace: float = 1.0,
+         threads: Callable[[StageState], int] = lambda _: 1) -> list[StageState]:
     """The next stages to start: those that can start and are not running, longest first,
     whose estimate (minutes, times `pace`; a stage without one counts as too long) ends
-    within `minutes_left`, at most `slots` of them."""
+    within `minutes_left`, as many as fit into `slots` free threads (`threads(stage)` each;
+    a stage is never skipped for a shorter one that fits where it does not)."""
     fits = [s for s in ready(states) if s.stage.key not in running
             and s.seconds_left is not None and s.seconds_left * pace / 60 <= minutes_left]
-    return fits[:max(slots, 0)]
+    chosen: list[StageState] = []
+    for state in fits:
+        need = threads(state)
+        if need > slots:
+            break
+        chosen.append(state)
+        slots -= need
+    return chosen
+
+
+def stage_threads(grid: Grid, jobs: int) -> Callable[[StageState], int]:
+    """The threads of each stage of `grid` on a sitting of `jobs` threads."""
+    def of(state: StageState) -> int:
+        group = state.stage.group
+        kind = None if group is None else grid.group(group).learner_kind
+        return threads(kind, len(state.stage.seeds), jobs)
+
+    return of
 
 
 def deadline(text: str, now: dt.datetime) -> dt.datetime:
@@ -112,7 +134,7 @@ def main(argv: Sequence[str] | None) -> int:
     parser.add_argument("--until", required=True, help="HH:MM by which every stage it "
                                                        "starts should have finished")
     parser.add_argument("--jobs", type=bounded_int(1, 64, "--jobs"), default=2,
-                        help="stages at once (default 2)")
+                        help="CPU threads the stages may keep busy (default 2)")
     parser.add_argument("--pace", type=float, default=1.0,
                         help="factor on the status estimates (below 1 where they run long)")
     parser.add_argument("--commit", action="store_true",
@@ -155,6 +177,7 @@ def main(argv: Sequence[str] | None) -> int:
 def sit(args, grid, profile, end: dt.datetime, logs, running: dict, failed: list[str],
         held: dict[str, list[str]]) -> int:
     """The sitting's loop; `held` collects finished stages whose commit waits."""
+    need = stage_threads(grid, args.jobs)
     while True:
         for key, (process, state) in list(running.items()):
             if process.poll() is None:
@@ -176,8 +199,9 @@ def sit(args, grid, profile, end: dt.datetime, logs, running: dict, failed: list
                     print(commit(run_dir, f"{args.profile}: {', '.join(keys)}"), flush=True)
         left = (end - dt.datetime.now()).total_seconds() / 60
         if not failed:
+            busy = sum(need(state) for _, state in running.values())
             for state in pick(stage_states(grid, profile), set(running), left,
-                              args.jobs - len(running), args.pace):
+                              args.jobs - busy, args.pace, need):
                 process = start_stage(
                     ["nice", "-n", "15", "make", "--no-print-directory",
                      f"PROFILE={args.profile}", state.stage.targets[0]],

@@ -52,6 +52,7 @@ def refs():
 
 CLAIMS = {c["id"]: c for c in load_claims()[0]}
 # the confirmatory profile's rules: tests/pipeline/test_confirm_claims.py
+LIBRARIES = {"sbx_matches_sb3_libraries"}  # tests/pipeline/test_libraries_claim.py
 CONFIRM = {"otr_vs_sac_confirm", "sac_vs_ddpg_confirm", "otr_score_confirm",
            "otr_beats_constant_confirm", "reaches_500_steps_confirm",
            "otr_beats_constant_authors_low", "otr_beats_bc_authors_low",
@@ -75,7 +76,7 @@ def test_every_claim_of_the_file_has_a_test_here():
               "early_high_performance", "otr_beats_constant_headline"}
     tested |= {f"{c}_{r}" for c in ("otr_beats_constant", "otr_beats_bc", "otr_near_true")
                for r in REGIMES}
-    tested |= set(AUTHORS) | set(TABLE2) | CONFIRM
+    tested |= set(AUTHORS) | set(TABLE2) | CONFIRM | LIBRARIES
     assert set(CLAIMS) == tested
 
 

@@ -124,8 +124,8 @@ def test_a_new_learner_and_regime_flow_through_specs_make_summary_tables_and_cla
     assert f"python -m pipeline.stage {folder}/data-square-tiny-v0-r1.json" in dry.stdout
     # the hyper-parameters are within the learner's bounds; a regime without a methods
     # list runs every method, so CQL runs on the four regimes of the repository too (and
-    # the repository's two online groups as DEX configures them are checked as well)
-    assert hyperparameters.check_grid(grid) == 5 + 2
+    # the repository's three online groups as DEX configures them are checked as well)
+    assert hyperparameters.check_grid(grid) == 5 + 3
     # summary, regime table (one row per method: CQL does not take OTR's cell) and controls
     results = tmp_path / "results"
     for name, finals in (("otr10_small", (0.8, 0.84)), ("constant_small", (0.7, 0.72)),

@@ -16,7 +16,8 @@ def _rates(device="cpu", seed_steps=100.0, overlap=False) -> estimate.Rates:
 
 def test_the_paper_workload_follows_the_grid():
     w = estimate.workload("paper", _rates(), _rates())
-    grid, profile = load_grid(), load_profile("paper")
+    profile = load_profile("paper")
+    grid = load_grid().for_profile(profile)
     offline = [g for g in grid.groups if g.kind == "offline"]
     assert len(w.iql_train_s) == sum(budget(profile, g.budget).datasets for g in offline)
     assert w.iql_train_s[0] == pytest.approx(10 * 1_000_000 / 100.0)

@@ -48,7 +48,8 @@ def test_plan_covers_every_stage_and_seed_once_in_dependency_order():
         assert all(keys.index(k) < i for k in t.needs)
     non_runs = [s.key for s in stages(grid, profile) if not s.key.startswith("run-")]
     assert [k for k in keys if not k.startswith("run-")] == non_runs
-    for g in grid.groups:
+    assert {t.group for t in tasks if t.group} == {g.name for g in grid.for_profile(profile).groups}
+    for g in grid.for_profile(profile).groups:
         mine = [t for t in tasks if t.group == g.name]
         b = budget(profile, g.budget)
         seeds = b.seed_list

@@ -28,6 +28,40 @@ def test_only_stages_that_can_start_and_end_in_time_are_picked():
     assert sitting.pick(states, set(), 5, 2) == [] and sitting.pick(states, set(), 1000, 0) == []
 
 
+def test_stages_take_the_threads_their_learner_keeps_busy():
+    """An IQL stage (one vectorised program on every thread) runs alone on the sitting's
+    threads; online stages (one process per seed) run side by side; a long stage that does
+    not fit is waited for, not overtaken by a shorter one."""
+    from pipeline.experiments import load_grid
+    from pipeline.kinds import OFFLINE, ONLINE, REFERENCE, threads
+
+    assert [threads(OFFLINE, 2, 2), threads(ONLINE, 1, 2), threads(ONLINE, 3, 2),
+            threads(REFERENCE, 10, 2), threads(None, 0, 2)] == [2, 1, 2, 1, 1]
+    iql, sac, ddpg = (_state(k, seeds, 0, 100, "to run", m) for k, seeds, m in
+                      (("iql", (0, 1), 60), ("sac", (0,), 40), ("ddpg", (0,), 30)))
+    width = {"iql": 2, "sac": 1, "ddpg": 1}
+
+    def need(state):
+        return width[state.stage.key]
+
+    states = [iql, sac, ddpg]
+    assert [s.stage.key for s in sitting.pick(states, set(), 1000, 2, threads=need)] == ["iql"]
+    assert [s.stage.key for s in sitting.pick(states, {"iql"}, 1000, 0, threads=need)] == []
+    assert [s.stage.key for s in sitting.pick(states, set(), 50, 2, threads=need)] == [
+        "sac", "ddpg"]
+    assert [s.stage.key for s in sitting.pick(states, {"sac"}, 1000, 1, threads=need)] == []
+    grid = load_grid()
+    of = sitting.stage_threads(grid, 2)
+    group = _in_group(iql, "otr10_authors")
+    assert of(group) == 2 and of(_in_group(sac, "sac_dex_authors")) == 1
+
+
+def _in_group(state, group):
+    import dataclasses
+
+    return dataclasses.replace(state, stage=dataclasses.replace(state.stage, group=group))
+
+
 def test_the_deadline_is_the_next_such_time():
     now = dt.datetime(2026, 12, 18, 11, 0)
     assert sitting.deadline("12:50", now) == dt.datetime(2026, 12, 18, 12, 50)
