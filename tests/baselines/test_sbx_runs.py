@@ -114,3 +114,31 @@ def test_options_sbx_lacks_are_refused():
         SACConfig(library="sbx", target_update_interval=2)
     with pytest.raises(ValueError, match="library"):
         DDPGConfig(library="tensorflow")
+
+
+def test_the_grid_runs_the_dex_groups_on_sbx_and_its_cross_check_on_both():
+    """The group's `library` reaches the learner's command line and its config, and its
+    label names it."""
+    from baselines.cli import build_parser
+    from baselines.config import LIBRARY_NAMES, default_hyperparameters
+    from infra.cli import dataclass_from_args
+    from pipeline.experiments import load_grid
+    from pipeline.profiles import load_profile
+    from pipeline.stages import run_stage
+
+    grid = load_grid()
+    libraries = {}
+    for profile, name in (("confirm", "sac_dex_authors"), ("confirm", "ddpg_dex_authors"),
+                          ("libraries", "sac_dex_authors"),
+                          ("libraries", "sac_dex_sb3_authors")):
+        group = grid.group(name)
+        argv = run_stage(grid, load_profile(profile), group).argv
+        args = build_parser().parse_args(list(argv[2:]))
+        config = dataclass_from_args(type(default_hyperparameters(args.method)), args)
+        libraries[profile, name] = config.library
+        assert f"({LIBRARY_NAMES[config.library]}," in group.label, group.label
+    assert libraries == {("confirm", "sac_dex_authors"): "sbx",
+                         ("confirm", "ddpg_dex_authors"): "sbx",
+                         ("libraries", "sac_dex_authors"): "sbx",
+                         ("libraries", "sac_dex_sb3_authors"): "sb3"}
+
