@@ -52,7 +52,7 @@ def test_library_picks_the_implementation(tiny_hp, tiny_run, method):
     assert checkpoint.is_jax(sbx_model) and not checkpoint.is_jax(sb3_model)
 
 
-@pytest.mark.parametrize("method", ["sac", "ddpg"])
+@pytest.mark.parametrize("method", ["sac", pytest.param("ddpg", marks=pytest.mark.slow)])
 def test_an_sbx_run_resumes_exactly(tmp_path, tiny_hp, tiny_run, without_times, method):
     """Cut in the warm-up and again after learning started, with normalised observations
     and a final evaluation, an sbx run ends with the records of an uncut one."""
@@ -88,6 +88,7 @@ def test_sb3_records_and_settings_stay_as_they_were(tmp_path, tiny_hp, tiny_run)
     assert "library" not in summary["settings"]["hyperparameters"]
 
 
+@pytest.mark.slow
 def test_a_run_of_one_library_refuses_the_other(tmp_path, tiny_hp, tiny_run):
     hp = sbx_hp(tiny_hp, "sac")
     with pytest.raises(Interrupted):
