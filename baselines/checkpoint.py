@@ -79,6 +79,7 @@ def _load_jax(model: OffPolicyAlgorithm, path: Path) -> None:
 
     template = _jax_parts(model)
     restored = serialization.from_bytes(template, path.read_bytes())
+
     def layout(tree: Any) -> Any:
         return jax.tree_util.tree_map(lambda a: (np.shape(a), np.asarray(a).dtype.kind), tree)
 
