@@ -5,11 +5,17 @@ Same synthetic data and sizes everywhere: obs 15, action 3, 50k transitions, bat
 (256, 256), twin Q + V + Gaussian actor, Adam. Prints a Markdown table of medians.
 
     PYTHONPATH=. .venv/bin/python benchmarks/iql_speed.py [--repeats 5] [--seconds 4] [--json F]
+        [--layouts 1x2x2 2x1x1 2x2x1]
+
+`--layouts` also times seed layouts side by side: PxSxT is P processes at once, each
+vmapping S seeds on T XLA threads pinned to T cores of its own (with T = 1, XLA runs
+single-threaded); a layout's rate is the sum of its processes' medians, in seed-steps/s.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -81,6 +87,65 @@ def synthetic(seed: int = 0) -> dict[str, np.ndarray]:
         "terminals": (rng.uniform(size=N) < 0.002),
         "next_observations": rng.normal(size=(N, OBS)).astype(np.float32),
     }
+
+
+# ----------------------------------------------------------------------------- seed layouts
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """P processes at once, each vmapping S seeds on T threads."""
+
+    processes: int
+    seeds: int
+    threads: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.processes}x{self.seeds}x{self.threads}"
+
+
+def parse_layout(text: str, cores: int) -> Layout:
+    """`PxSxT` (positive integers, P x T at most `cores`); ValueError naming the problem."""
+    parts = text.split("x")
+    if len(parts) != 3 or not all(p.isdigit() and int(p) > 0 for p in parts):
+        raise ValueError(f"layout {text!r}: expected PxSxT, three positive integers")
+    layout = Layout(*(int(p) for p in parts))
+    if layout.processes * layout.threads > cores:
+        raise ValueError(f"layout {text!r} needs {layout.processes * layout.threads} cores, "
+                         f"this machine has {cores}")
+    return layout
+
+
+def layout_cores(layout: Layout, cores: list[int]) -> list[list[int]]:
+    """The cores each process of `layout` is pinned to: consecutive blocks of T."""
+    t = layout.threads
+    return [cores[i * t:(i + 1) * t] for i in range(layout.processes)]
+
+
+def xla_thread_flags(threads: int) -> str:
+    """XLA_FLAGS for `threads` threads: single-threaded Eigen for one, else XLA's default."""
+    if threads == 1:
+        return "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+    return ""
+
+
+def bench_layout(layout: Layout, repeats: int, seconds: float) -> dict:
+    """Time `layout`'s processes at once; each reports its own windows."""
+    cores = sorted(os.sched_getaffinity(0))
+    procs = []
+    for pinned in layout_cores(layout, cores):
+        env = {**os.environ, "XLA_FLAGS": xla_thread_flags(layout.threads),
+               "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[1]),
+                                              os.environ.get("PYTHONPATH", "")])}
+        cmd = ["taskset", "-c", ",".join(map(str, pinned)), sys.executable, __file__,
+               "--only", f"ours:{layout.seeds}", "--repeats", str(repeats),
+               "--seconds", str(seconds)]
+        procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, env=env))
+    outs = [json.loads(proc.communicate()[0].strip().splitlines()[-1]) for proc in procs]
+    if any(proc.returncode for proc in procs):
+        raise RuntimeError(f"layout {layout.name}: a process failed")
+    medians = [statistics.median(o["per_s"]) for o in outs]
+    return {"layout": dataclasses.asdict(layout), "per_process": medians,
+            "seed_steps_per_s": sum(medians)}
 
 
 # ----------------------------------------------------------------------------- ours (JAX)
@@ -264,6 +329,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 10])
     ap.add_argument("--torch-eager", action="store_true",
                     help="also time the plain torch eager update when d3rlpy is present")
+    ap.add_argument("--layouts", nargs="*", default=[], metavar="PxSxT",
+                    help="also time these seed layouts side by side (see the docstring)")
     ap.add_argument("--json", default=None, help="also write the results here")
     ap.add_argument("--only", default=None, help=argparse.SUPPRESS)  # internal: one contender
     args = ap.parse_args()
@@ -271,6 +338,10 @@ def main() -> None:
         print(json.dumps(run_one(args.only, args.repeats, args.seconds)))
         return
 
+    try:
+        layouts = [parse_layout(text, len(os.sched_getaffinity(0))) for text in args.layouts]
+    except ValueError as error:
+        ap.error(str(error))
     import jax
     import torch
 
@@ -301,6 +372,12 @@ def main() -> None:
         r = res["torch_eager"] = in_subprocess("torch", args.repeats, args.seconds)
         rows.append(("torch eager IQL (own code, not d3rlpy)", med(r["per_s"]),
                      med(r["per_cpu_s"]), "steps"))
+    for layout in layouts:
+        r = res[f"layout_{layout.name}"] = bench_layout(layout, args.repeats, args.seconds)
+        rows.append((f"layout {layout.name} ({layout.processes} process"
+                     f"{'es' * (layout.processes > 1)} x {layout.seeds} seeds x "
+                     f"{layout.threads} thread{'s' * (layout.threads > 1)})",
+                     r["seed_steps_per_s"], float("nan"), "seed-steps"))
     res["loadavg_after"] = os.getloadavg()
 
     print(f"\nOne IQL update = {gf:.3f} GFLOP of matmuls (fwd+bwd of V, actor, twin Q "
