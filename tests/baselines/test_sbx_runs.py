@@ -14,24 +14,9 @@ from baselines.run_state import RunPaths, check_runs
 from baselines.sb3_runs import algorithm, build_model, train_run
 from infra.jsonl import read_jsonl
 from infra.run import RunError
+from tests.baselines.test_sb3_resume import Interrupted, interrupt_at, quiet
 
 pytest.importorskip("sbx")
-
-
-class Interrupted(Exception):
-    pass
-
-
-def interrupt_at(step: int):
-    def hook(done: int) -> None:
-        if done == step:
-            raise Interrupted(done)
-
-    return hook
-
-
-def quiet(line: str) -> None:
-    pass
 
 
 def sbx_hp(tiny_hp, method: str):
