@@ -31,7 +31,6 @@ from infra.run import check_evaluation_count, check_final_episodes
 METHODS = ("sac", "ddpg")
 ACTIVATIONS = ("relu", "tanh")
 LIBRARIES = ("sb3", "sbx")
-LIBRARY_NAMES = {"sb3": "SB3", "sbx": "sbx"}  # as tables and claims name them
 
 
 def _activation(name: str, library: str) -> Any:

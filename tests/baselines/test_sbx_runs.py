@@ -106,7 +106,7 @@ def test_the_grid_runs_the_dex_groups_on_sbx_and_its_cross_check_on_both():
     """The group's `library` reaches the learner's command line and its config, and its
     label names it."""
     from baselines.cli import build_parser
-    from baselines.config import LIBRARY_NAMES, default_hyperparameters
+    from baselines.config import default_hyperparameters
     from infra.cli import dataclass_from_args
     from pipeline.experiments import load_grid
     from pipeline.profiles import load_profile
@@ -122,7 +122,7 @@ def test_the_grid_runs_the_dex_groups_on_sbx_and_its_cross_check_on_both():
         args = build_parser().parse_args(list(argv[2:]))
         config = dataclass_from_args(type(default_hyperparameters(args.method)), args)
         libraries[profile, name] = config.library
-        assert f"({LIBRARY_NAMES[config.library]}," in group.label, group.label
+        assert f"({ {'sb3': 'SB3', 'sbx': 'sbx'}[config.library]}," in group.label, group.label
     assert libraries == {("confirm", "sac_dex_authors"): "sbx",
                          ("confirm", "ddpg_dex_authors"): "sbx",
                          ("libraries", "sac_dex_authors"): "sbx",
