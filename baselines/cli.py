@@ -4,18 +4,25 @@ train sac|ddpg --seeds 0-9 --steps 100000 --eval-every 10000 --out DIR [--worker
     [--<hyper-parameter> VALUE ...]   (every field of SACConfig / DDPGConfig)
 reference zero random expert --seeds 0-9 --out DIR
 replay sac|ddpg --seed 0 --steps 5000 --experts 10 --out DIR   (a replay dataset)
-speed sac ddpg --steps 3000 [--out FILE.json]
+speed sac ddpg --steps 3000 [--library sb3|sbx] [--out FILE.json]
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from baselines.config import HYPERPARAMETERS, METHODS, RunSettings
+from baselines.config import (
+    HYPERPARAMETERS,
+    LIBRARIES,
+    METHODS,
+    RunSettings,
+    default_hyperparameters,
+)
 from baselines.reference import REFERENCE_POLICIES
 from baselines.run_state import check_runs, verify_runs
 from env.seeds import BLOCK
@@ -96,6 +103,8 @@ def build_parser() -> OneLineParser:
     speed.add_argument("methods", nargs="*", choices=METHODS, help="default: sac ddpg")
     speed.add_argument("--steps", type=bounded_int(1, 10**7, "--steps"), default=3000,
                        help="steps after warm-up (default 3000; in [1, 1e+07])")
+    speed.add_argument("--library", choices=LIBRARIES, default="sb3",
+                       help="implementation timed (default sb3)")
     speed.add_argument("--out", type=Path, help="also write the measurements to this JSON file")
     return parser
 
@@ -200,10 +209,11 @@ def _speed(args: argparse.Namespace) -> int:
 
     results = []
     for method in args.methods or METHODS:
-        result = measure_speed(method, args.steps)
+        hp = replace(default_hyperparameters(method), library=args.library)
+        result = measure_speed(method, args.steps, hp=hp)
         results.append(result)
         print(
-            f"{method}: {result['env_steps_per_s']:.1f} env steps/s "
+            f"{method} ({args.library}): {result['env_steps_per_s']:.1f} env steps/s "
             f"({result['env_steps_per_cpu_s']:.1f} per CPU-second) over {args.steps} steps, "
             f"load average {result['loadavg_1min_before']:.2f}"
         )

@@ -37,6 +37,7 @@ def measure_speed(
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     return {
         "method": method,
+        "library": hp.library,
         "steps": steps,
         "updates": steps * hp.gradient_steps // hp.train_freq,
         "wall_s": round(wall, 3),
@@ -45,5 +46,5 @@ def measure_speed(
         "env_steps_per_cpu_s": round(steps / cpu, 2),
         "loadavg_1min_before": round(load_before[0], 2),
         "loadavg_1min_after": round(os.getloadavg()[0], 2),
-        "machine": machine_info(),
+        "machine": machine_info(hp.library),
     }

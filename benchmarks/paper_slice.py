@@ -5,9 +5,9 @@ Trains one IQL group of the grid (default otr10: 10 seeds, 20,000 gradient steps
 evaluation of 10 episodes per seed every 10,000, as the paper profile evaluates) through the
 real lifecycle (iql.train: checkpoints, records, evaluation beside training on an
 accelerator), reads the time it spent training and evaluating from the run's provenance,
-times SB3 SAC and DDPG for a few hundred env steps (one process, one torch thread), stores
-the rates under this device's name in benchmarks/rates.json and prints the paper profile's
-expected duration (pipeline.estimate).
+times SAC and DDPG on SB3 and on sbx for a few hundred env steps (one process, one thread,
+each), stores the rates under this machine's kind in benchmarks/rates.json and prints the
+paper profile's expected duration (pipeline.estimate).
 
     .venv/bin/python benchmarks/paper_slice.py [--group otr10] [--seeds 0-9] [--steps 20000]
         [--eval-every 10000] [--sb3-steps 500] [--no-store]
@@ -28,6 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from baselines.config import LIBRARIES  # noqa: E402
 from infra.atomic import save_json  # noqa: E402
 from infra.machine import machine_kind, usable_cores  # noqa: E402
 from infra.seeds import parse_seed_list  # noqa: E402
@@ -89,6 +90,18 @@ def time_iql(group: str, profile: str, seeds: list[int], steps: int, eval_every:
     }
 
 
+def online_rates(library: str, steps: int) -> dict[str, float]:
+    """SAC's and DDPG's env steps per second on `library`, each timed by `python -m baselines
+    speed` in a process of its own (one thread, as a training run: XLA reads its thread
+    count when JAX starts, which this process has done for IQL)."""
+    with tempfile.TemporaryDirectory(prefix="online-speed-") as tmp:
+        out = Path(tmp) / "speed.json"
+        subprocess.run([sys.executable, "-m", "baselines", "speed", "sac", "ddpg", "--steps",
+                        str(steps), "--library", library, "--out", str(out)], cwd=ROOT,
+                       check=True)
+        return {r["method"]: r["env_steps_per_s"] for r in json.loads(out.read_text())}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="benchmarks/paper_slice.py")
     parser.add_argument("--profile", default="paper", help="whose data and estimate")
@@ -98,8 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--eval-every", type=int, default=10_000)
     parser.add_argument("--sb3-steps", type=int, default=500,
-                        help="SB3 env steps timed per method after its warm-up (0: keep the "
-                             "stored SB3 rates)")
+                        help="env steps timed per online method and library after its "
+                             "warm-up (0: keep the stored rates)")
     parser.add_argument("--no-store", action="store_true", help="do not update rates.json")
     args = parser.parse_args(argv)
     seeds = parse_seed_list(args.seeds)
@@ -108,13 +121,13 @@ def main(argv: list[str] | None = None) -> int:
         iql = time_iql(args.group, args.profile, seeds, args.steps, args.eval_every, episodes,
                        Path(tmp) / "run")
     stored = json.loads(estimate.RATES_FILE.read_text()) if estimate.RATES_FILE.is_file() else {}
-    sb3 = stored.get("cpu", {}).get("sb3_env_steps_per_s", {})
+    online = {f"{lib}_env_steps_per_s": stored.get("cpu", {}).get(f"{lib}_env_steps_per_s", {})
+              for lib in LIBRARIES}
     if args.sb3_steps > 0:
-        from baselines.speed import measure_speed
-
-        sb3 = {m: measure_speed(m, args.sb3_steps)["env_steps_per_s"] for m in ("sac", "ddpg")}
+        online = {f"{lib}_env_steps_per_s": online_rates(lib, args.sb3_steps)
+                  for lib in LIBRARIES}
     cores = usable_cores()
-    entry = {**iql, "sb3_env_steps_per_s": sb3, "cores": cores,
+    entry = {**iql, **online, "cores": cores,
              "measured": (f"{args.group} {len(seeds)} seeds x {args.steps} steps, eval every "
                           f"{args.eval_every}, on {iql['device_kind']} with {cores} cores, "
                           f"{dt.date.today().isoformat()}")}
@@ -123,8 +136,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{iql['iql_seed_steps_per_s']:.1f} seed-steps/s over {len(seeds)} seeds "
           f"(training {iql['train_s']:.1f} s incl. compilation, evaluation {iql['eval_s']:.1f} s "
           f"= {100 * share:.0f} % of the two, {iql['evaluations']} evaluations"
-          f"{', overlapped with training' if iql['overlap'] else ''}); SB3 env steps/s "
-          + ", ".join(f"{m} {r:.1f}" for m, r in sb3.items()))
+          f"{', overlapped with training' if iql['overlap'] else ''}); env steps/s "
+          + ", ".join(f"{m} {r:.1f} ({key.split('_')[0]})" for key, rates in online.items()
+                      for m, r in rates.items()))
     if not args.no_store:  # under this machine's kind: machines of one device differ
         stored[machine_kind(iql["device"], iql["device_kind"])] = entry
         save_json(estimate.RATES_FILE, stored)

@@ -2,9 +2,10 @@
 
 The rates come from `benchmarks/paper_slice.py`, which stores them per device in
 benchmarks/rates.json: IQL seed-steps per second (seeds vectorised on one device), evaluation
-seconds per seed-episode, whether evaluation overlapped training, and SB3 env steps per second
-of one process. `python -m pipeline.estimate --profile P [--gpus G] [--cores C]` prints the
-expected duration on this machine's kind of device and, for a Ray cluster, per resource.
+seconds per seed-episode, whether evaluation overlapped training, and the env steps per second
+of one online-learner process, per library (`sb3`, `sbx`).
+`python -m pipeline.estimate --profile P [--gpus G] [--cores C]` prints the expected duration
+on this machine's kind of device and, for a Ray cluster, per resource.
 
 Standard library only: the Makefile runs it with the system Python before `make reproduce`.
 """
@@ -15,8 +16,8 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from infra.machine import machine_kind, usable_cores
@@ -38,25 +39,44 @@ class Rates:
     iql_seed_steps_per_s: float
     eval_s_per_seed_episode: float
     overlap: bool
-    sb3_env_steps_per_s: dict[str, float]
+    sb3_env_steps_per_s: dict[str, float]  # per online learner, on stable-baselines3
     measured: str  # what was run, for the printout
     cores: int = 0  # of the machine that measured them (0: not recorded)
+    sbx_env_steps_per_s: dict[str, float] = field(default_factory=dict)  # the same on sbx
 
-    def steps_per_s(self, kind: LearnerKind, learner: str) -> float | None:
-        """The measured speed of `learner`: seed-steps per second of its one vectorised
-        program, or env steps per second of one of its processes (None where none was
-        measured). Only IQL's vectorised rate is measured; the other vectorised learners
-        are timed at it (BC's update is a part of IQL's, so its time is overstated)."""
+    def steps_per_s(self, kind: LearnerKind, learner: str,
+                    hyperparameters: Mapping[str, object] | None = None) -> float | None:
+        """The measured speed of `learner` with a group's `hyperparameters`: seed-steps per
+        second of its one vectorised program, or env steps per second of one of its processes
+        on its `library` (None where none was measured; an sbx learner not measured on sbx
+        is timed at its SB3 rate, see `unmeasured`). Only IQL's vectorised rate is measured;
+        the other vectorised learners are timed at it (BC's update is a part of IQL's, so
+        its time is overstated)."""
         if kind.vectorised_seeds:
             return self.iql_seed_steps_per_s
+        if library(hyperparameters) == "sbx" and learner in self.sbx_env_steps_per_s:
+            return self.sbx_env_steps_per_s[learner]
         return self.sb3_env_steps_per_s.get(learner)
+
+    def unmeasured(self, kind: LearnerKind, learner: str,
+                   hyperparameters: Mapping[str, object] | None = None) -> bool:
+        """Whether `steps_per_s` times this learner at another library's rate."""
+        return (not kind.vectorised_seeds and library(hyperparameters) == "sbx"
+                and learner not in self.sbx_env_steps_per_s)
 
     @classmethod
     def from_dict(cls, d: dict) -> Rates:
         return cls(str(d["device"]), str(d["device_kind"]), float(d["iql_seed_steps_per_s"]),
                    float(d["eval_s_per_seed_episode"]), bool(d["overlap"]),
                    {k: float(v) for k, v in d["sb3_env_steps_per_s"].items()},
-                   str(d.get("measured", "")), int(d.get("cores", 0)))
+                   str(d.get("measured", "")), int(d.get("cores", 0)),
+                   {k: float(v) for k, v in d.get("sbx_env_steps_per_s", {}).items()})
+
+
+def library(hyperparameters: Mapping[str, object] | None) -> str:
+    """The online library a group's hyper-parameters choose (baselines.config: sb3 unless
+    `library` says otherwise)."""
+    return str((hyperparameters or {}).get("library", "sb3"))
 
 
 def load_rates(path: Path = RATES_FILE) -> dict[str, Rates]:
@@ -80,6 +100,7 @@ class Workload:
     iql_train_s: list[float]  # per offline run stage (its seeds in one vectorised program)
     iql_eval_s: list[float]
     sb3_seed_s: list[float]  # per online (group, seed): one process each
+    unmeasured: tuple[str, ...] = ()  # learners timed at another library's rate
 
     def iql_group_s(self, overlap: bool) -> list[float]:
         return [max(t, e) if overlap else t + e
@@ -93,13 +114,17 @@ def workload(profile_name: str, iql: Rates, sb3: Rates) -> Workload:
     grid = load_grid().for_profile(profile)
     episodes = int(profile["eval_episodes"])
     train, evals, seed_s = [], [], []
+    unmeasured: set[str] = set()
     for g in grid.groups:
         b = budget(profile, g.budget)
         seeds = len(b.seed_list)
         kind = g.learner_kind
         if not kind.trains:
             continue
-        rate = (iql if kind.vectorised_seeds else sb3).steps_per_s(kind, g.learner)
+        rates = iql if kind.vectorised_seeds else sb3
+        rate = rates.steps_per_s(kind, g.learner, dict(g.hyperparameters))
+        if rates.unmeasured(kind, g.learner, dict(g.hyperparameters)):
+            unmeasured.add(f"{g.learner} on sbx")
         if rate is None:
             raise GridError(f"no measured rate for learner {g.learner!r} in {RATES_FILE}")
         if kind.vectorised_seeds:
@@ -110,7 +135,7 @@ def workload(profile_name: str, iql: Rates, sb3: Rates) -> Workload:
                 evals.append(n_evals * seeds * episodes * iql.eval_s_per_seed_episode)
         else:
             seed_s += [float(b.steps or 0) / rate] * seeds
-    return Workload(train, evals, seed_s)
+    return Workload(train, evals, seed_s, tuple(sorted(unmeasured)))
 
 
 def sb3_wall_s(w: Workload, cores: int) -> float:
@@ -150,8 +175,12 @@ def report(profile: str, rates: dict[str, Rates], cores: int, gpus: int) -> list
                  f"{hours(expected_s(w_cpu, cpu, cores))} (IQL "
                  f"{cpu.iql_seed_steps_per_s:.0f} seed-steps/s, SAC "
                  f"{cpu.sb3_env_steps_per_s.get('sac', 0):.0f} and DDPG "
-                 f"{cpu.sb3_env_steps_per_s.get('ddpg', 0):.0f} env steps/s per process; "
-                 f"{cpu.measured})")
+                 f"{cpu.sb3_env_steps_per_s.get('ddpg', 0):.0f} env steps/s per process"
+                 + "".join(f", {m} {r:.0f} on sbx" for m, r in cpu.sbx_env_steps_per_s.items())
+                 + f"; {cpu.measured})")
+    if w_cpu.unmeasured:
+        lines.append(f"  no sbx rate measured, timed at the SB3 rate: "
+                     f"{', '.join(w_cpu.unmeasured)} (benchmarks/paper_slice.py measures it)")
     gpu = rates.get("gpu")
     if gpus > 0 and gpu is None:
         lines.append(f"expected duration with {gpus} GPU(s): not yet measured (run "

@@ -201,7 +201,7 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
         else:
             seconds_per_step = _seconds_per_step(per_group.get(str(s.group), []),
                                                  g.learner_kind, g.learner, len(s.seeds),
-                                                 fallback)
+                                                 fallback, dict(g.hyperparameters))
             if seconds_per_step is not None:
                 left = (end - max(reached, start)) * seconds_per_step
         out.append(StageState(s, start, end, reached, state, left, why))
@@ -209,7 +209,8 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
 
 
 def _seconds_per_step(measured: list[float], kind: LearnerKind, learner: str, seeds: int,
-                      fallback: Rates | None) -> float | None:
+                      fallback: Rates | None,
+                      hyperparameters: dict[str, object] | None = None) -> float | None:
     """Seconds per step of one stage: its group's median measured rate, else the
     benchmark's for its learner (seed-steps per second shared by vectorised seeds; env steps
     per second of one process), else None; 0 for a policy that does not train."""
@@ -217,7 +218,7 @@ def _seconds_per_step(measured: list[float], kind: LearnerKind, learner: str, se
         return 0.0
     if measured:
         return statistics.median(measured)
-    rate = None if fallback is None else fallback.steps_per_s(kind, learner)
+    rate = None if fallback is None else fallback.steps_per_s(kind, learner, hyperparameters)
     if not rate:
         return None
     return seeds / rate if kind.vectorised_seeds else 1.0 / rate

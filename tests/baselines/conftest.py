@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from baselines.config import DDPGConfig, RunSettings, SACConfig
@@ -11,6 +13,13 @@ TINY_HP = {
     "ddpg": DDPGConfig(net_arch=(32, 32), batch_size=32, learning_starts=30),
 }
 TINY_RUN = RunSettings(steps=80, eval_every=20, eval_episodes=3, max_episode_steps=25)
+
+
+@pytest.fixture(autouse=True)
+def _keep_xla_flags(monkeypatch):
+    """An sbx run on one thread sets XLA_FLAGS (baselines.sb3_runs.limit_threads); restore
+    them after each test, so later tests and their subprocesses keep XLA's own threads."""
+    monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", ""))
 
 
 @pytest.fixture

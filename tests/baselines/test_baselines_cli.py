@@ -125,3 +125,12 @@ def test_verify_runs_confirms_committed_sb3_runs_and_refuses_changed_ones(tmp_pa
     records.write_text(records.read_text()[:-40])
     with pytest.raises(RunError, match="not what the finished run wrote"):
         verify_runs("sac", [0], TINY_RUN, tmp_path, TINY_HP["sac"])
+
+
+@pytest.mark.slow  # sbx compiles its updates first: most of a minute on a busy 2-core machine
+def test_speed_measures_the_library_it_is_asked_for(tmp_path):
+    out = tmp_path / "speed.json"
+    assert main(["speed", "sac", "--steps", "5", "--library", "sbx", "--out", str(out)]) == 0
+    (result,) = json.loads(out.read_text())
+    assert result["library"] == "sbx" and result["machine"]["sbx-rl"] != "absent"
+    assert "intra_op_parallelism_threads=1" in result["machine"]["xla_flags"]

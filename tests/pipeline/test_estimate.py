@@ -27,6 +27,23 @@ def test_the_paper_workload_follows_the_grid():
     assert w.sb3_seed_s[0] == pytest.approx(100_000 / 50.0)
 
 
+def test_a_group_on_sbx_is_timed_at_its_library_rate_or_says_it_is_not():
+    grid = load_grid().for_profile(load_profile("libraries"))
+    libraries = {g.name: estimate.library(dict(g.hyperparameters)) for g in grid.groups
+                 if g.learner_kind.learns_online}
+    assert libraries == {"sac_dex_authors": "sbx", "sac_dex_sb3_authors": "sb3"}
+    measured = estimate.Rates("cpu", "cpu", 100.0, 0.01, False, {"sac": 25.0}, "test", 2,
+                              {"sac": 50.0})
+    w = estimate.workload("libraries", measured, measured)
+    steps = budget(load_profile("libraries"), grid.group("sac_dex_authors").budget).steps
+    assert sorted(w.sb3_seed_s) == [steps / 50.0] * 5 + [steps / 25.0] * 5
+    assert w.unmeasured == ()
+    w = estimate.workload("libraries", _rates(), _rates())
+    assert w.unmeasured == ("sac on sbx",) and set(w.sb3_seed_s) == {steps / 50.0}
+    lines = estimate.report("libraries", {"cpu": _rates()}, 2, 0)
+    assert "timed at the SB3 rate: sac on sbx" in lines[1]
+
+
 def test_resources_divide_the_work():
     w = estimate.Workload([100.0, 100.0, 100.0, 100.0], [10.0] * 4, [50.0] * 8)
     cpu = _rates()
@@ -41,7 +58,7 @@ def test_resources_divide_the_work():
 def test_report_says_what_is_not_measured(tmp_path, monkeypatch):
     assert "no measured rates" in estimate.report("paper", {}, 2, 0)[0]
     lines = estimate.report("paper", {"cpu": _rates()}, 2, 1)
-    assert "on 2 CPU cores: about" in lines[0] and "not yet measured" in lines[1]
+    assert "on 2 CPU cores: about" in lines[0] and "not yet measured" in lines[-1]
     path = tmp_path / "rates.json"
     path.write_text(json.dumps({"gpu": {
         "device": "gpu", "device_kind": "H100", "iql_seed_steps_per_s": 5000,
@@ -49,7 +66,7 @@ def test_report_says_what_is_not_measured(tmp_path, monkeypatch):
         "sb3_env_steps_per_s": {"sac": 50, "ddpg": 50}}}))
     rates = estimate.load_rates(path)
     lines = estimate.report("paper", {"cpu": _rates(), **rates}, 16, 1)
-    assert "1 GPU(s) (H100)" in lines[1]
+    assert "1 GPU(s) (H100)" in lines[-1]
 
 
 def test_rates_of_this_machine_kind_come_before_the_devices(tmp_path):
