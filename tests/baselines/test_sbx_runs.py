@@ -113,6 +113,7 @@ def test_the_grid_runs_the_dex_groups_on_sbx_and_its_cross_check_on_both():
     from pipeline.stages import run_stage
 
     grid = load_grid()
+    names = {"sb3": "SB3", "sbx": "sbx"}  # how a label names each library
     libraries = {}
     for profile, name in (("confirm", "sac_dex_authors"), ("confirm", "ddpg_dex_authors"),
                           ("libraries", "sac_dex_authors"),
@@ -122,7 +123,11 @@ def test_the_grid_runs_the_dex_groups_on_sbx_and_its_cross_check_on_both():
         args = build_parser().parse_args(list(argv[2:]))
         config = dataclass_from_args(type(default_hyperparameters(args.method)), args)
         libraries[profile, name] = config.library
-        assert f"({ {'sb3': 'SB3', 'sbx': 'sbx'}[config.library]}," in group.label, group.label
+        assert f"({names[config.library]}," in group.label, group.label
+    for group in grid.groups:  # every online group's label names its library
+        if group.learner_kind.learns_online:
+            library = dict(group.hyperparameters).get("library", "sb3")
+            assert f"({names[library]}" in group.label, group.label
     assert libraries == {("confirm", "sac_dex_authors"): "sbx",
                          ("confirm", "ddpg_dex_authors"): "sbx",
                          ("libraries", "sac_dex_authors"): "sbx",
