@@ -27,6 +27,7 @@ from pipeline.kinds import LearnerKind
 from pipeline.profiles import load_profile
 
 RATES_FILE = ROOT / "benchmarks" / "rates.json"
+MEASURED_OFFLINE = "iql"  # the offline learner whose rate `iql_seed_steps_per_s` is
 EPISODE_STEPS = 500  # ActiveTrack's time limit; evaluation episodes run to it when tracked
 
 
@@ -49,7 +50,7 @@ class Rates:
         """The measured speed of `learner` with a group's `hyperparameters`: seed-steps per
         second of its one vectorised program, or env steps per second of one of its processes
         on its `library` (None where none was measured; an sbx learner not measured on sbx
-        is timed at its SB3 rate, see `unmeasured`). Only IQL's vectorised rate is measured;
+        is timed at its SB3 rate, see `stand_in`). Only IQL's vectorised rate is measured;
         the other vectorised learners are timed at it (BC's update is a part of IQL's, so
         its time is overstated)."""
         if kind.vectorised_seeds:
@@ -58,11 +59,15 @@ class Rates:
             return self.sbx_env_steps_per_s[learner]
         return self.sb3_env_steps_per_s.get(learner)
 
-    def unmeasured(self, kind: LearnerKind, learner: str,
-                   hyperparameters: Mapping[str, object] | None = None) -> bool:
-        """Whether `steps_per_s` times this learner at another library's rate."""
-        return (not kind.vectorised_seeds and library(hyperparameters) == "sbx"
-                and learner not in self.sbx_env_steps_per_s)
+    def stand_in(self, kind: LearnerKind, learner: str,
+                 hyperparameters: Mapping[str, object] | None = None) -> str | None:
+        """What `steps_per_s` times this learner at where its own rate was not measured
+        ("sac on sbx, at SB3's rate"), else None."""
+        if kind.vectorised_seeds:
+            return None if learner == MEASURED_OFFLINE else f"{learner}, at IQL's rate"
+        if library(hyperparameters) == "sbx" and learner not in self.sbx_env_steps_per_s:
+            return f"{learner} on sbx, at SB3's rate"
+        return None
 
     @classmethod
     def from_dict(cls, d: dict) -> Rates:
@@ -100,7 +105,7 @@ class Workload:
     iql_train_s: list[float]  # per offline run stage (its seeds in one vectorised program)
     iql_eval_s: list[float]
     sb3_seed_s: list[float]  # per online (group, seed): one process each
-    unmeasured: tuple[str, ...] = ()  # learners timed at another library's rate
+    unmeasured: tuple[str, ...] = ()  # learners timed at another's rate (Rates.stand_in)
 
     def iql_group_s(self, overlap: bool) -> list[float]:
         return [max(t, e) if overlap else t + e
@@ -123,8 +128,9 @@ def workload(profile_name: str, iql: Rates, sb3: Rates) -> Workload:
             continue
         rates = iql if kind.vectorised_seeds else sb3
         rate = rates.steps_per_s(kind, g.learner, dict(g.hyperparameters))
-        if rates.unmeasured(kind, g.learner, dict(g.hyperparameters)):
-            unmeasured.add(f"{g.learner} on sbx")
+        stand_in = rates.stand_in(kind, g.learner, dict(g.hyperparameters))
+        if stand_in is not None:
+            unmeasured.add(stand_in)
         if rate is None:
             raise GridError(f"no measured rate for learner {g.learner!r} in {RATES_FILE}")
         if kind.vectorised_seeds:
@@ -179,8 +185,8 @@ def report(profile: str, rates: dict[str, Rates], cores: int, gpus: int) -> list
                  + "".join(f", {m} {r:.0f} on sbx" for m, r in cpu.sbx_env_steps_per_s.items())
                  + f"; {cpu.measured})")
     if w_cpu.unmeasured:
-        lines.append(f"  no sbx rate measured, timed at the SB3 rate: "
-                     f"{', '.join(w_cpu.unmeasured)} (benchmarks/paper_slice.py measures it)")
+        lines.append(f"  not measured, timed at another learner's rate: "
+                     f"{'; '.join(w_cpu.unmeasured)}")
     gpu = rates.get("gpu")
     if gpus > 0 and gpu is None:
         lines.append(f"expected duration with {gpus} GPU(s): not yet measured (run "

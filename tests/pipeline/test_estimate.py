@@ -39,9 +39,13 @@ def test_a_group_on_sbx_is_timed_at_its_library_rate_or_says_it_is_not():
     assert sorted(w.sb3_seed_s) == [steps / 50.0] * 5 + [steps / 25.0] * 5
     assert w.unmeasured == ()
     w = estimate.workload("libraries", _rates(), _rates())
-    assert w.unmeasured == ("sac on sbx",) and set(w.sb3_seed_s) == {steps / 50.0}
+    assert w.unmeasured == ("sac on sbx, at SB3's rate",)
+    assert set(w.sb3_seed_s) == {steps / 50.0}
     lines = estimate.report("libraries", {"cpu": _rates()}, 2, 0)
-    assert "timed at the SB3 rate: sac on sbx" in lines[1]
+    assert "another learner's rate: sac on sbx, at SB3's rate" in lines[1]
+    # an offline learner other than IQL is timed at IQL's rate, and the estimate says so
+    paper = estimate.workload("paper", _rates(), _rates())
+    assert {"bc, at IQL's rate", "td3bc, at IQL's rate"} <= set(paper.unmeasured)
 
 
 def test_resources_divide_the_work():
