@@ -130,8 +130,10 @@ unit-fast: setup
 # curves table. The committed table2 runs (a resumable profile, run in sittings) must be
 # what today's commands would resume (pipeline/verify_runs.py); once all are done and stored,
 # they must give the stored table2 summary, claims, curves, verdicts beside the standard
-# profile's and README block. The committed runs of the confirmatory profile (confirm, run
-# in sittings) must be what today's commands would resume.
+# profile's and README block (where it has one); the same for every profile in
+# LONG_PROFILES (run in sittings, committed, included in the report where run), with its
+# curves and verdicts beside a shorter profile's where it has them.
+LONG_PROFILES := table2 libraries confirm
 test-stored: tex
 	@if [ -f results/stored/standard/summary.json ]; then \
 		$(PY) -m pipeline.recheck --profile standard $(RECHECK) && \
@@ -147,17 +149,20 @@ test-stored: tex
 		$(PY) -m pipeline.check --profile extended --summary build/extended-summary.json && \
 		$(PY) -m pipeline.curves --profile extended --check; \
 	else echo "no stored extended results: skipping their checks"; fi
-	@for p in table2 confirm; do \
+	@for p in $(LONG_PROFILES); do \
 		if [ -d results/$$p/runs ]; then $(PY) -m pipeline.verify_runs --profile $$p || exit 1; \
 		else echo "no committed $$p runs: nothing to verify"; fi; done
-	@if [ -f results/stored/table2/summary.json ]; then \
-		$(PY) -m pipeline.summary --profile table2 --out build/table2-summary.json && \
-		$(PY) -m pipeline.check --profile table2 --summary build/table2-summary.json && \
-		$(PY) -m pipeline.claims --profile table2 --check && \
-		$(PY) -m pipeline.curves --profile table2 --check && \
-		$(PY) -m pipeline.verdict_change --profile table2 --check && \
-		$(PY) -m pipeline.readme --profile table2 --check; \
-	else echo "no stored table2 results (its stages are not all done): skipping their checks"; fi
+	@for p in $(LONG_PROFILES); do \
+		if [ -f results/stored/$$p/summary.json ]; then \
+		$(PY) -m pipeline.summary --profile $$p --out build/$$p-summary.json && \
+		$(PY) -m pipeline.check --profile $$p --summary build/$$p-summary.json && \
+		$(PY) -m pipeline.claims --profile $$p --check && \
+		{ [ "$$($(PYTHON_BASE) -m pipeline.profiles $$p curves_against none)" = none ] || \
+			{ $(PY) -m pipeline.curves --profile $$p --check && \
+			$(PY) -m pipeline.verdict_change --profile $$p --check; }; } && \
+		$(PY) -m pipeline.readme --profile $$p --check --if-block || exit 1; \
+		else echo "no stored $$p results (its stages are not all done): skipping their checks"; \
+		fi; done
 
 # The Ray launcher on LAUNCH_PROFILE (default tiny; LAUNCH_GROUPS: the groups it runs, with
 # the stages that make their inputs; empty: every group), in a copy of this working tree

@@ -30,10 +30,35 @@ def strip_comments(tex: str) -> str:
     return re.sub(r"(?<!\\)%.*", "", tex)
 
 
-def named_files(tex: str, results: Path) -> list[Path]:
+_IF_EXISTS = re.compile(r"\\IfFileExists\{([^}]+)\}\{")
+
+
+def without_absent_branches(tex: str, root: Path = ROOT) -> str:
+    """`tex` without the first branch of each `\\IfFileExists{path}{...}{...}` whose path
+    (relative to `root`) does not exist: what such a branch includes is not required."""
+    out, at = [], 0
+    for m in _IF_EXISTS.finditer(tex):
+        if m.start() < at:  # inside a branch already dropped
+            continue
+        if (root / m.group(1)).exists():
+            continue
+        depth, end = 1, m.end()
+        while depth and end < len(tex):
+            depth += {"{": 1, "}": -1}.get(tex[end], 0) if tex[end - 1] != "\\" else 0
+            end += 1
+        out.append(tex[at:m.end()])
+        at = end - 1  # keep the closing brace
+    return "".join(out) + tex[at:]
+
+
+def named_files(tex: str, results: Path, every_branch: bool = False) -> list[Path]:
     """The figure, table and generated files that `tex` includes, under `results` (a figure
-    named by a path with a folder, e.g. another profile's, is relative to the repository)."""
+    named by a path with a folder, e.g. another profile's, is relative to the repository),
+    except those of an `\\IfFileExists` branch whose file does not exist (unless
+    `every_branch`)."""
     tex = strip_comments(tex)
+    if not every_branch:
+        tex = without_absent_branches(tex)
     files = [ROOT / name if "/" in name else results / "figures" / name
              for name in _FIGURE.findall(tex)]
     files += [results / "tables" / f"{name}.tex" for name in _TABLE.findall(tex)]

@@ -8,7 +8,8 @@
 * iql_settings.tex    -- the IQL hyper-parameters the OTR+IQL run used (its settings.json)
 * otr_settings.tex    -- the OTR labelling settings (the labelling sidecar)
 * baseline_settings.tex -- the SAC and DDPG hyper-parameters (the runs' summary files)
-* table2_claims.tex   -- the claims table of the table2 profile, where it has been run
+* <p>_claims.tex      -- the claims table of a long profile p (table2, libraries, confirm), where
+                        it has been run
 
 With `--check` it writes nothing and exits 1 if a stored snippet differs from the results.
 """
@@ -70,7 +71,20 @@ def group_values(name: str, group: dict) -> list[str]:
         entry(name, "steps", fmt_int(group["final_step"])),
         entry(name, "full", fmt(100 * group["final_full_length"], 0)),
         entry(name, "length", fmt(group["final_length_mean"], 0)),
+        *held_out_values(name, group),
     ]
+
+
+def held_out_values(name: str, group: dict) -> list[str]:
+    """The finished policies' scores on their held-out final episodes (`final_eval`, where
+    the profile has `final_episodes`): mean and std over runs, and the episodes per run."""
+    held = group.get("final_eval")
+    if held is None:
+        return []
+    per_run = np.asarray(held["per_seed"], dtype=np.float64)
+    return [entry(name, "heldout", fmt(float(per_run.mean()))),
+            entry(name, "heldoutstd", fmt(float(per_run.std()))),
+            entry(name, "heldoutepisodes", fmt_int(held["episodes"]))]
 
 
 def claim_values(claims: Sequence[dict], counts_key: str = "claims") -> list[str]:
@@ -363,40 +377,54 @@ def curves_values(path: Path = CURVES_FILE, prefix: str = "curves") -> list[str]
     return lines
 
 
-TABLE2_CAPTION = (
-    r"The claims of the \texttt{table2} profile (the authors' task at the paper's Table~2 "
-    r"budget), judged by the rules committed before its runs. Intervals are 95\,\%: $t$ over "
-    r"training seeds (paired by seed where both groups share them) for returns and "
-    r"differences, Clopper--Pearson over the final evaluation episodes for a full-length "
-    r"fraction. \textsuperscript{H}: the verdict also survives a Holm--Bonferroni correction "
-    r"across this table's claims. ``Also passed by'': control groups that pass the same rule "
-    r"in the claimed method's place.")
+LONG_PROFILES = {  # profiles run in sittings whose results the report includes where run
+    TABLE2: (r"The claims of the \texttt{table2} profile (the authors' task at the paper's "
+             r"Table~2 budget), judged by the rules committed before its runs."),
+    "libraries": (r"The claim of the \texttt{libraries} profile (SAC as DEX configures it, on "
+                  r"sbx and on stable-baselines3, five training seeds each), judged by the rule "
+                  r"committed before its runs. The two libraries' runs share seed numbers, not "
+                  r"random streams, so their difference is Welch's, not paired."),
+    "confirm": (r"The confirmatory claims of the \texttt{confirm} profile (the authors' task: "
+                r"ten fresh training seeds a group at the paper's Table~2 budget, SAC and DDPG "
+                r"on sbx as DEX configures them, and the low-data regime's five dataset "
+                r"replicates), judged by the rules committed before any of its runs: each "
+                r"unit's mean over its last five evaluations, Welch's $t$ between different "
+                r"learners, paired $t$ only where units share seed, data and evaluation "
+                r"episodes, the exact rank test and the held-out final evaluation in the "
+                r"notes."),
+}
+LONG_CAPTION_RULES = (
+    r" Intervals are 95\,\%: $t$ over training seeds (paired by seed where both groups share "
+    r"them) for returns and differences, Clopper--Pearson over the final "
+    r"evaluation episodes for a full-length fraction. \textsuperscript{H}: the verdict also "
+    r"survives a Holm--Bonferroni correction across this table's claims. ``Also passed by'': "
+    r"control groups that pass the same rule in the claimed method's place.")
 
 
-def table2_snippets(res: Path) -> tuple[list[str], dict[str, str]]:
-    """The table2 profile's values (`table2-<group>` for its groups, with `hours`: the
-    wall-clock its runs' records add up to, and `table2`{hours} for all; its claims under their
-    ids with counts under `claims-table2`, `table2curves-<group>` for its curves read at the
-    standard budget) and its claims table; nothing where it has not been run."""
+def long_profile_snippets(name: str, res: Path) -> tuple[list[str], dict[str, str]]:
+    """A long profile's values (`<name>-<group>` for its groups, with `hours`: the wall-clock
+    its runs' records add up to, and `<name>`{hours} for all; its claims under their ids with
+    counts under `claims-<name>`, `<name>curves-<group>` for its curves read at the standard
+    budget) and its claims table `<name>_claims.tex`; nothing where it has not been run."""
     claims_path = res / "claims.json"
     if not claims_path.is_file():
         return [], {}
     summary = read_summary(res / "summary.json")
     claims = json.loads(claims_path.read_text())
     values = []
-    for name in sorted(summary["groups"]):
-        values += group_values(f"{TABLE2}-{name}", summary["groups"][name])
+    for group in sorted(summary["groups"]):
+        values += group_values(f"{name}-{group}", summary["groups"][group])
     timing = res / "timing.json"
     if timing.is_file():
         walls = {g: sum(per_seed.values()) for g, per_seed in
                  json.loads(timing.read_text())["wall_s_per_seed"].items()}
-        values += [entry(f"{TABLE2}-{g}", "hours", fmt(w / 3600, 1)) for g, w in walls.items()
+        values += [entry(f"{name}-{g}", "hours", fmt(w / 3600, 1)) for g, w in walls.items()
                    if g in summary["groups"]]
-        values.append(entry(TABLE2, "hours", fmt(sum(walls.values()) / 3600, 1)))
-    values += claim_values(claims, counts_key=f"claims-{TABLE2}")
-    values += curves_values(res / "tables" / "curves.json", prefix=f"{TABLE2}curves")
-    table = claims_table(claims, TABLE2_CAPTION, "tab:claims-table2")
-    return values, {"table2_claims.tex": table}
+        values.append(entry(name, "hours", fmt(sum(walls.values()) / 3600, 1)))
+    values += claim_values(claims, counts_key=f"claims-{name}")
+    values += curves_values(res / "tables" / "curves.json", prefix=f"{name}curves")
+    table = claims_table(claims, LONG_PROFILES[name] + LONG_CAPTION_RULES, f"tab:claims-{name}")
+    return values, {f"{name}_claims.tex": table}
 
 
 def task_modes_table(path: Path = TASK_MODES_FILE) -> str:
@@ -470,10 +498,13 @@ def snippets(profile_name: str) -> dict[str, str]:
     values.append(entry("iql", "transitions", fmt_int(iql_run["n_transitions"])))
     values += iql_speed_values(run, load_profile("paper"))
     values += curves_values()
-    table2_values, table2_files = table2_snippets(results_dir(TABLE2))
-    values += table2_values
+    long_files: dict[str, str] = {}
+    for name in LONG_PROFILES:
+        long_values, files = long_profile_snippets(name, results_dir(name))
+        values += long_values
+        long_files.update(files)
 
-    return {**table2_files,
+    return {**long_files,
         "values.tex": "\n".join(values) + "\n",
         "claims.tex": claims_table(claims),
         "profiles.tex": profiles_table(),

@@ -74,13 +74,25 @@ def test_every_file_the_report_includes_is_produced_by_one_stage():
             made.setdefault(f"{kind}s/{name}", []).append("pipeline.curves")
     assert sum(n.startswith("figures/") for n in made) >= 8
     generated = set(re.findall(r'"(\w+\.tex)":', (ROOT / "pipeline/paper_inputs.py").read_text()))
-    for path in named_files(REPORT_TEX.read_text(), ROOT / "results" / "x"):
+    generated |= {f"{name}_claims.tex" for name in paper_inputs.LONG_PROFILES}
+    for path in named_files(REPORT_TEX.read_text(), ROOT / "results" / "x", every_branch=True):
         kind, name = path.parent.name, path.stem
         if kind == "paper":
             assert path.name in generated, f"report includes paper/{path.name}: no stage writes it"
             continue
         producers = made.get(f"{kind}/{name}", [])
         assert len(producers) == 1, f"report includes {kind}/{name}, made by {producers}"
+
+
+def test_named_files_need_only_the_branches_whose_file_exists(tmp_path):
+    (tmp_path / "here.json").write_text("{}")
+    tex = ("\\IfFileExists{here.json}{\\includegraphics{a.pdf}}{}\n"
+           "\\IfFileExists{gone.json}{\\generated{b.tex} {\\includegraphics{c.pdf}}}"
+           "{\\includegraphics{d.pdf}}\n\\includegraphics{e.pdf}\n")
+    kept = paper_check.without_absent_branches(tex, tmp_path)
+    assert "b.tex" not in kept and "d.pdf" in kept
+    names = [p.name for p in named_files(tex, tmp_path, every_branch=True)]
+    assert names == ["a.pdf", "c.pdf", "d.pdf", "e.pdf", "b.tex"]
 
 
 @pytest.fixture
