@@ -107,7 +107,7 @@ unit: setup
 UNIT_ARGS = -q -n 2 -p no:cacheprovider
 test: tex unit-fast
 	$(MAKE) -j2 reproduce PROFILE=tiny
-	$(MAKE) test-stored RECHECK="--datasets square-mixed-v1 --labellers otr10,otr1"
+	$(MAKE) test-stored RECHECK="--roles headline,one_demo"
 
 test-full: tex unit
 	$(MAKE) -j2 reproduce PROFILE=tiny

@@ -72,6 +72,13 @@ def run_all(todo: list[StageSpec], workers: int) -> None:
         raise InputError(f"recheck: {error}") from None
 
 
+def of_roles(grid: Grid, roles: Sequence[str]) -> tuple[list[str], list[str]]:
+    """The datasets and the labellers of the groups that play `roles`."""
+    groups = [grid.role(r) for r in roles]
+    return (sorted({str(g.dataset) for g in groups if g.dataset is not None}),
+            sorted({str(g.labeller) for g in groups if g.labeller is not None}))
+
+
 def _names(text: str | None, known: dict, option: str) -> list[str] | None:
     """A comma-separated list of known names (None for None); UsageError otherwise."""
     if text is None:
@@ -92,6 +99,9 @@ def main(argv: Sequence[str] | None) -> int:
                                            "labels (default: every collected dataset)")
     parser.add_argument("--labellers", help="only the labels of these labellers "
                                             "(comma-separated; default: every labeller)")
+    parser.add_argument("--roles", help="only the datasets and labellers of these roles' "
+                                        "groups (comma-separated, experiments.toml [roles]; "
+                                        "instead of --datasets and --labellers)")
     parser.add_argument("--jobs", type=bounded_int(1, 64, "--jobs"), default=usable_cores(),
                         help="stages run at once (default: the usable cores)")
     args = parser.parse_args(argv)
@@ -104,6 +114,10 @@ def main(argv: Sequence[str] | None) -> int:
     grid = load_grid()
     datasets = _names(args.datasets, grid.datasets, "--datasets")
     labellers = _names(args.labellers, grid.labellers, "--labellers")
+    if args.roles is not None:
+        if datasets is not None or labellers is not None:
+            raise UsageError("--roles replaces --datasets and --labellers")
+        datasets, labellers = of_roles(grid, _names(args.roles, grid.roles, "--roles") or [])
     shutil.rmtree(ROOT / scratch, ignore_errors=True)
     todo = scratch_stages(args.profile, scratch, datasets, labellers)
     if not todo:

@@ -189,6 +189,17 @@ def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(t
     assert rows[1][2] == "2,000" and rows[1][3] == "–"  # gradient steps, no env steps
 
 
+def test_recheck_by_role_takes_the_roles_datasets_and_labellers():
+    from pipeline.recheck import of_roles
+
+    grid = load_grid()
+    headline, one_demo = grid.role("headline"), grid.role("one_demo")
+    datasets, labellers = of_roles(grid, ["headline", "one_demo"])
+    assert datasets == sorted({headline.dataset, one_demo.dataset})
+    assert labellers == sorted({headline.labeller, one_demo.labeller})
+    assert of_roles(grid, ["headline"]) == ([headline.dataset], [headline.labeller])
+
+
 def test_recheck_stages_write_only_into_the_scratch_folder():
     from pipeline.recheck import scratch_stages
 
