@@ -30,7 +30,7 @@ from infra.jsonl import read_jsonl
 from infra.paths import ROOT, results_dir
 from infra.seeds import parse_seed_list
 from pipeline.aggregate import group_score
-from pipeline.experiments import load_grid
+from pipeline.experiments import Grid, Group, load_grid
 from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.report import latex_escape, latex_tabular
 from pipeline.summary_schema import read_summary
@@ -331,23 +331,34 @@ BASELINE_KEYS = ("net_arch", "activation", "learning_rate", "batch_size", "buffe
                  "ent_coef", "target_entropy", "action_noise_sigma")
 
 
-def baseline_table(runs: Path) -> str:
+def default_online_groups(grid: Grid, profile: dict) -> list[Group]:
+    """The profile's online groups on the headline's task with the learner's own defaults
+    (no `hyperparameters`): the configuration the settings table shows."""
+    task = grid.role("headline").task
+    return [g for g in grid.for_profile(profile).groups
+            if g.learner_kind.learns_online and g.task == task and not g.hyperparameters]
+
+
+def baseline_table(res: Path, groups: Sequence[Group]) -> str:
+    """The hyper-parameters each of `groups` ran with (its first run's summary file)."""
     columns = {}
-    for method in ("sac", "ddpg"):
-        files = sorted((runs / method).glob("seed*.summary.json"))
+    for g in groups:
+        runs = res / g.run_dir
+        files = sorted(runs.glob("seed*.summary.json"))
         if not files:
-            raise FileNotFoundError(f"no {method} run summaries under {runs / method}")
+            raise FileNotFoundError(f"no {g.name} run summaries under {runs}")
         settings = json.loads(files[0].read_text())["settings"]
-        columns[method] = dict(settings["hyperparameters"])
+        column = dict(settings["hyperparameters"])
         steps = settings["run"]["steps"]
-        if columns[method].get("buffer_size", 0) > steps:  # baselines/config.py caps it
-            columns[method]["buffer_size"] = f"{columns[method]['buffer_size']} (capped at {steps})"
+        if column.get("buffer_size", 0) > steps:  # baselines/config.py caps it
+            column["buffer_size"] = f"{column['buffer_size']} (capped at {steps})"
+        columns[g.learner.upper()] = column
     rows = []
     for k in BASELINE_KEYS:
         if any(k in c for c in columns.values()):
             rows.append([latex_escape(k)] + [_value_text(c[k]) if k in c else "--"
                                              for c in columns.values()])
-    return tabular(["setting", "SAC", "DDPG"], rows)
+    return tabular(["setting", *columns], rows)
 
 
 TASK_MODES_FILE = ROOT / "results" / "task_modes" / "trivial.json"  # `make task-modes`
@@ -510,7 +521,8 @@ def snippets(profile_name: str) -> dict[str, str]:
         "profiles.tex": profiles_table(),
         "iql_settings.tex": settings_table(iql_settings(iql_run), IQL_KEYS),
         "otr_settings.tex": settings_table(otr10["config"], OTR_KEYS),
-        "baseline_settings.tex": baseline_table(res / "runs"),
+        "baseline_settings.tex": baseline_table(
+            res, default_online_groups(grid, load_profile(profile_name))),
         "task_modes.tex": task_modes_table(),
     }
 
