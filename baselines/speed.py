@@ -19,8 +19,10 @@ def measure_speed(
     seed: int = 0,
     hp: Hyperparameters | None = None,
     run: RunSettings | None = None,
+    untimed: int = 50,
 ) -> dict:
-    """Time `steps` training env steps (one update each) after the `learning_starts` warm-up.
+    """Time `steps` training env steps after the `learning_starts` warm-up and `untimed`
+    training steps more (where sbx compiles its updates, on threads of XLA's own).
 
     Uses one torch thread, like a training run. Load averages are recorded because the
     figure depends on what else the machine is doing.
@@ -28,9 +30,11 @@ def measure_speed(
     hp = hp or default_hyperparameters(method)
     run = run or RunSettings()
     torch.set_num_threads(run.torch_threads)
-    budget = dataclasses.replace(run, steps=hp.learning_starts + steps)
+    budget = dataclasses.replace(run, steps=hp.learning_starts + untimed + steps)
     model = build_model(method, hp, budget, seed)
     model.learn(hp.learning_starts)  # random actions, no updates yet
+    if untimed:
+        model.learn(untimed, reset_num_timesteps=False)
     load_before = os.getloadavg()
     wall0, cpu0 = time.perf_counter(), time.process_time()
     model.learn(steps, reset_num_timesteps=False)
@@ -39,6 +43,7 @@ def measure_speed(
         "method": method,
         "library": hp.library,
         "steps": steps,
+        "untimed_steps": untimed,
         "updates": steps * hp.gradient_steps // hp.train_freq,
         "wall_s": round(wall, 3),
         "cpu_s": round(cpu, 3),

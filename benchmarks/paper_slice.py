@@ -10,7 +10,7 @@ each), stores the rates under this machine's kind in benchmarks/rates.json and p
 paper profile's expected duration (pipeline.estimate).
 
     .venv/bin/python benchmarks/paper_slice.py [--group otr10] [--seeds 0-9] [--steps 20000]
-        [--eval-every 10000] [--sb3-steps 500] [--no-store]
+        [--eval-every 10000] [--sb3-steps 500] [--online-only] [--no-store]
 
 The group's labelled dataset is made by make (`make <file> PROFILE=paper`) if it is missing.
 """
@@ -91,15 +91,18 @@ def time_iql(group: str, profile: str, seeds: list[int], steps: int, eval_every:
 
 
 def online_rates(library: str, steps: int) -> dict[str, float]:
-    """SAC's and DDPG's env steps per second on `library`, each timed by `python -m baselines
-    speed` in a process of its own (one thread, as a training run: XLA reads its thread
-    count when JAX starts, which this process has done for IQL)."""
+    """SAC's and DDPG's env steps per CPU-second on `library`, each timed by `python -m
+    baselines speed` in a process of its own (one thread, as a training run: XLA reads its
+    thread count when JAX starts, which this process has done for IQL). Per CPU-second, not
+    per wall second: sbx runs its updates on XLA's thread beside the Python thread that
+    steps the environment (about 1.7 cores busy), while a sitting or the estimate gives
+    each process one core."""
     with tempfile.TemporaryDirectory(prefix="online-speed-") as tmp:
         out = Path(tmp) / "speed.json"
         subprocess.run([sys.executable, "-m", "baselines", "speed", "sac", "ddpg", "--steps",
                         str(steps), "--library", library, "--out", str(out)], cwd=ROOT,
                        check=True)
-        return {r["method"]: r["env_steps_per_s"] for r in json.loads(out.read_text())}
+        return {r["method"]: r["env_steps_per_cpu_s"] for r in json.loads(out.read_text())}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -113,24 +116,38 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sb3-steps", type=int, default=500,
                         help="env steps timed per online method and library after its "
                              "warm-up (0: keep the stored rates)")
+    parser.add_argument("--online-only", action="store_true",
+                        help="time only the online learners; keep the IQL rates stored for "
+                             "this machine's kind")
     parser.add_argument("--no-store", action="store_true", help="do not update rates.json")
     args = parser.parse_args(argv)
     seeds = parse_seed_list(args.seeds)
     episodes = int(load_profile(args.profile)["eval_episodes"])
-    with tempfile.TemporaryDirectory(prefix="paper-slice-") as tmp:
-        iql = time_iql(args.group, args.profile, seeds, args.steps, args.eval_every, episodes,
-                       Path(tmp) / "run")
     stored = json.loads(estimate.RATES_FILE.read_text()) if estimate.RATES_FILE.is_file() else {}
+    if args.online_only:
+        if machine_kind("cpu") not in stored or args.sb3_steps <= 0:
+            raise SystemExit(f"error: --online-only needs --sb3-steps > 0 and IQL rates of "
+                             f"{machine_kind('cpu')!r} in {estimate.RATES_FILE.name}")
+        iql = {k: v for k, v in stored[machine_kind("cpu")].items()
+               if not k.endswith("_env_steps_per_s") and k not in ("cores", "measured")}
+    else:
+        with tempfile.TemporaryDirectory(prefix="paper-slice-") as tmp:
+            iql = time_iql(args.group, args.profile, seeds, args.steps, args.eval_every,
+                           episodes, Path(tmp) / "run")
     online = {f"{lib}_env_steps_per_s": stored.get("cpu", {}).get(f"{lib}_env_steps_per_s", {})
               for lib in LIBRARIES}
     if args.sb3_steps > 0:
         online = {f"{lib}_env_steps_per_s": online_rates(lib, args.sb3_steps)
                   for lib in LIBRARIES}
     cores = usable_cores()
-    entry = {**iql, **online, "cores": cores,
-             "measured": (f"{args.group} {len(seeds)} seeds x {args.steps} steps, eval every "
-                          f"{args.eval_every}, on {iql['device_kind']} with {cores} cores, "
-                          f"{dt.date.today().isoformat()}")}
+    measured = (f"{args.group} ({args.profile}) {len(seeds)} seeds x {args.steps} steps, "
+                f"eval every {args.eval_every}, on {iql['device_kind']} with {cores} cores; "
+                f"online learners per CPU-second; {dt.date.today().isoformat()}")
+    if args.online_only:
+        kept = stored[machine_kind("cpu")]["measured"].split("; online learners")[0]
+        measured = (f"{kept}; online learners "
+                    f"{args.sb3_steps} steps each, {dt.date.today().isoformat()}")
+    entry = {**iql, **online, "cores": cores, "measured": measured}
     share = iql["eval_s"] / max(iql["train_s"] + iql["eval_s"], 1e-9)
     print(f"device {iql['device']} ({iql['device_kind']}): IQL "
           f"{iql['iql_seed_steps_per_s']:.1f} seed-steps/s over {len(seeds)} seeds "

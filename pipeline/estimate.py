@@ -181,7 +181,7 @@ def report(profile: str, rates: dict[str, Rates], cores: int, gpus: int) -> list
                  f"{hours(expected_s(w_cpu, cpu, cores))} (IQL "
                  f"{cpu.iql_seed_steps_per_s:.0f} seed-steps/s, SAC "
                  f"{cpu.sb3_env_steps_per_s.get('sac', 0):.0f} and DDPG "
-                 f"{cpu.sb3_env_steps_per_s.get('ddpg', 0):.0f} env steps/s per process"
+                 f"{cpu.sb3_env_steps_per_s.get('ddpg', 0):.0f} env steps/s per core"
                  + "".join(f", {m} {r:.0f} on sbx" for m, r in cpu.sbx_env_steps_per_s.items())
                  + f"; {cpu.measured})")
     if w_cpu.unmeasured:
