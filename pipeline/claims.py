@@ -288,8 +288,17 @@ def rule_marginal(claim: dict, groups: dict, _: dict) -> dict:
     paper's claim is "a slightly better than b": holds if the CI lies in (0, m]; an interval
     inside [-m, m] that holds 0 is reported as "equivalent" (marginal, direction not
     shown). Without it the claim is "within m": holds if the CI lies in [-m, m]. Does not
-    hold if the CI lies outside [-m, m] (or, with a direction, entirely below 0)."""
-    d, low, high, method = _diff(groups, claim["a"], claim["b"])
+    hold if the CI lies outside [-m, m] (or, with a direction, entirely below 0). Units,
+    statistic and test as the claim says (`last_evaluations`, `test`), with the rank test and
+    the held-out final evaluation in the note."""
+    d, low, high, method = _diff(groups, claim["a"], claim["b"], claim)
+    beside = []
+    if claim.get("last_evaluations"):
+        method += f", {statistic_name(claim)}"
+        beside.append(rank_note(groups, claim["a"], claim["b"], claim))
+    held_out = final_eval_note(groups, claim["a"], claim["b"], claim)
+    if held_out:
+        beside.append(held_out)
     per_point = _score(groups, 1.0, difference=True, of=claim["a"])
     if per_point is None:
         return {"ours": d, "ci_low": low, "ci_high": high, "verdict": UNSURE,
@@ -305,8 +314,9 @@ def rule_marginal(claim: dict, groups: dict, _: dict) -> dict:
             verdict, note = EQUIV, note + "; inside the margin, its sign not shown"
     else:
         verdict = _verdict(-m <= low and high <= m, high < -m or low > m, low, high)
-    return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict, "note": note,
-            "interval": method, "score": _score(groups, d, difference=True, of=claim["a"])}
+    return {"ours": d, "ci_low": low, "ci_high": high, "verdict": verdict,
+            "note": "; ".join([note, *beside]), "interval": method,
+            "score": _score(groups, d, difference=True, of=claim["a"])}
 
 
 def first_reach(group: dict, level: float) -> np.ndarray:

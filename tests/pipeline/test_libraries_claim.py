@@ -49,3 +49,19 @@ def test_a_collapsed_library_and_a_trivial_policy_fail():
                                            len(STEPS), axis=1), seeds=list(range(200, 205)),
                                  kind="online", steps=STEPS)
     assert verdict(standing_still) == FAILS
+
+
+def test_the_rule_reads_the_last_three_evaluations_by_welch_not_the_final_one():
+    """A drop at the final evaluation only, larger than the margin there but not over the
+    last three, leaves the claim holding; the interval is Welch's over training seeds."""
+    dropped = sac(0.901, 0.004, seed=2)
+    per_seed = np.asarray(dropped["curve_per_seed"])
+    per_seed[:, -1] -= 0.06  # the margin is 10 points = about 0.028 normalised return
+    dropped = curve_group(per_seed, seeds=list(range(200, 205)), kind="online", steps=STEPS)
+    result = judge(CLAIMS["sbx_matches_sb3_libraries"], groups(dropped))
+    assert result["verdict"] == HOLDS, result
+    assert "Welch" in result["interval"] and "last 3 evaluations" in result["interval"]
+    assert "Mann-Whitney" in result["note"]
+    final_only = {k: v for k, v in CLAIMS["sbx_matches_sb3_libraries"].items()
+                  if k != "last_evaluations"}
+    assert judge(final_only, groups(dropped))["verdict"] == FAILS
