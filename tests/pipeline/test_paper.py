@@ -285,3 +285,48 @@ def test_regime_values_count_the_regimes_each_difference_clears():
         assert n == len(grid.regimes)
         assert values[f"regimes-{key}@diffs"].count("(") == n
         assert int(values[f"regimes-{key}@above"]) + int(values[f"regimes-{key}@below"]) <= n
+
+
+def _branch(tex: str, path: str) -> str:
+    """The first branch of `\\IfFileExists{path}{...}` in `tex`."""
+    start = tex.index(f"\\IfFileExists{{{path}}}{{") + len(f"\\IfFileExists{{{path}}}{{")
+    depth, end = 1, start
+    while depth:
+        depth += {"{": 1, "}": -1}.get(tex[end], 0)
+        end += 1
+    return tex[start:end - 1]
+
+
+def test_each_long_profile_section_quotes_only_values_its_snippets_write():
+    """Every \\val in a long profile's section of the report (included once its claims
+    exist) names a group of that profile with a field group_values writes, one of its
+    claims with a field claim_values writes, or its total hours: so a section written
+    before its runs (confirm) builds once they are done."""
+    from pipeline.claims import claims_of, load_claims
+    from pipeline.experiments import load_grid
+    from pipeline.profiles import load_profile
+
+    tex = strip_comments(REPORT_TEX.read_text())
+    final = {"mean": 0.5, "std": 0.1, "mean_ci_low": 0.4, "mean_ci_high": 0.6, "iqm": 0.5,
+             "n": 2}
+    group = {"final": final, "final_step": 10, "final_full_length": 1.0,
+             "final_length_mean": 500.0,
+             "final_eval": {"per_seed": [0.5, 0.6], "episodes": 100}}
+    group_fields = {re.search(r"@([a-z]+)\\endcsname", e).group(1)
+                    for e in paper_inputs.group_values("g", group)} | {"hours"}
+    claim_fields = {"verdict", "ours", "ci", "score"}
+    claims = load_claims()[0]
+    for name in paper_inputs.LONG_PROFILES:
+        branch = _branch(tex, f"results/{name}/claims.json")
+        groups = {g.name for g in load_grid().for_profile(load_profile(name)).groups}
+        ids = {c["id"] for c in claims_of(claims, name)}
+        for key, field in re.findall(r"\\val\{([^}]+)\}\{([^}]+)\}", branch):
+            if key == name:
+                assert field == "hours", (name, key, field)
+            elif key.startswith(f"{name}-"):
+                assert key.removeprefix(f"{name}-") in groups, (name, key)
+                assert field in group_fields, (name, key, field)
+            elif key.startswith(f"{name}curves-"):
+                assert key.removeprefix(f"{name}curves-") in groups, (name, key)
+            else:
+                assert key in ids and field in claim_fields, (name, key, field)
