@@ -161,10 +161,15 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
     """Every run stage of `profile` with its state and estimated time left."""
     run_list = [s for s in stages(grid, profile) if s.group is not None]
     per_group: dict[str, list[float]] = {}
+    per_learner: dict[tuple, list[float]] = {}  # seconds per seed-step (vectorised seeds)
     seen: dict[str, tuple[dict[int, int], list[float]]] = {}
     for s in run_list:
         seen[s.key] = reached_steps(root / str(s.run_dir), s.seeds)
         per_group.setdefault(str(s.group), []).extend(seen[s.key][1])
+        g = grid.group(str(s.group))
+        share = len(s.seeds) if g.learner_kind.vectorised_seeds else 1
+        per_learner.setdefault((g.learner, g.hyperparameters), []).extend(
+            r / share for r in seen[s.key][1])
     fallback = load_rates().get("cpu")
     out = []
     previous_end: dict[tuple, int] = {}
@@ -199,9 +204,10 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
         if state in (DONE, REFUSED):
             left = 0.0
         else:
-            seconds_per_step = _seconds_per_step(per_group.get(str(s.group), []),
-                                                 g.learner_kind, g.learner, len(s.seeds),
-                                                 fallback, dict(g.hyperparameters))
+            seconds_per_step = _seconds_per_step(
+                per_group.get(str(s.group), []), g.learner_kind, g.learner, len(s.seeds),
+                fallback, dict(g.hyperparameters),
+                per_learner.get((g.learner, g.hyperparameters), []))
             if seconds_per_step is not None:
                 left = (end - max(reached, start)) * seconds_per_step
         out.append(StageState(s, start, end, reached, state, left, why))
@@ -210,14 +216,19 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
 
 def _seconds_per_step(measured: list[float], kind: LearnerKind, learner: str, seeds: int,
                       fallback: Rates | None,
-                      hyperparameters: dict[str, object] | None = None) -> float | None:
-    """Seconds per step of one stage: its group's median measured rate, else the
+                      hyperparameters: dict[str, object] | None = None,
+                      alike: Sequence[float] = ()) -> float | None:
+    """Seconds per step of one stage: its group's median measured rate; else the median
+    of the profile's runs of the same learner with the same hyper-parameters (`alike`,
+    seconds per seed-step where seeds are vectorised, so times `seeds`); else the
     benchmark's for its learner (seed-steps per second shared by vectorised seeds; env steps
-    per second of one process), else None; 0 for a policy that does not train."""
+    per second of one process); else None; 0 for a policy that does not train."""
     if not kind.trains:
         return 0.0
     if measured:
         return statistics.median(measured)
+    if alike:
+        return statistics.median(alike) * (seeds if kind.vectorised_seeds else 1)
     rate = None if fallback is None else fallback.steps_per_s(kind, learner, hyperparameters)
     if not rate:
         return None

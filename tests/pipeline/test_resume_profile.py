@@ -251,3 +251,33 @@ def test_verify_runs_checks_each_committed_run_once_with_its_full_budget_command
     assert all(s.stop_at is None and not s.once and (ROOT / s.run_dir).is_dir() for s in todo)
     assert len({s.run_dir for s in todo}) == len(todo)
     assert all("--stop-at" not in s.argv for s in todo)
+
+
+ALIKE = """
+[alike]
+description = "two IQL groups (test)"
+expected_minutes = 1
+data_seed = 0
+experts = 10
+unlabeled = 4
+eval_episodes = 2
+resumable = true
+groups = ["otr10", "constant"]
+budgets.headline = { seeds = "0-1", steps = 200, eval_every = 100 }
+budgets.control = { seeds = "0-3", steps = 200, eval_every = 100, seeds_per_stage = 4 }
+"""
+
+
+def test_a_group_not_yet_run_is_timed_at_its_learners_measured_rate(tmp_path):
+    """IQL on a constant reward, not started, is timed at the rate the profile's OTR + IQL
+    runs measured, per vectorised seed, not at the benchmark's."""
+    (tmp_path / "profiles.toml").write_text(ALIKE)
+    profile = load_profile("alike", tmp_path / "profiles.toml")
+    folder = tmp_path / "results/alike/runs/otr10"
+    folder.mkdir(parents=True)
+    (folder / "results.jsonl").write_text("".join(
+        json.dumps({"seed": seed, "step": 100, "wall_s": 50.0}) + "\n" for seed in (0, 1)))
+    checkpoint_at(folder, 100)
+    left = {s.stage.key: s.seconds_left for s in stage_states(load_grid(), profile, tmp_path)}
+    assert left["run-otr10"] == pytest.approx(100 * 0.5)  # its own rate
+    assert left["run-constant-seeds-0-3"] == pytest.approx(200 * 0.25 * 4)  # per seed-step
