@@ -29,10 +29,9 @@ from pathlib import Path
 
 from infra.cli import InputError, OneLineParser, UsageError, bounded_int, entry_point
 from infra.paths import ROOT
-from pipeline.experiments import Grid, GridError, load_grid
-from pipeline.kinds import threads
+from pipeline.experiments import GridError, load_grid
 from pipeline.profiles import load_profile
-from pipeline.status import DONE, StageState, ready, stage_states
+from pipeline.status import DONE, StageState, ready, stage_states, stage_threads
 
 POLL_SECONDS = 20
 
@@ -54,16 +53,6 @@ def pick(states: Sequence[StageState], running: set[str], minutes_left: float, s
         chosen.append(state)
         slots -= need
     return chosen
-
-
-def stage_threads(grid: Grid, jobs: int) -> Callable[[StageState], int]:
-    """The threads of each stage of `grid` on a sitting of `jobs` threads."""
-    def of(state: StageState) -> int:
-        group = state.stage.group
-        kind = None if group is None else grid.group(group).learner_kind
-        return threads(kind, len(state.stage.seeds), jobs)
-
-    return of
 
 
 def deadline(text: str, now: dt.datetime) -> dt.datetime:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import statistics
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,7 +28,7 @@ from infra.jsonl import RecordError, read_jsonl
 from infra.paths import FINAL_SUFFIX, ROOT
 from pipeline.estimate import Rates, load_rates
 from pipeline.experiments import Grid, GridError, budget, load_grid
-from pipeline.kinds import LearnerKind
+from pipeline.kinds import LearnerKind, threads
 from pipeline.profiles import load_profile
 from pipeline.stage_spec import StageSpec
 from pipeline.stages import stages
@@ -161,14 +161,14 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
     """Every run stage of `profile` with its state and estimated time left."""
     run_list = [s for s in stages(grid, profile) if s.group is not None]
     per_group: dict[str, list[float]] = {}
-    per_learner: dict[tuple, list[float]] = {}  # seconds per seed-step (vectorised seeds)
+    per_learner: dict[tuple[str, str], list[float]] = {}  # s per seed-step where vectorised
     seen: dict[str, tuple[dict[int, int], list[float]]] = {}
     for s in run_list:
         seen[s.key] = reached_steps(root / str(s.run_dir), s.seeds)
         per_group.setdefault(str(s.group), []).extend(seen[s.key][1])
         g = grid.group(str(s.group))
         share = len(s.seeds) if g.learner_kind.vectorised_seeds else 1
-        per_learner.setdefault((g.learner, g.hyperparameters), []).extend(
+        per_learner.setdefault((g.learner, repr(g.hyperparameters)), []).extend(
             r / share for r in seen[s.key][1])
     fallback = load_rates().get("cpu")
     out = []
@@ -207,7 +207,7 @@ def stage_states(grid: Grid, profile: dict, root: Path = ROOT) -> list[StageStat
             seconds_per_step = _seconds_per_step(
                 per_group.get(str(s.group), []), g.learner_kind, g.learner, len(s.seeds),
                 fallback, dict(g.hyperparameters),
-                per_learner.get((g.learner, g.hyperparameters), []))
+                per_learner.get((g.learner, repr(g.hyperparameters)), []))
             if seconds_per_step is not None:
                 left = (end - max(reached, start)) * seconds_per_step
         out.append(StageState(s, start, end, reached, state, left, why))
@@ -239,9 +239,21 @@ def _minutes(seconds: float | None) -> str:
     return "?" if seconds is None else f"{seconds / 60:.0f} min"
 
 
+def stage_threads(grid: Grid, jobs: int) -> Callable[[StageState], int]:
+    """The threads of each stage of `grid` on `jobs` threads (pipeline.kinds.threads)."""
+    def of(state: StageState) -> int:
+        group = state.stage.group
+        kind = None if group is None else grid.group(group).learner_kind
+        return threads(kind, len(state.stage.seeds), jobs)
+
+    return of
+
+
 def report(states: Sequence[StageState], profile: str, limit: int, jobs: int,
-           left_over: Sequence[Path] = ()) -> str:
-    """The status table and its totals (refused stages and left-over chunk folders last)."""
+           left_over: Sequence[Path] = (),
+           threads_of: Callable[[StageState], int] = lambda _: 1) -> str:
+    """The status table and its totals (refused stages and left-over chunk folders last);
+    the wall-clock total counts each stage's threads (`threads_of`) out of `jobs`."""
     counts = {k: sum(1 for s in states if s.state == k)
               for k in (DONE, PARTIAL, TO_RUN, REFUSED)}
     lines = [f"profile {profile}: {len(states)} run stages: {counts[DONE]} done, "
@@ -257,10 +269,12 @@ def report(states: Sequence[StageState], profile: str, limit: int, jobs: int,
     todo = [s for s in states if s.state not in (DONE, REFUSED)]
     unknown = [s for s in todo if s.seconds_left is None]
     total = sum(s.seconds_left or 0.0 for s in todo)
+    wall = sum((s.seconds_left or 0.0) * min(threads_of(s), jobs) for s in todo) / max(jobs, 1)
     over = [s for s in todo if s.seconds_left is not None and s.seconds_left > 60 * limit]
     lines.append("")
     lines.append(f"time left: {total / 60:.0f} min of stage time, about "
-                 f"{math.ceil(total / 60 / max(jobs, 1))} min with make -j{jobs}"
+                 f"{math.ceil(wall / 60)} min on {jobs} threads ({wall / 3600:.1f} h; a "
+                 "vectorised stage takes every thread, an online stage one per seed)"
                  + (f" ({len(unknown)} stages without a rate to estimate from)"
                     if unknown else ""))
     lines.append(f"stages estimated over {limit} min: "
@@ -288,7 +302,7 @@ def main(argv: Sequence[str] | None) -> int:
                         default=SITTING_MINUTES,
                         help=f"flag stages estimated longer (minutes; default {SITTING_MINUTES})")
     parser.add_argument("--jobs", type=bounded_int(1, 64, "--jobs"), default=2,
-                        help="stages run side by side, for the wall-clock estimate (default 2)")
+                        help="CPU threads, for the wall-clock estimate (default 2)")
     parser.add_argument("--next", type=bounded_int(1, 10_000, "--next"), default=None,
                         metavar="N", help="print only the make targets of the next N stages "
                                           "that can start (for make -j2 $(...))")
@@ -305,7 +319,8 @@ def main(argv: Sequence[str] | None) -> int:
     if args.next is not None:
         print(" ".join(s.stage.targets[0] for s in ready(states)[:args.next]))
         return 0
-    print(report(states, args.profile, args.limit, args.jobs, left_over), end="")
+    print(report(states, args.profile, args.limit, args.jobs, left_over,
+                 stage_threads(grid, args.jobs)), end="")
     return 0
 
 

@@ -281,3 +281,5 @@ def test_a_group_not_yet_run_is_timed_at_its_learners_measured_rate(tmp_path):
     left = {s.stage.key: s.seconds_left for s in stage_states(load_grid(), profile, tmp_path)}
     assert left["run-otr10"] == pytest.approx(100 * 0.5)  # its own rate
     assert left["run-constant-seeds-0-3"] == pytest.approx(200 * 0.25 * 4)  # per seed-step
+    # groups whose hyper-parameters hold lists (the confirmatory SAC's net_arch) are keyed too
+    assert stage_states(load_grid(), load_profile("confirm"), tmp_path)

@@ -5,7 +5,7 @@ import datetime as dt
 import pytest
 
 from infra.cli import UsageError
-from pipeline import sitting
+from pipeline import sitting, status
 from pipeline.stage_spec import StageSpec
 from pipeline.status import StageState
 
@@ -51,7 +51,7 @@ def test_stages_take_the_threads_their_learner_keeps_busy():
         "sac", "ddpg"]
     assert [s.stage.key for s in sitting.pick(states, {"sac"}, 1000, 1, threads=need)] == []
     grid = load_grid()
-    of = sitting.stage_threads(grid, 2)
+    of = status.stage_threads(grid, 2)
     group = _in_group(iql, "otr10_authors")
     assert of(group) == 2 and of(_in_group(sac, "sac_dex_authors")) == 1
 
@@ -87,3 +87,12 @@ def test_a_finished_stage_waits_for_its_runs_later_stage_only():
     assert not sitting.later_stage_pending(other, [first, second, other])
     done_second = spec_state("r2", "runs/r", "done")
     assert not sitting.later_stage_pending(done_second, [first, done_second])
+
+
+def test_the_status_wall_clock_counts_each_stages_threads():
+    """An IQL stage's hour on both threads is an hour; two online hours side by side are one."""
+    iql, sac, ddpg = (_state(k, seeds, 0, 100, "to run", 60) for k, seeds in
+                      (("iql", (0, 1)), ("sac", (0,)), ("ddpg", (0,))))
+    width = {"iql": 2, "sac": 1, "ddpg": 1}
+    text = status.report([iql, sac, ddpg], "p", 45, 2, threads_of=lambda s: width[s.stage.key])
+    assert "180 min of stage time, about 120 min on 2 threads (2.0 h;" in text
