@@ -242,16 +242,24 @@ def plateau_state(low: float, high: float, gain: float) -> str:
     return UNSTABLE
 
 
-def rule_greater(claim: dict, groups: dict, settings: dict) -> dict:
-    d, low, high, method = _diff(groups, claim["a"], claim["b"], claim)
-    verdict = _verdict(low > 0, high < 0, low, high)
+def reported_beside(claim: dict, groups: dict, method: str) -> tuple[str, list[str]]:
+    """A comparison's interval name with its statistic, and the notes reported beside its
+    verdict: the exact rank test (under `last_evaluations`) and the held-out final
+    evaluation (where both groups have one)."""
     notes = []
     if claim.get("last_evaluations"):
         method += f", {statistic_name(claim)}"
         notes.append(rank_note(groups, claim["a"], claim["b"], claim))
-    beside = final_eval_note(groups, claim["a"], claim["b"], claim)
-    if beside:
-        notes.append(beside)
+    held_out = final_eval_note(groups, claim["a"], claim["b"], claim)
+    if held_out:
+        notes.append(held_out)
+    return method, notes
+
+
+def rule_greater(claim: dict, groups: dict, settings: dict) -> dict:
+    d, low, high, method = _diff(groups, claim["a"], claim["b"], claim)
+    verdict = _verdict(low > 0, high < 0, low, high)
+    method, notes = reported_beside(claim, groups, method)
     if "detectable" in claim:
         notes.append(f"detectable at 80 % power: {claim['detectable']:.3f} (Welch, 10 units a "
                      f"group, the pilot's spreads of {' and '.join(claim.get('pilot', []))})")
@@ -292,13 +300,7 @@ def rule_marginal(claim: dict, groups: dict, _: dict) -> dict:
     statistic and test as the claim says (`last_evaluations`, `test`), with the rank test and
     the held-out final evaluation in the note."""
     d, low, high, method = _diff(groups, claim["a"], claim["b"], claim)
-    beside = []
-    if claim.get("last_evaluations"):
-        method += f", {statistic_name(claim)}"
-        beside.append(rank_note(groups, claim["a"], claim["b"], claim))
-    held_out = final_eval_note(groups, claim["a"], claim["b"], claim)
-    if held_out:
-        beside.append(held_out)
+    method, beside = reported_beside(claim, groups, method)
     per_point = _score(groups, 1.0, difference=True, of=claim["a"])
     if per_point is None:
         return {"ours": d, "ci_low": low, "ci_high": high, "verdict": UNSURE,
