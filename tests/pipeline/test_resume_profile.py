@@ -19,17 +19,18 @@ from pipeline.profiles import load_profile
 from pipeline.stages import stages
 from pipeline.status import DONE, PARTIAL, TO_RUN, stage_states
 
-PROFILE = """
-[resume]
-description = "two sittings (test)"
-expected_minutes = 1
+SIZES = """expected_minutes = 1
 data_seed = 0
 experts = 10
 unlabeled = 4
 eval_episodes = 2
 resumable = true
-groups = ["otr10", "sac", "zero"]
-budgets.reference = { seeds = "0" }
+"""
+PROFILE = f"""
+[resume]
+description = "two sittings (test)"
+{SIZES}groups = ["otr10", "sac", "zero"]
+budgets.reference = {{ seeds = "0" }}
 [resume.budgets.headline]
 seeds = "0-1"
 steps = 200
@@ -253,18 +254,12 @@ def test_verify_runs_checks_each_committed_run_once_with_its_full_budget_command
     assert all("--stop-at" not in s.argv for s in todo)
 
 
-ALIKE = """
+ALIKE = f"""
 [alike]
 description = "two IQL groups (test)"
-expected_minutes = 1
-data_seed = 0
-experts = 10
-unlabeled = 4
-eval_episodes = 2
-resumable = true
-groups = ["otr10", "constant"]
-budgets.headline = { seeds = "0-1", steps = 200, eval_every = 100 }
-budgets.control = { seeds = "0-3", steps = 200, eval_every = 100, seeds_per_stage = 4 }
+{SIZES}groups = ["otr10", "constant"]
+budgets.headline = {{ seeds = "0-1", steps = 200, eval_every = 100 }}
+budgets.control = {{ seeds = "0-3", steps = 200, eval_every = 100, seeds_per_stage = 4 }}
 """
 
 
