@@ -5,7 +5,9 @@ benchmarks/rates.json: IQL seed-steps per second (seeds vectorised on one device
 seconds per seed-episode, whether evaluation overlapped training, and the env steps per second
 of one online-learner process, per library (`sb3`, `sbx`).
 `python -m pipeline.estimate --profile P [--gpus G] [--cores C]` prints the expected duration
-on this machine's kind of device and, for a Ray cluster, per resource.
+on this machine's kind of device and, for a Ray cluster, per resource; with
+`--against-runs` it compares the expected seconds per step of each trained group with what
+the profile's committed runs on this CPU model measured (target: within ±25 %).
 
 Standard library only: the Makefile runs it with the system Python before `make reproduce`.
 """
@@ -163,6 +165,78 @@ def expected_s(w: Workload, rates: Rates, cores: int, gpus: int = 0) -> float:
     return max(per_gpu, sb3_wall_s(w, max(cores - gpus, 1)))
 
 
+TOLERANCE = 0.25  # the estimate's target: within ±25 % of what the runs measured
+
+
+def seconds_per_step(kind: LearnerKind, learner: str, hyperparameters: Mapping[str, object],
+                     rates: Rates, seeds: int, episodes: int, eval_every: int) -> float | None:
+    """Expected wall seconds per step of one run of `seeds` seeds (vectorised seeds share
+    one run), training and its evaluations; None where no rate was measured."""
+    rate = rates.steps_per_s(kind, learner, dict(hyperparameters))
+    if rate is None:
+        return None
+    if not kind.vectorised_seeds:
+        return 1.0 / rate
+    evals = seeds * episodes * rates.eval_s_per_seed_episode / eval_every
+    return seeds / rate + (0.0 if rates.overlap else evals)
+
+
+def against_runs(profile_name: str, rates: Rates, root: Path = ROOT) -> list[dict]:
+    """For each trained group, the expected seconds per step of its runs beside what its
+    committed runs on this CPU model measured (each run's provenance wall-clock over the
+    last step its records reached), median over runs; ratio = expected / measured."""
+    from infra.machine import cpu_model
+
+    profile = load_profile(profile_name)
+    grid = load_grid().for_profile(profile)
+    episodes = int(profile["eval_episodes"])
+    out = []
+    for g in grid.groups:
+        kind = g.learner_kind
+        if not kind.trains:
+            continue
+        b = budget(profile, g.budget)
+        measured = []
+        for prov in sorted((root / "results" / profile_name / g.run_dir).rglob(
+                "*provenance.json")):
+            info = json.loads(prov.read_text())
+            records = prov.parent / (prov.name.replace(".provenance.json", ".jsonl")
+                                     if prov.name != "provenance.json" else "results.jsonl")
+            if info.get("machine", {}).get("cpu") != cpu_model() or not records.is_file():
+                continue
+            rows = [json.loads(line) for line in records.read_text().splitlines() if line]
+            last, seeds = max(r["step"] for r in rows), len({r["seed"] for r in rows})
+            if last > 0:
+                measured.append((info["time"]["wall_s"] / last, seeds))
+        if not measured:
+            continue
+        per_step = sorted(m for m, _ in measured)[len(measured) // 2]
+        seeds = measured[0][1]
+        expected = seconds_per_step(kind, g.learner, dict(g.hyperparameters), rates, seeds,
+                                    episodes, int(b.eval_every or 1))
+        out.append({"group": g.name, "runs": len(measured), "seeds_per_run": seeds,
+                    "expected_s_per_step": expected, "measured_s_per_step": per_step,
+                    "ratio": None if expected is None else expected / per_step})
+    return out
+
+
+def against_runs_report(profile: str, rows: Sequence[dict]) -> list[str]:
+    """One line per group: expected and measured seconds per step, and the verdict."""
+    if not rows:
+        return [f"profile {profile}: no committed run of this CPU model to compare with"]
+    lines = [f"profile {profile}: expected (this machine kind's rates) against measured "
+             f"(its committed runs on this CPU), seconds per step; target ±{TOLERANCE:.0%}"]
+    for r in rows:
+        ratio = r["ratio"]
+        verdict = ("no rate" if ratio is None else "within" if abs(ratio - 1) <= TOLERANCE
+                   else "outside")
+        lines.append(f"  {r['group']}: {r['runs']} runs of {r['seeds_per_run']} seed(s), "
+                     f"expected {r['expected_s_per_step'] or float('nan'):.4f}, measured "
+                     f"{r['measured_s_per_step']:.4f}, ratio "
+                     f"{float('nan') if ratio is None else ratio:.2f}: {verdict}")
+    return lines
+
+
 def hours(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{seconds / 60:.0f} min"
 
@@ -213,6 +287,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--profile", required=True)
     parser.add_argument("--cores", type=int, default=None, help="default: this machine's")
     parser.add_argument("--gpus", type=int, default=None, help="default: this machine's")
+    parser.add_argument("--against-runs", action="store_true",
+                        help="compare the expected seconds per step with the profile's "
+                             "committed runs on this CPU model")
     args = parser.parse_args(argv)
     cores = args.cores if args.cores is not None else usable_cores()
     gpus = args.gpus if args.gpus is not None else visible_gpus()
@@ -220,7 +297,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("error: --cores must be >= 1 and --gpus >= 0", file=sys.stderr)
         return 2
     try:
-        lines = report(args.profile, load_rates(), cores, gpus)
+        if args.against_runs:
+            cpu = load_rates().get("cpu")
+            if cpu is None:
+                raise ValueError(f"no measured rates in {RATES_FILE}")
+            lines = against_runs_report(args.profile, against_runs(args.profile, cpu))
+        else:
+            lines = report(args.profile, load_rates(), cores, gpus)
     except (GridError, KeyError, ValueError, OSError) as error:
         message = error.args[0] if isinstance(error, KeyError) else str(error)
         print(f"error: {message}", file=sys.stderr)

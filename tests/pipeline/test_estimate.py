@@ -102,3 +102,28 @@ def test_the_paper_slice_benchmark_runs_at_tiny_size(tmp_path):
          "--no-store"], cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "seed-steps/s over 1 seeds" in done.stdout
+
+
+def test_the_estimate_is_compared_with_runs_of_this_cpu_model_only(tmp_path):
+    from infra.machine import cpu_model
+
+    runs = tmp_path / "results/libraries/runs/sac_dex_authors/sac/seeds-200/sac"
+    runs.mkdir(parents=True)
+    records = [{"seed": 200, "step": k} for k in (0, 5_000, 10_000)]
+    (runs / "seed200.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+
+    def provenance(cpu, wall):
+        (runs / "seed200.provenance.json").write_text(json.dumps(
+            {"machine": {"cpu": cpu}, "time": {"wall_s": wall}}))
+
+    rates = estimate.Rates("cpu", "cpu", 100.0, 0.01, False, {"sac": 25.0}, "test", 2,
+                           {"sac": 50.0})
+    provenance("another CPU", 200.0)
+    assert estimate.against_runs("libraries", rates, tmp_path) == []
+    provenance(cpu_model(), 300.0)  # 0.03 s a step measured, 1 / 50 = 0.02 expected
+    (row,) = estimate.against_runs("libraries", rates, tmp_path)
+    assert row["group"] == "sac_dex_authors" and row["ratio"] == pytest.approx(2 / 3)
+    assert "ratio 0.67: outside" in estimate.against_runs_report("libraries", [row])[1]
+    provenance(cpu_model(), 220.0)
+    (row,) = estimate.against_runs("libraries", rates, tmp_path)
+    assert "within" in estimate.against_runs_report("libraries", [row])[1]
