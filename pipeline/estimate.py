@@ -185,6 +185,7 @@ def against_runs(profile_name: str, rates: Rates, root: Path = ROOT) -> list[dic
     """For each trained group, the expected seconds per step of its runs beside what its
     committed runs on this CPU model measured (each run's provenance wall-clock over the
     last step its records reached), median over runs; ratio = expected / measured."""
+    from infra.jsonl import read_jsonl  # numpy: not for the Makefile's system Python
     from infra.machine import cpu_model
 
     profile = load_profile(profile_name)
@@ -204,7 +205,7 @@ def against_runs(profile_name: str, rates: Rates, root: Path = ROOT) -> list[dic
                                      if prov.name != "provenance.json" else "results.jsonl")
             if info.get("machine", {}).get("cpu") != cpu_model() or not records.is_file():
                 continue
-            rows = [json.loads(line) for line in records.read_text().splitlines() if line]
+            rows = read_jsonl(records)
             last, seeds = max(r["step"] for r in rows), len({r["seed"] for r in rows})
             if last > 0:
                 measured.append((info["time"]["wall_s"] / last, seeds))
