@@ -46,7 +46,8 @@ help:
 	@echo "make data    - write expert demos and unlabeled trajectories to $(DATA_DIR)"
 	@echo "make bench   - the environment speed benchmark (benchmarks/env_speed.py; the others:"
 	@echo "               .venv/bin/python benchmarks/<iql_speed|otr_speed|sb3_profile>.py)"
-	@echo "make bench-scale - paper-profile slice on this device -> benchmarks/rates.json"
+	@echo "make bench-scale - paper-profile slice and IQL seed layout on this device"
+	@echo "               -> benchmarks/rates.json"
 	@echo "make test-launch [LAUNCH_PROFILE=tiny LAUNCH_GROUPS=otr10,sac,zero] - the launcher vs make"
 	@echo "make task-modes - trivial-policy table of every task mode -> results/task_modes/"
 	@echo "make lint    - ruff"
@@ -208,6 +209,7 @@ bench: setup
 # SAC/DDPG rates -> benchmarks/rates.json, which make reproduce PROFILE=paper's estimate reads.
 bench-scale: setup
 	$(PY) benchmarks/paper_slice.py
+	$(PY) benchmarks/iql_speed.py --seeds 1 --pairs 2 10 --rates
 
 task-modes: setup
 	$(PY) -m env trivial --out results/task_modes --episodes 100

@@ -44,6 +44,7 @@ from baselines.training_env import make_vec_env
 from env.evaluation import eval_record, write_final_record
 from infra.atomic import save_json
 from infra.fileset import file_sha256
+from infra.machine import limit_xla_threads
 from infra.run import (
     AFRESH,
     Records,
@@ -56,7 +57,6 @@ from infra.run import (
 )
 
 Progress = Callable[[str], None]
-XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 
 
 def algorithm(method: str, library: str) -> type[OffPolicyAlgorithm]:
@@ -75,10 +75,8 @@ def limit_threads(threads: int, library: str) -> None:
     """Run the learner's maths on `threads` threads: torch's (process-wide) and, for sbx
     with one thread, XLA's (through XLA_FLAGS, read when JAX first runs in this process)."""
     torch.set_num_threads(threads)
-    if library == "sbx" and threads == 1:
-        flags = os.environ.get("XLA_FLAGS", "")
-        if "intra_op_parallelism_threads" not in flags:
-            os.environ["XLA_FLAGS"] = f"{flags} {XLA_ONE_THREAD}".strip()
+    if library == "sbx":
+        limit_xla_threads(threads)
 
 
 def report(line: str) -> None:

@@ -5,11 +5,19 @@ Same synthetic data and sizes everywhere: obs 15, action 3, 50k transitions, bat
 (256, 256), twin Q + V + Gaussian actor, Adam. Prints a Markdown table of medians.
 
     PYTHONPATH=. .venv/bin/python benchmarks/iql_speed.py [--repeats 5] [--seconds 4] [--json F]
-        [--layouts 1x2x2 2x1x1 2x2x1]
+        [--layouts 1x2x2 2x1x1 2x2x1] [--pairs 2 10] [--rates]
 
 `--layouts` also times seed layouts side by side: PxSxT is P processes at once, each
 vmapping S seeds on T XLA threads pinned to T cores of its own (with T = 1, XLA runs
 single-threaded); a layout's rate is the sum of its processes' medians, in seed-steps/s.
+
+`--pairs S` times 1xSxC and CxSx1, C this machine's cores. `--rates` stores the layout
+that training commands use on this machine in its entry of benchmarks/rates.json
+(`iql_threads`: 1 for single-threaded processes side by side, 0 for one process on every
+core), chosen by `choose_layout`: single-threaded processes only where they beat one process
+on every core, each vmapping as many seeds, by `LAYOUT_MARGIN` or more. The thread count
+does not change a run's numbers (tests/iql/test_iql_threads.py); how many seeds a process
+vmaps does, so it stays the profile's (its stages' seeds).
 """
 
 from __future__ import annotations
@@ -27,6 +35,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from infra.atomic import save_json  # noqa: E402
+from infra.machine import RATES_FILE, machine_kind, xla_thread_flags  # noqa: E402
 
 OBS, ACT, N, BATCH, HIDDEN = 15, 3, 50_000, 256, (256, 256)
 
@@ -121,11 +134,45 @@ def layout_cores(layout: Layout, cores: list[int]) -> list[list[int]]:
     return [cores[i * t:(i + 1) * t] for i in range(layout.processes)]
 
 
-def xla_thread_flags(threads: int) -> str:
-    """XLA_FLAGS for `threads` threads: single-threaded Eigen for one, else XLA's default."""
-    if threads == 1:
-        return "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
-    return ""
+LAYOUT_MARGIN = 0.10  # single-threaded processes must be this much faster to be chosen
+
+
+def choose_layout(rates: dict[str, float], cores: int,
+                  margin: float = LAYOUT_MARGIN) -> dict | None:
+    """From measured layout rates (name PxSxT -> seed-steps/s), the machine's layout: for each
+    S timed both as 1xSx`cores` and as `cores`xSx1, the single-threaded one where it is at
+    least `margin` faster. Returns {"iql_threads", "iql_process_share", "iql_layout_gains"}, where
+    the share is one process's rate in that layout over the one-process rate; None where no
+    such pair was timed. Several pairs: single-threaded only if every pair says so."""
+    pairs = []
+    for name, rate in rates.items():
+        p, s, t = (int(x) for x in name.split("x"))
+        wide = rates.get(f"1x{s}x{cores}")
+        if (p, t) == (cores, 1) and wide:
+            pairs.append((f"{name} vs 1x{s}x{cores}", rate / wide))
+    if not pairs:
+        return None
+    single = all(gain >= 1 + margin for _, gain in pairs)
+    share = min(gain for _, gain in pairs) / cores if single else 1.0
+    return {"iql_threads": 1 if single else 0, "iql_process_share": round(share, 4),
+            "iql_layout_gains": {what: round(gain, 4) for what, gain in pairs}}
+
+
+def store_layout(rates: dict[str, float], cores: int, path: Path = RATES_FILE) -> dict:
+    """Write `choose_layout`'s choice into this machine's entry of `path` (which
+    benchmarks/paper_slice.py made); ValueError naming what is missing."""
+    chosen = choose_layout(rates, cores)
+    if chosen is None:
+        raise ValueError(f"--rates needs a layout timed both as 1xSx{cores} and {cores}xSx1")
+    stored = json.loads(path.read_text()) if path.is_file() else {}
+    if machine_kind() not in stored:
+        raise ValueError(f"{path}: no entry {machine_kind()!r}; run benchmarks/paper_slice.py "
+                         "first")
+    stored[machine_kind()].update(
+        chosen, iql_layouts={k: round(v, 2) for k, v in sorted(rates.items())},
+        iql_layouts_measured=time.strftime("%Y-%m-%d"))
+    save_json(path, stored)
+    return chosen
 
 
 def bench_layout(layout: Layout, repeats: int, seconds: float) -> dict:
@@ -332,16 +379,26 @@ def main() -> None:
     ap.add_argument("--layouts", nargs="*", default=[], metavar="PxSxT",
                     help="also time these seed layouts side by side (see the docstring)")
     ap.add_argument("--json", default=None, help="also write the results here")
+    ap.add_argument("--pairs", type=int, nargs="*", default=[], metavar="S",
+                    help="also time 1xSxC and CxSx1 for each S, C this machine's cores")
+    ap.add_argument("--rates", action="store_true",
+                    help="store the chosen layout in this machine's entry of "
+                         "benchmarks/rates.json (see the docstring)")
     ap.add_argument("--only", default=None, help=argparse.SUPPRESS)  # internal: one contender
     args = ap.parse_args()
     if args.only:
         print(json.dumps(run_one(args.only, args.repeats, args.seconds)))
         return
 
+    cores = len(os.sched_getaffinity(0))
     try:
-        layouts = [parse_layout(text, len(os.sched_getaffinity(0))) for text in args.layouts]
+        layouts = [parse_layout(text, cores) for text in args.layouts]
+        layouts += [parse_layout(f"{p}x{s}x{t}", cores) for s in args.pairs
+                    for p, t in ((1, cores), (cores, 1))]
     except ValueError as error:
         ap.error(str(error))
+    if args.rates and choose_layout({x.name: 1.0 for x in layouts}, cores) is None:
+        ap.error(f"--rates needs a layout timed both as 1xSx{cores} and {cores}xSx1")
     import jax
     import torch
 
@@ -399,6 +456,11 @@ def main() -> None:
     if args.json:
         with open(args.json, "w") as f:
             json.dump(res, f, indent=1)
+    if args.rates:
+        chosen = store_layout({x.name: res[f"layout_{x.name}"]["seed_steps_per_s"]
+                               for x in layouts}, cores)
+        print(f"stored in {RATES_FILE.name} for {machine_kind()!r}: iql_threads "
+              f"{chosen['iql_threads']} ({chosen['iql_layout_gains']})")
 
 
 if __name__ == "__main__":

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import sys
 from collections.abc import Sequence
 from importlib import metadata
 from pathlib import Path
+
+RATES_FILE = Path(__file__).resolve().parents[1] / "benchmarks" / "rates.json"
+XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 
 
 def usable_cores() -> int:
@@ -46,6 +50,39 @@ def machine_kind(device: str = "cpu", device_kind: str = "") -> str:
     if device == "cpu":
         return f"cpu | {cpu_model()} | {instruction_set()}"
     return f"{device} | {device_kind}"
+
+
+def xla_thread_flags(threads: int) -> str:
+    """XLA_FLAGS for a process on `threads` threads: single-threaded XLA for one, else XLA's
+    default (every core the process may run on)."""
+    return XLA_ONE_THREAD if threads == 1 else ""
+
+
+def limit_xla_threads(threads: int) -> None:
+    """Run this process's XLA maths on the CPU single-threaded where `threads` is 1 (through
+    XLA_FLAGS, which JAX reads when it first computes; flags already naming a thread count
+    are kept)."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if threads == 1 and "intra_op_parallelism_threads" not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} {XLA_ONE_THREAD}".strip()
+
+
+def vectorised_threads(cores: int, path: Path = RATES_FILE) -> int:
+    """Threads one seed-vectorised (XLA) training process takes on this machine: 1 where
+    the layout measured for this machine's kind (`iql_threads` of its entry in
+    benchmarks/rates.json, written by benchmarks/iql_speed.py --rates) runs single-threaded
+    processes side by side, else all `cores`. ValueError naming the file if it is malformed."""
+    if not path.is_file():
+        return cores
+    try:
+        entry = json.loads(path.read_text()).get(machine_kind(), {})
+        threads = int(entry.get("iql_threads", 0))
+    except (ValueError, TypeError, AttributeError) as exc:
+        raise ValueError(f"{path}: not a rates file ({exc})") from None
+    if threads not in (0, 1) and threads < cores:
+        raise ValueError(f"{path}: iql_threads of {machine_kind()!r} is {threads}; a "
+                         "vectorised process runs on 1 thread or on all cores")
+    return 1 if threads == 1 else cores
 
 
 def package_versions(names: Sequence[str]) -> dict[str, str]:

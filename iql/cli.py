@@ -22,6 +22,7 @@ from infra.cli import (
     entry_point,
     seed_int,
 )
+from infra.machine import limit_xla_threads, usable_cores, vectorised_threads
 from infra.seeds import parse_seed_list
 from iql.config import MAX_STEPS, RunSettings
 from iql.registry import LEARNERS, check_rewards, learner_spec
@@ -61,6 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
             add_dataclass_options(group, spec.config, exclude=tuple(seen))
         seen |= fields
     t.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    t.add_argument("--threads", type=bounded_int(0, 1, "--threads"), default=None,
+                   help="XLA's CPU threads: 1 (single-threaded) or 0 (every core); not a "
+                        "setting of the run, its numbers do not depend on it (default: the "
+                        "layout measured for this machine in benchmarks/rates.json, else 0)")
     t.add_argument("--check", action="store_true",
                    help="train nothing: check that --out holds this run (its settings, and "
                         "records matching its checkpoint) or nothing, and say where it stands")
@@ -97,6 +102,13 @@ def cmd_train(args: argparse.Namespace) -> int:
     from iql import train as train_mod
     from iql.task import resolve_task
 
+    threads = args.threads
+    if threads is None:
+        try:
+            threads = vectorised_threads(usable_cores())
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+    limit_xla_threads(threads)
     seeds = parse_seeds(args.seeds)
     rewards = args.rewards or learner_spec(args.learner).rewards[0]
     try:

@@ -22,13 +22,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from infra.machine import machine_kind, usable_cores
+from infra.machine import RATES_FILE, machine_kind, usable_cores
 from infra.paths import ROOT
 from pipeline.experiments import GridError, budget, load_grid
 from pipeline.kinds import LearnerKind
 from pipeline.profiles import load_profile
 
-RATES_FILE = ROOT / "benchmarks" / "rates.json"
 MEASURED_OFFLINE = "iql"  # the offline learner whose rate `iql_seed_steps_per_s` is
 EPISODE_STEPS = 500  # ActiveTrack's time limit; evaluation episodes run to it when tracked
 
@@ -46,6 +45,11 @@ class Rates:
     measured: str  # what was run, for the printout
     cores: int = 0  # of the machine that measured them (0: not recorded)
     sbx_env_steps_per_s: dict[str, float] = field(default_factory=dict)  # the same on sbx
+    # the machine's layout of vectorised programs (benchmarks/iql_speed.py --rates): 1 for
+    # single-threaded processes side by side, 0 for one process on every core; and one
+    # process's rate in that layout over `iql_seed_steps_per_s` (one process alone)
+    iql_threads: int = 0
+    iql_process_share: float = 1.0
 
     def steps_per_s(self, kind: LearnerKind, learner: str,
                     hyperparameters: Mapping[str, object] | None = None) -> float | None:
@@ -56,7 +60,7 @@ class Rates:
         the other vectorised learners are timed at it (BC's update is a part of IQL's, so
         its time is overstated)."""
         if kind.vectorised_seeds:
-            return self.iql_seed_steps_per_s
+            return self.iql_seed_steps_per_s * self.iql_process_share
         if library(hyperparameters) == "sbx" and learner in self.sbx_env_steps_per_s:
             return self.sbx_env_steps_per_s[learner]
         return self.sb3_env_steps_per_s.get(learner)
@@ -77,7 +81,12 @@ class Rates:
                    float(d["eval_s_per_seed_episode"]), bool(d["overlap"]),
                    {k: float(v) for k, v in d["sb3_env_steps_per_s"].items()},
                    str(d.get("measured", "")), int(d.get("cores", 0)),
-                   {k: float(v) for k, v in d.get("sbx_env_steps_per_s", {}).items()})
+                   {k: float(v) for k, v in d.get("sbx_env_steps_per_s", {}).items()},
+                   int(d.get("iql_threads", 0)), float(d.get("iql_process_share", 1.0)))
+
+    def side_by_side(self, cores: int) -> int:
+        """Vectorised programs that train at once on `cores` cores in this layout."""
+        return max(cores, 1) if self.iql_threads == 1 else 1
 
 
 def library(hyperparameters: Mapping[str, object] | None) -> str:
@@ -156,11 +165,13 @@ def sb3_wall_s(w: Workload, cores: int) -> float:
 
 def expected_s(w: Workload, rates: Rates, cores: int, gpus: int = 0) -> float:
     """Wall seconds of the run stages. On CPUs only, IQL and SB3 share the cores (their
-    times add); with G GPUs the IQL groups run on them (spread over G, one group at a time
+    times add; IQL stages run one at a time, or one per core in a single-threaded layout);
+    with G GPUs the IQL groups run on them (spread over G, one group at a time
     per GPU) while SB3 runs on the cores, side by side."""
     iql = w.iql_group_s(rates.overlap)
     if gpus <= 0:
-        return sum(iql) + sb3_wall_s(w, cores)
+        at_once = rates.side_by_side(cores)
+        return max(sum(iql) / at_once, max(iql, default=0.0)) + sb3_wall_s(w, cores)
     per_gpu = max(sum(iql) / gpus, max(iql, default=0.0))
     return max(per_gpu, sb3_wall_s(w, max(cores - gpus, 1)))
 

@@ -113,14 +113,16 @@ def processes(kind: LearnerKind, seeds: int) -> int:
     return seeds if kind.trains and not kind.vectorised_seeds else 1
 
 
-def threads(kind: LearnerKind | None, seeds: int, cores: int) -> int:
+def threads(kind: LearnerKind | None, seeds: int, cores: int, vectorised: int = 0) -> int:
     """CPU threads a stage of `seeds` seeds keeps busy on `cores` threads: a vectorised
-    program all of them (XLA spreads one update over every thread, and two such programs
-    side by side train slower than one), an online learner one per seed process, anything
-    else one."""
+    program `vectorised` of them (the machine's layout, infra.machine.vectorised_threads;
+    0: all, as XLA spreads one update over every thread), an online learner one per seed
+    process, anything else one."""
     if kind is None or not kind.trains:
         return 1
-    return cores if kind.vectorised_seeds else min(seeds, cores)
+    if kind.vectorised_seeds:
+        return min(vectorised, cores) if vectorised > 0 else cores
+    return min(seeds, cores)
 
 
 LEARNER_KINDS = {k.name: k for k in (OFFLINE, ONLINE, REFERENCE)}

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from infra.cli import InputError, OneLineParser, bounded_int, entry_point
 from infra.jsonl import RecordError, read_jsonl
+from infra.machine import vectorised_threads
 from infra.paths import FINAL_SUFFIX, ROOT
 from pipeline.estimate import Rates, load_rates
 from pipeline.experiments import Grid, GridError, budget, load_grid
@@ -240,11 +241,14 @@ def _minutes(seconds: float | None) -> str:
 
 
 def stage_threads(grid: Grid, jobs: int) -> Callable[[StageState], int]:
-    """The threads of each stage of `grid` on `jobs` threads (pipeline.kinds.threads)."""
+    """The threads of each stage of `grid` on `jobs` threads (pipeline.kinds.threads, a
+    vectorised program's from this machine's layout, infra.machine.vectorised_threads)."""
+    vectorised = vectorised_threads(jobs)
+
     def of(state: StageState) -> int:
         group = state.stage.group
         kind = None if group is None else grid.group(group).learner_kind
-        return threads(kind, len(state.stage.seeds), jobs)
+        return threads(kind, len(state.stage.seeds), jobs, vectorised)
 
     return of
 
@@ -274,7 +278,8 @@ def report(states: Sequence[StageState], profile: str, limit: int, jobs: int,
     lines.append("")
     lines.append(f"time left: {total / 60:.0f} min of stage time, about "
                  f"{math.ceil(wall / 60)} min on {jobs} threads ({wall / 3600:.1f} h; a "
-                 "vectorised stage takes every thread, an online stage one per seed)"
+                 "vectorised stage takes the threads of this machine's layout, every one "
+                 "unless benchmarks/rates.json says one; an online stage one per seed)"
                  + (f" ({len(unknown)} stages without a rate to estimate from)"
                     if unknown else ""))
     lines.append(f"stages estimated over {limit} min: "
