@@ -157,7 +157,10 @@ def main(argv: list[str] | None = None) -> int:
           + ", ".join(f"{m} {r:.1f} ({key.split('_')[0]})" for key, rates in online.items()
                       for m, r in rates.items()))
     if not args.no_store:  # under this machine's kind: machines of one device differ
-        stored[machine_kind(iql["device"], iql["device_kind"])] = entry
+        key = machine_kind(iql["device"], iql["device_kind"])
+        layout = {k: v for k, v in stored.get(key, {}).items()  # benchmarks/iql_speed.py's
+                  if k.startswith("iql_layout") or k in ("iql_threads", "iql_process_share")}
+        stored[key] = {**entry, **layout}
         save_json(estimate.RATES_FILE, stored)
         print(f"stored in {estimate.RATES_FILE.relative_to(ROOT)}")
     rates = {**estimate.load_rates(), iql["device"]: estimate.Rates.from_dict(entry)}
