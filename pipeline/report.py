@@ -11,19 +11,16 @@ from infra.paths import results_dir
 from pipeline.notebook_inputs import check_declared_output
 
 
-def save_figure(fig, profile: str, name: str) -> list[Path]:
+def save_figure(fig, profile: str, name: str) -> None:
     """Save a matplotlib figure as results/<profile>/figures/<name>.{png,pdf} (a notebook
-    may write only the figures notebooks/inputs.toml says it makes)."""
+    may write only the figures notebooks/inputs.toml says it makes). Returns nothing, so a
+    notebook cell that ends with it shows no machine's paths."""
     check_declared_output("figures", name)
     out = results_dir(profile) / "figures"
-    paths = []
     for ext in ("png", "pdf"):
-        path = out / f"{name}.{ext}"
-        with atomic_open(path, "wb") as handle:
+        with atomic_open(out / f"{name}.{ext}", "wb") as handle:
             fig.savefig(handle, format=ext, dpi=150, bbox_inches="tight",
                         metadata={"CreationDate": None} if ext == "pdf" else None)
-        paths.append(path)
-    return paths
 
 
 def latex_escape(text: str) -> str:
