@@ -48,7 +48,7 @@ help:
 	@echo "               .venv/bin/python benchmarks/<iql_speed|otr_speed|sb3_profile>.py)"
 	@echo "make bench-scale - paper-profile slice and IQL seed layout on this device"
 	@echo "               -> benchmarks/rates.json"
-	@echo "make test-launch [LAUNCH_PROFILE=tiny LAUNCH_GROUPS=otr10,sac,zero] - the launcher vs make"
+	@echo "make test-launch [LAUNCH_PROFILE=tiny LAUNCH_GROUPS=g1,g2] - the launcher vs make"
 	@echo "make task-modes - trivial-policy table of every task mode -> results/task_modes/"
 	@echo "make lint    - ruff"
 	@echo "make reproduce [PROFILE=$$($(PYTHON_BASE) -c 'import tomllib; print("|".join(tomllib.load(open("profiles.toml", "rb"))))')]"
@@ -166,7 +166,8 @@ test-stored: tex
 		fi; done
 
 # The Ray launcher on LAUNCH_PROFILE (default tiny; LAUNCH_GROUPS: the groups it runs, with
-# the stages that make their inputs; empty: every group), in a copy of this working tree
+# the stages that make their inputs, by default the first of each learner kind; empty: every
+# group), in a copy of this working tree
 # (build/launch-test/) that starts from make's datasets and labels (their tasks find them
 # fresh) and splits every group into one-seed chunks. Its summary must equal make's:
 # identical, except that an IQL seed trained alone is vmapped differently from one trained
@@ -174,7 +175,8 @@ test-stored: tex
 # --atol 0.05 there).
 LAUNCH_TEST := build/launch-test
 LAUNCH_PROFILE ?= tiny
-LAUNCH_GROUPS ?= otr10,sac,zero
+LAUNCH_GROUPS ?= $(shell $(PYTHON_BASE) -m pipeline.grid groups --profile $(LAUNCH_PROFILE) \
+	--one-per-kind)
 LAUNCH_ONLY = $(if $(LAUNCH_GROUPS),--groups $(LAUNCH_GROUPS))
 test-launch: setup-ray
 	$(PY) -m pytest -q -p no:cacheprovider tests/pipeline/test_launch_ray.py

@@ -21,6 +21,7 @@ from pathlib import Path
 from infra.atomic import atomic_open
 from infra.paths import ROOT, results_dir
 from pipeline.experiments import EXPERIMENTS_FILE, Grid, GridError, budget, load_grid
+from pipeline.kinds import LEARNER_KINDS
 from pipeline.notebook_inputs import notebook_rules
 from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.schedule import run_order
@@ -134,6 +135,14 @@ def remove_stale_specs(folder: Path, keys: set[str]) -> None:
             path.unlink()
 
 
+def one_per_kind(grid: Grid) -> list[str]:
+    """The first group of each learner kind of `grid`, in the kind table's order."""
+    first: dict[str, str] = {}
+    for g in grid.groups:
+        first.setdefault(g.kind, g.name)
+    return [first[k] for k in LEARNER_KINDS if k in first]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pipeline.grid")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -142,6 +151,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     mk.add_argument("--out", type=Path, required=True)
     gr = sub.add_parser("groups", help="list the groups of the grid")
     gr.add_argument("--profile", required=True)
+    gr.add_argument("--one-per-kind", action="store_true",
+                    help="only the first group of each learner kind, comma-separated (the "
+                         "launcher's test: an offline, an online and a reference group)")
     ro = sub.add_parser("role", help="the group that plays a role ([roles] of experiments.toml)")
     ro.add_argument("role")
     args = parser.parse_args(argv)
@@ -153,6 +165,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             profile = load_profile(args.profile)
             grid = load_grid().for_profile(profile)
+            if args.one_per_kind:
+                print(",".join(one_per_kind(grid)))
+                return 0
             for g in grid.groups:
                 b = budget(profile, g.budget)
                 print(f"{g.name:12s} {g.learner:8s} {g.dataset or g.task:18s} "

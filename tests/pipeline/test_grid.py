@@ -527,3 +527,15 @@ def test_a_methods_profiles_limit_where_its_regime_groups_run():
     header, rows = regime_rows(stored, grid)
     assert header[:2] == ["method", "learner"]
     assert {r[1] for r in rows} == {"iql", "bc"}
+
+
+def test_the_launcher_test_takes_the_first_group_of_each_kind(capsys):
+    from pipeline.grid import main, one_per_kind
+
+    tiny = load_grid().for_profile(load_profile("tiny"))
+    picked = one_per_kind(tiny)
+    assert [tiny.group(g).kind for g in picked] == ["offline", "online", "reference"]
+    assert all(next(g.name for g in tiny.groups if g.kind == tiny.group(p).kind) == p
+               for p in picked)
+    assert main(["groups", "--profile", "tiny", "--one-per-kind"]) == 0
+    assert capsys.readouterr().out.strip() == ",".join(picked)
