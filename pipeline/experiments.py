@@ -281,6 +281,63 @@ def expand_regimes(methods: Mapping[str, Method], rows: object) -> list[dict]:
     return out
 
 
+def _string_map(value: object, where: str) -> dict[str, str]:
+    if not (isinstance(value, dict) and all(isinstance(v, str) for v in value.values())):
+        raise GridError(f"{where}: must map names to names")
+    return dict(value)
+
+
+def expand_variants(rows: object, explicit: list[dict]) -> list[tuple[str, list[dict]]]:
+    """The group rows of each [[variants]] row, with the variant's task: each group its
+    `groups` table names (explicit groups, in the table's order) again, as group
+    `<group>_<variant>` labelled "<label>, <variant label>", on the variant's task, with its
+    dataset and labeller replaced through `datasets` and `labellers` (a labeller missing
+    there is kept) and its budget through `budgets` (likewise); the learner, hyper-parameters
+    and profiles are the group's. A group's entry may set its own label (before the suffix),
+    budget, profiles, hyper-parameters and the paper's number (`paper`, `paper_value`, never
+    taken from the group: the paper prints them per setting)."""
+    if not isinstance(rows, list):
+        raise GridError("experiments.toml: variants must be [[variants]] rows")
+    by_name = {row.get("name"): row for row in explicit if isinstance(row, dict)}
+    out = []
+    for i, variant in enumerate(rows):
+        check_closed(variant, "variants", f"experiments.toml variants[{i}]")
+        name = str(require(variant, "name", f"variants[{i}]"))
+        check_name(name, f"variants[{i}]")
+        where = f"variant {name}"
+        task = str(require(variant, "task", where))
+        datasets = _string_map(variant.get("datasets", {}), f"{where}: datasets")
+        labellers = _string_map(variant.get("labellers", {}), f"{where}: labellers")
+        budgets = _string_map(variant.get("budgets", {}), f"{where}: budgets")
+        groups = require(variant, "groups", where)
+        if not (isinstance(groups, dict) and groups):
+            raise GridError(f"{where}: groups must name the groups it runs again")
+        made = []
+        for base_name, own in groups.items():
+            check_closed(own, "variant groups", f"{where}: groups.{base_name}")
+            if base_name not in by_name:
+                raise GridError(f"{where}: unknown group {base_name!r}"
+                                f"{nearest(str(base_name), [str(n) for n in by_name])}")
+            base = by_name[base_name]
+            row = {k: v for k, v in base.items() if k not in ("paper", "paper_value")}
+            row |= {"name": f"{base_name}_{name}",
+                    "label": f"{own.get('label', base.get('label', base_name))}, "
+                             f"{variant.get('label', name)}",
+                    "task": task, "budget": budgets.get(str(base.get("budget")),
+                                                        base.get("budget"))}
+            if "dataset" in base:
+                if base["dataset"] not in datasets:
+                    raise GridError(f"{where}: group {base_name} trains on "
+                                    f"{base['dataset']!r}, which datasets does not replace")
+                row["dataset"] = datasets[base["dataset"]]
+            if "labeller" in base:
+                row["labeller"] = labellers.get(base["labeller"], base["labeller"])
+            row |= {k: v for k, v in own.items() if k != "label"}
+            made.append(row)
+        out.append((task, made))
+    return out
+
+
 def _named_tables(data: dict, section: str) -> dict:
     table = data.get(section, {})
     if not isinstance(table, dict):
@@ -343,6 +400,11 @@ def parse_group(row: dict, i: int, tasks: Mapping[str, Task], datasets: Mapping[
                  paper_value=None if paper_value is None else float(paper_value))
 
 
+def _check_distinct(names: list[str]) -> None:
+    if len(set(names)) != len(names):
+        raise GridError(f"group names repeat: {sorted({n for n in names if names.count(n) > 1})}")
+
+
 def parse_grid(data: dict) -> Grid:
     """Check every key and every reference between the tables; GridError naming the entry
     otherwise."""
@@ -375,9 +437,17 @@ def parse_grid(data: dict) -> Grid:
               if isinstance(row, dict) and row.get("dataset") in shared), default=len(explicit))
     groups = [parse_group(row, i, tasks, datasets, labellers, learners)
               for i, row in enumerate([*explicit[:at], *expanded, *explicit[at:]])]
+    _check_distinct([g.name for g in groups])
+    for task, rows in expand_variants(data.get("variants", []), explicit):
+        if task not in tasks:
+            raise GridError(f"variants: unknown task {task!r}{nearest(task, tasks)}")
+        made = [parse_group(row, i, tasks, datasets, labellers, learners)
+                for i, row in enumerate(rows)]
+        # a variant's groups come first among the groups on its task, else last
+        first = next((i for i, g in enumerate(groups) if g.task == task), len(groups))
+        groups[first:first] = made
     names = [g.name for g in groups]
-    if len(set(names)) != len(names):
-        raise GridError(f"group names repeat: {sorted({n for n in names if names.count(n) > 1})}")
+    _check_distinct(names)
     if not groups:
         raise GridError("the grid declares no groups")
     diagnostics = []

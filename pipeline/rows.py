@@ -39,7 +39,7 @@ MIXTURE_NAMES = ("mixed-v1", "medium-v1", "low-v1")
 # TASK_OPTIONS and `description`).
 GRID_KEYS = {
     "": ("tasks", "datasets", "labellers", "learners", "groups", "methods", "regimes",
-         "roles", "diagnostics"),
+         "variants", "roles", "diagnostics"),
     "datasets": ("task", "mixture", "source", "learner", "seed_offset", "description"),
     "labellers": ("kind", "demos", "options", "value", "description"),
     "learners": ("kind", "module", "rewards", "score_anchor", "description"),
@@ -48,6 +48,9 @@ GRID_KEYS = {
     "methods": ("label", "learner", "labeller", "hyperparameters", "profiles", "description"),
     "regimes": ("name", "label", "dataset", "budget", "methods", "profiles"),
     "diagnostics": ("dataset", "labeller"),
+    "variants": ("name", "label", "task", "datasets", "labellers", "budgets", "groups"),
+    "variant groups": ("label", "budget", "paper", "paper_value", "profiles",
+                       "hyperparameters"),
 }
 
 

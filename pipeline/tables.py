@@ -32,11 +32,11 @@ def _score(summary: dict, value: float, task: str) -> str:
 
 
 def comparison_rows(summary: dict, grid: Grid, task: str = "square") -> list[tuple]:
-    """One row per group on `task` with results, in the grid's order (one task per table:
-    tasks differ in their reward). Offline learners count gradient steps, online learners
-    environment steps; reference policies neither."""
+    """One row per group on `task` with results, in the grid's order with the reference
+    policies last (one task per table: tasks differ in their reward). Offline learners count
+    gradient steps, online learners environment steps; reference policies neither."""
     rows = []
-    for g in grid.groups:
+    for g in sorted(grid.groups, key=lambda g: not g.learner_kind.trains):
         s = summary["groups"].get(g.name)
         if s is None or g.task != task:
             continue

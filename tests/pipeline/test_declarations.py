@@ -191,8 +191,8 @@ def test_the_regimes_expand_into_the_compared_groups():
 @pytest.mark.parametrize("edit, message", [
     (lambda d: d["regimes"][0].update(methods=["nope"]), "unknown method 'nope'"),
     (lambda d: d["methods"]["otr10"].update(colour="red"), "unknown key 'colour'"),
-    (lambda d: d["groups"][-1].update(hyperparameters={"x": 1}),
-     "a reference policy has no hyperparameters"),
+    (lambda d: next(g for g in d["groups"] if g["name"] == "expert").update(
+        hyperparameters={"x": 1}), "a reference policy has no hyperparameters"),
     (lambda d: d["groups"][0].update(hyperparameters={"x": {"y": 1}}), "must be a finite"),
     (lambda d: d["learners"]["iql"].update(rewards=["otr"]), "needs rewards"),
     (lambda d: d["groups"][0].update(learner="bc"), "cannot use a 'otr' labeller"),

@@ -81,6 +81,14 @@ def test_repository_grid_is_valid_and_names_every_group_once():
     (lambda d: d.update(diagnostics=[{"dataset": "square-mixed-v1", "labeller": "true"}]),
      "writes no labels"),
     (lambda d: d["labellers"]["otr10-std"].update(options=["--x", "a b"]), "options must"),
+    (lambda d: d["variants"][0]["groups"].update(nope={}), "variant authors: unknown group"),
+    (lambda d: d["variants"][0]["datasets"].clear(), "which datasets does not replace"),
+    (lambda d: d["variants"][0]["groups"]["otr1"].update(learner="bc"),
+     r"groups.otr1: unknown key 'learner'"),
+    (lambda d: d["variants"][0].update(task="nope"), "unknown task 'nope'"),
+    (lambda d: d["variants"].append(d["variants"][0]), r"group names repeat: \['bc_authors'"),
+    (lambda d: d["variants"][0].update(budgets=["authors"]), "budgets: must map"),
+    (lambda d: d["variants"][0].update(groups={}), "groups must name"),
 ])
 def test_bad_grid_entries_are_named(edit, message):
     data = copy.deepcopy(grid_data())
@@ -539,3 +547,46 @@ def test_the_launcher_test_takes_the_first_group_of_each_kind(capsys):
                for p in picked)
     assert main(["groups", "--profile", "tiny", "--one-per-kind"]) == 0
     assert capsys.readouterr().out.strip() == ",".join(picked)
+
+
+def test_a_variant_runs_groups_again_on_its_task():
+    """The authors' variant: each named group as <group>_authors, labelled with the suffix,
+    on the authors' dataset, labeller and budget, its paper number its own; its groups come
+    first among the groups on its task, and the comparison table lists references last."""
+    grid = load_grid()
+    base, mine = grid.group("otr10"), grid.group("otr10_authors")
+    assert (mine.label, mine.learner, mine.task, mine.dataset, mine.labeller, mine.budget) == (
+        f"{base.label}, authors' task", "iql", "authors", "authors-mixed-v1", "otr10-authors",
+        "authors")
+    assert grid.group("true_reward_authors").labeller == "true"  # not replaced: kept
+    assert grid.group("constant_authors").budget == "authors_control"  # its own budget
+    assert grid.group("expert_authors").label == "SurRoL's oracle, authors' task"
+    assert grid.group("sac").paper_value is None and grid.group("sac_authors").paper_value == 0.79
+    assert grid.group("zero_authors").task == "authors"
+    names = [g.name for g in grid.groups]
+    on_task = [n for n in names if grid.group(n).task == "authors"]
+    assert on_task[:3] == ["otr10_authors", "otr1_authors", "true_reward_authors"]
+    data = copy.deepcopy(grid_data())
+    data["variants"].append({"name": "v2", "label": "second", "task": "authors",
+                             "datasets": {"square-mixed-v1": "authors-low-v1"},
+                             "groups": {"bc": {}, "zero": {"profiles": ["smoke"]}}})
+    two = parse_grid(data)
+    assert [g.name for g in two.groups if g.name.endswith("_v2")] == ["bc_v2", "zero_v2"]
+    assert two.group("bc_v2").dataset == "authors-low-v1" and two.group("bc_v2").budget == (
+        grid.group("bc").budget)
+    assert two.group("zero_v2").profiles == ("smoke",)
+    order = [n for n in (g.name for g in two.groups) if two.group(n).task == "authors"]
+    assert order[:2] == ["bc_v2", "zero_v2"]  # the later variant goes first on the task
+
+
+def test_the_comparison_table_lists_reference_policies_last():
+    grid = load_grid().for_profile(load_profile("libraries"))
+    rows = [g for g in grid.groups if g.task == "authors"]
+    kinds = [g.learner_kind.trains for g in rows]
+    assert kinds.index(False) < kinds.index(True)  # the grid has a reference first
+    summary = {"groups": {g.name: {"final": {"n": 1, "mean": 0.5, "std": 0.0, "iqm": 0.5},
+                                   "final_step": 1, "final_full_length": 1.0} for g in rows},
+               "anchors": {}}
+    labels = [r[0] for r in comparison_rows(summary, grid, task="authors")]
+    trained = [g.label for g in rows if g.learner_kind.trains]
+    assert labels == trained + [g.label for g in rows if not g.learner_kind.trains]
