@@ -11,7 +11,7 @@ import json
 import math
 import sys
 import tomllib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +20,7 @@ from infra.atomic import atomic_open, save_json
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import ROOT, results_dir
 from pipeline.aggregate import final_units, group_score
-from pipeline.experiments import load_grid
+from pipeline.experiments import Variant, load_grid
 from pipeline.kinds import group_kind
 from pipeline.stats import (
     at_confidence,
@@ -556,6 +556,13 @@ def load_claims(path: Path = CLAIMS_FILE) -> tuple[list[dict], dict]:
         claims = data["claim"]
     except (OSError, KeyError, tomllib.TOMLDecodeError) as error:
         raise InputError(f"{path}: cannot read the claims ({error})") from None
+    grid = load_grid()
+    by_id = {c.get("id"): c for c in claims if "of" not in c}
+    try:
+        claims = [c if "of" not in c else variant_claim(c, by_id, grid.variants)
+                  for c in claims]
+    except ValueError as error:
+        raise InputError(f"{path}: {error}") from None
     for c in claims:
         if c.get("kind") not in RULES:
             raise InputError(f"{path}: claim {c.get('id', '?')!r} has unknown kind "
@@ -580,7 +587,7 @@ def load_claims(path: Path = CLAIMS_FILE) -> tuple[list[dict], dict]:
             raise InputError(f"{path}: claim {c['id']!r}: profiles must be a non-empty list "
                              "of profile names")
     settings = {k: data.get(k, v) for k, v in DEFAULTS.items()}
-    declared = load_grid().regimes
+    declared = grid.regimes
     out = []
     for c in claims:
         try:
@@ -595,6 +602,49 @@ def claims_of(claims: list[dict], profile: str) -> list[dict]:
     otherwise those that name no profile."""
     own = [c for c in claims if profile in c.get("profiles", ())]
     return own or [c for c in claims if "profiles" not in c]
+
+
+GROUP_KEYS = ("group", "a", "b", "reference", "baseline", "scale_low", "scale_high")
+GROUP_LIST_KEYS = ("controls", "substitutes", "plateau")
+
+
+def variant_claim(claim: dict, by_id: Mapping[str, dict], variants: Mapping[str, Variant]
+                  ) -> dict:
+    """A claim `of = "<id>"`, `variant = "<name>"` (a [[variants]] row of experiments.toml):
+    the claim <id> again on the variant's groups, as `<id>_<variant>`, every group it names
+    replaced by that group's on the variant's task, its text prefixed "<Variant label>: ",
+    and `scale_task` dropped where it is the variant's own task; any other key it sets
+    replaces the inherited one. ValueError naming what does not fit."""
+    base_id, name = claim["of"], claim.get("variant")
+    if base_id not in by_id:
+        raise ValueError(f"claim of {base_id!r}: no such claim")
+    if name not in variants:
+        raise ValueError(f"claim of {base_id!r}: variant must name a [[variants]] row of "
+                         f"experiments.toml ({', '.join(variants) or 'none'}), got {name!r}")
+    variant, base = variants[name], by_id[base_id]
+    if "regimes" in base:
+        raise ValueError(f"claim of {base_id!r}: a regime claim has no variant")
+
+    def moved(group: str) -> str:
+        if group not in variant.groups:
+            raise ValueError(f"claim of {base_id!r}: group {group!r} has no group on variant "
+                             f"{name!r}")
+        return variant.groups[group]
+
+    out = {k: v for k, v in base.items() if not (k == "scale_task" and v == variant.task)}
+    for key in GROUP_KEYS:
+        if key in out:
+            out[key] = moved(out[key])
+    for key in GROUP_LIST_KEYS:
+        if key in out:
+            out[key] = [moved(g) for g in out[key]]
+    text = str(base["text"])
+    if len(text) > 1 and text[0].isupper() and text[1].islower():
+        text = text[0].lower() + text[1:]  # "At the end" -> "at the end"; "OTR ..." stays
+    label = variant.label[:1].upper() + variant.label[1:]
+    out |= {"id": f"{base_id}_{name}", "text": f"{label}: {text}"}
+    out |= {k: v for k, v in claim.items() if k not in ("of", "variant")}
+    return out
 
 
 def expand_regimes(claim: dict, declared: Sequence[str]) -> list[dict]:

@@ -124,6 +124,16 @@ class Group:
 
 
 @dataclass(frozen=True)
+class Variant:
+    """A [[variants]] row: groups of the grid again on another task."""
+
+    name: str
+    label: str
+    task: str
+    groups: dict[str, str]  # each group it runs again -> its group on the variant's task
+
+
+@dataclass(frozen=True)
 class Grid:
     """The validated contents of experiments.toml."""
 
@@ -136,6 +146,7 @@ class Grid:
     methods: dict[str, Method] = dataclasses.field(default_factory=dict)  # regime methods
     regimes: tuple[str, ...] = ()  # the [[regimes]] names, in order
     roles: dict[str, str] = dataclasses.field(default_factory=dict)  # role -> group name
+    variants: dict[str, Variant] = dataclasses.field(default_factory=dict)
 
     def role(self, name: str) -> Group:
         """The group that plays role `name` (ROLES); KeyError for an undeclared role."""
@@ -287,7 +298,7 @@ def _string_map(value: object, where: str) -> dict[str, str]:
     return dict(value)
 
 
-def expand_variants(rows: object, explicit: list[dict]) -> list[tuple[str, list[dict]]]:
+def expand_variants(rows: object, explicit: list[dict]) -> list[tuple[Variant, list[dict]]]:
     """The group rows of each [[variants]] row, with the variant's task: each group its
     `groups` table names (explicit groups, in the table's order) again, as group
     `<group>_<variant>` labelled "<label>, <variant label>", on the variant's task, with its
@@ -334,7 +345,8 @@ def expand_variants(rows: object, explicit: list[dict]) -> list[tuple[str, list[
                 row["labeller"] = labellers.get(base["labeller"], base["labeller"])
             row |= {k: v for k, v in own.items() if k != "label"}
             made.append(row)
-        out.append((task, made))
+        out.append((Variant(name, str(variant.get("label", name)), task,
+                            {str(b): f"{b}_{name}" for b in groups}), made))
     return out
 
 
@@ -438,9 +450,12 @@ def parse_grid(data: dict) -> Grid:
     groups = [parse_group(row, i, tasks, datasets, labellers, learners)
               for i, row in enumerate([*explicit[:at], *expanded, *explicit[at:]])]
     _check_distinct([g.name for g in groups])
-    for task, rows in expand_variants(data.get("variants", []), explicit):
+    variants = {}
+    for variant, rows in expand_variants(data.get("variants", []), explicit):
+        task = variant.task
         if task not in tasks:
             raise GridError(f"variants: unknown task {task!r}{nearest(task, tasks)}")
+        variants[variant.name] = variant
         made = [parse_group(row, i, tasks, datasets, labellers, learners)
                 for i, row in enumerate(rows)]
         # a variant's groups come first among the groups on its task, else last
@@ -471,7 +486,7 @@ def parse_grid(data: dict) -> Grid:
     if missing:
         raise GridError(f"roles: no group plays {missing[0]!r} ({ROLES[missing[0]]})")
     return Grid(tasks, datasets, labellers, learners, tuple(groups), tuple(diagnostics),
-                roles=dict(roles), methods=methods,
+                roles=dict(roles), methods=methods, variants=variants,
                 regimes=tuple(str(r["name"]) for r in data.get("regimes", [])))
 
 

@@ -468,3 +468,44 @@ def test_holm_keeps_a_clear_verdict_and_drops_a_borderline_one(refs):
         assert marked[0]["holm"] is expected
         assert (marked[0]["p"] < 0.05 / 26) is expected
         assert marked[1]["holm"] is None  # not comparable: nothing to correct
+
+
+def test_a_variant_claim_is_its_claim_on_the_variants_groups(tmp_path):
+    """`of` + `variant`: the claim again with every group moved to the variant's, its text
+    prefixed, scale_task dropped on its own task, and keys it sets replacing the inherited."""
+    from pipeline.claims import variant_claim
+    from pipeline.experiments import load_grid
+
+    variants = load_grid().variants
+    claims, _ = load_claims()
+    by_id = {c["id"]: c for c in claims}
+    made = variant_claim({"of": "otr_score", "variant": "authors", "paper": "mine"}, by_id,
+                         variants)
+    assert made["id"] == "otr_score_authors" and made["group"] == "otr10_authors"
+    assert "scale_task" not in made and made["paper"] == "mine"
+    assert made["text"] == "Authors' task: " + by_id["otr_score"]["text"]  # "OTR" stays
+    survive = variant_claim({"of": "reaches_500_steps", "variant": "authors"}, by_id, variants)
+    assert survive["text"].startswith("Authors' task: at the end")
+    assert survive["controls"] == ["zero_authors", "bc_authors"]
+    assert survive == {  # what the claim said when it was written out in full
+        "id": "reaches_500_steps_authors",
+        "substitutes": ["zero_authors", "bc_authors", "constant_authors", "true_reward_authors"],
+        "text": "Authors' task: at the end of training the OTR agent consistently completes "
+                "the 500-step episodes",
+        "kind": "survives", "group": "otr10_authors", "threshold": 0.9,
+        "controls": ["zero_authors", "bc_authors"], "paper": "always 500 steps (Fig. 5, right)"}
+    for claim, message in (({"of": "nope", "variant": "authors"}, "no such claim"),
+                           ({"of": "otr_score", "variant": "nope"}, "variant must name"),
+                           ({"of": "otr10_std_helps", "variant": "authors"}, "has no group"),
+                           ({"of": "otr_beats_constant", "variant": "authors"},
+                            "a regime claim has no variant")):
+        with pytest.raises(ValueError, match=message):
+            variant_claim(claim, {**by_id, "otr10_std_helps": {
+                "id": "x", "text": "T", "kind": "greater", "a": "otr10_std", "b": "otr10"},
+                "otr_beats_constant": {"id": "y", "regimes": "all"}}, variants)
+    path = tmp_path / "claims.toml"
+    path.write_text('[[claim]]\nof = "nope"\nvariant = "authors"\n')
+    from infra.cli import InputError
+
+    with pytest.raises(InputError, match=f"{path}: claim of 'nope': no such claim"):
+        load_claims(path)
