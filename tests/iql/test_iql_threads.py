@@ -1,6 +1,7 @@
 """The machine's layout of seed-vectorised training: how many XLA threads a process takes
 (infra.machine.vectorised_threads, `iql train --threads`), how stages and estimates use it,
-and that it changes no number of a run (benchmarks/iql_speed.py chooses it)."""
+and that it changes no number of a run (benchmarks/iql_speed.py chooses it); nor does
+loading a compiled program from JAX's persistent cache."""
 
 import json
 import subprocess
@@ -29,15 +30,28 @@ print(hashlib.sha256(b"".join(np.asarray(x).tobytes()
 """
 
 
+def _digest(threads: int, **env: str) -> str:
+    out = subprocess.run([sys.executable, "-c", TRAIN, str(threads)], cwd=ROOT, check=True,
+                         capture_output=True, text=True,
+                         env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT), **env})
+    return out.stdout.strip()
+
+
 @pytest.mark.slow
 def test_one_thread_and_every_core_train_the_same_bits():
-    def digest(threads: int) -> str:
-        out = subprocess.run([sys.executable, "-c", TRAIN, str(threads)], cwd=ROOT, check=True,
-                             capture_output=True, text=True,
-                             env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT)})
-        return out.stdout.strip()
+    assert _digest(1) == _digest(0)
 
-    assert digest(1) == digest(0)
+
+@pytest.mark.slow
+def test_a_program_from_the_compilation_cache_trains_the_same_bits(tmp_path):
+    """The Makefile points JAX's persistent compilation cache at build/jax-cache: a stage
+    that loads its compiled update from there trains what a fresh compile trains."""
+    cache = {"JAX_COMPILATION_CACHE_DIR": str(tmp_path),
+             "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
+    fresh = _digest(0)
+    assert _digest(0, **cache) == fresh
+    assert any(tmp_path.iterdir())  # the first run filled the cache
+    assert _digest(0, **cache) == fresh
 
 
 def test_xla_runs_single_threaded_only_when_asked(monkeypatch):
