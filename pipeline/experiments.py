@@ -450,7 +450,7 @@ def parse_grid(data: dict) -> Grid:
     groups = [parse_group(row, i, tasks, datasets, labellers, learners)
               for i, row in enumerate([*explicit[:at], *expanded, *explicit[at:]])]
     _check_distinct([g.name for g in groups])
-    variants = {}
+    variants, blocks = {}, []
     for variant, rows in expand_variants(data.get("variants", []), explicit):
         task = variant.task
         if task not in tasks:
@@ -458,8 +458,11 @@ def parse_grid(data: dict) -> Grid:
         variants[variant.name] = variant
         made = [parse_group(row, i, tasks, datasets, labellers, learners)
                 for i, row in enumerate(rows)]
-        # a variant's groups come first among the groups on its task, else last
+        # a variant's groups come before the other groups on its task (else last), after
+        # the groups of the variants declared before it
         first = next((i for i, g in enumerate(groups) if g.task == task), len(groups))
+        blocks.append((first, len(blocks), made))
+    for first, _, made in sorted(blocks, reverse=True, key=lambda b: b[:2]):
         groups[first:first] = made
     names = [g.name for g in groups]
     _check_distinct(names)

@@ -552,7 +552,7 @@ def test_the_launcher_test_takes_the_first_group_of_each_kind(capsys):
 def test_a_variant_runs_groups_again_on_its_task():
     """The authors' variant: each named group as <group>_authors, labelled with the suffix,
     on the authors' dataset, labeller and budget, its paper number its own; its groups come
-    first among the groups on its task, and the comparison table lists references last."""
+    before the other groups on its task, and the comparison table lists references last."""
     grid = load_grid()
     base, mine = grid.group("otr10"), grid.group("otr10_authors")
     assert (mine.label, mine.learner, mine.task, mine.dataset, mine.labeller, mine.budget) == (
@@ -576,7 +576,8 @@ def test_a_variant_runs_groups_again_on_its_task():
         grid.group("bc").budget)
     assert two.group("zero_v2").profiles == ("smoke",)
     order = [n for n in (g.name for g in two.groups) if two.group(n).task == "authors"]
-    assert order[:2] == ["bc_v2", "zero_v2"]  # the later variant goes first on the task
+    at = order.index("expert_authors") + 1  # after the variant declared before it
+    assert order[at:at + 3] == ["bc_v2", "zero_v2", "sac_dex_authors"]
 
 
 def test_the_comparison_table_lists_reference_policies_last():
