@@ -255,18 +255,27 @@ def hyperparameter_arguments(pairs: tuple[tuple[str, object], ...]) -> list[str]
     return out
 
 
+def _named_rows(rows: object, section: str) -> list[tuple[str, dict]]:
+    """The rows of an array of tables ([[regimes]], [[variants]]), each with its name, its
+    keys and name checked."""
+    if not isinstance(rows, list):
+        raise GridError(f"experiments.toml: {section} must be [[{section}]] rows")
+    out = []
+    for i, row in enumerate(rows):
+        check_closed(row, section, f"experiments.toml {section}[{i}]")
+        name = str(require(row, "name", f"{section}[{i}]"))
+        check_name(name, f"{section}[{i}]")
+        out.append((name, row))
+    return out
+
+
 def expand_regimes(methods: Mapping[str, Method], rows: object) -> list[dict]:
     """The group rows of the regime x method cross product: for each [[regimes]] row (in
     order) each method it names (default: every [methods.<name>], in order), as group
     `<method>_<regime>` labelled "<method label>, <regime label>", run by the profiles both
     the regime and the method allow."""
-    if not isinstance(rows, list):
-        raise GridError("experiments.toml: regimes must be [[regimes]] rows")
     out = []
-    for i, regime in enumerate(rows):
-        check_closed(regime, "regimes", f"experiments.toml regimes[{i}]")
-        name = str(require(regime, "name", f"regimes[{i}]"))
-        check_name(name, f"regimes[{i}]")
+    for name, regime in _named_rows(rows, "regimes"):
         where = f"regime {name}"
         chosen = regime.get("methods", list(methods))
         if not (isinstance(chosen, list) and chosen):
@@ -307,14 +316,9 @@ def expand_variants(rows: object, explicit: list[dict]) -> list[tuple[Variant, l
     and profiles are the group's. A group's entry may set its own label (before the suffix),
     budget, profiles, hyper-parameters and the paper's number (`paper`, `paper_value`, never
     taken from the group: the paper prints them per setting)."""
-    if not isinstance(rows, list):
-        raise GridError("experiments.toml: variants must be [[variants]] rows")
     by_name = {row.get("name"): row for row in explicit if isinstance(row, dict)}
     out = []
-    for i, variant in enumerate(rows):
-        check_closed(variant, "variants", f"experiments.toml variants[{i}]")
-        name = str(require(variant, "name", f"variants[{i}]"))
-        check_name(name, f"variants[{i}]")
+    for name, variant in _named_rows(rows, "variants"):
         where = f"variant {name}"
         task = str(require(variant, "task", where))
         datasets = _string_map(variant.get("datasets", {}), f"{where}: datasets")
