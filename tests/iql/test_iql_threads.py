@@ -119,3 +119,15 @@ def test_train_takes_the_threads_option_in_range():
     with pytest.raises(UsageError, match=r"--threads must be in \[0, 1\], got 3"):
         build_parser().parse_args([*base, "--threads", "3"])
 
+
+
+def test_nothing_starts_jax_before_train_sets_its_threads():
+    """`iql train` sets XLA_FLAGS after its imports, which JAX reads when its backend starts:
+    importing what the command imports must not start it."""
+    code = ("import iql.cli, iql.train, iql.data, iql.task, env.evaluation\n"
+            "from jax._src import xla_bridge\n"
+            "print(bool(xla_bridge._backends))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, text=True,
+                         capture_output=True, env={"PATH": "/usr/bin:/bin",
+                                                   "PYTHONPATH": str(ROOT)})
+    assert out.stdout.strip() == "False"
