@@ -383,10 +383,14 @@ RULES: dict[str, tuple[Callable[[dict, dict, dict], dict], tuple[str, ...]]] = {
 }
 
 
+# The keys of a claim that name one group, and those that name a list of them.
+GROUP_KEYS = ("group", "a", "b", "scale_low", "scale_high", "reference", "baseline")
+GROUP_LIST_KEYS = ("controls", "plateau", "substitutes")
+
+
 def groups_named(claim: dict) -> list[str]:
-    """Every group a claim reads."""
-    names = [claim.get(k) for k in ("group", "a", "b", "scale_low", "scale_high", "reference",
-                                    "baseline")]
+    """Every group a claim reads (its substitutes are judged in its subject's place)."""
+    names = [claim.get(k) for k in GROUP_KEYS]
     names += claim.get("controls", []) + claim.get("plateau", [])
     return [n for n in dict.fromkeys(names) if n]
 
@@ -602,10 +606,6 @@ def claims_of(claims: list[dict], profile: str) -> list[dict]:
     otherwise those that name no profile."""
     own = [c for c in claims if profile in c.get("profiles", ())]
     return own or [c for c in claims if "profiles" not in c]
-
-
-GROUP_KEYS = ("group", "a", "b", "reference", "baseline", "scale_low", "scale_high")
-GROUP_LIST_KEYS = ("controls", "substitutes", "plateau")
 
 
 def variant_claim(claim: dict, by_id: Mapping[str, dict], variants: Mapping[str, Variant]
