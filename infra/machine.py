@@ -7,6 +7,7 @@ import os
 import platform
 import sys
 from collections.abc import Sequence
+from contextlib import AbstractContextManager
 from importlib import metadata
 from pathlib import Path
 
@@ -65,6 +66,18 @@ def limit_xla_threads(threads: int) -> None:
     flags = os.environ.get("XLA_FLAGS", "")
     if threads == 1 and "intra_op_parallelism_threads" not in flags:
         os.environ["XLA_FLAGS"] = f"{flags} {XLA_ONE_THREAD}".strip()
+
+
+def one_blas_thread() -> AbstractContextManager:
+    """Run LAPACK and BLAS on one thread inside the block (threadpoolctl). The last bits of
+    a QR decomposition (the orthogonal initialisers') depend on OpenBLAS's thread count,
+    which defaults to the machine's cores, and on a busy machine a threaded 256x256 QR takes
+    about a second instead of milliseconds. scipy.linalg is imported first: it loads the
+    LAPACK that jaxlib calls, which the limit only reaches once it is loaded."""
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def vectorised_threads(cores: int, path: Path = RATES_FILE) -> int:

@@ -14,6 +14,7 @@ import numpy as np
 import optax
 
 from infra.learner import Policy, Transitions
+from infra.machine import one_blas_thread
 from iql import losses
 from iql import networks as nets
 from iql.config import IQLConfig
@@ -81,8 +82,11 @@ def init_state(setup: Setup, seed: int | jax.Array, obs_dim: int, act_dim: int) 
 
 def stack_seeds(init: Callable[[jax.Array], Any], seeds: Sequence[int]) -> Any:
     """States of several seeds stacked on a leading axis (each seed initialised on its own:
-    one jit of the vmapped initialiser hung XLA:CPU with jax 0.10.2 on this machine)."""
-    states = [jax.device_get(init(jnp.int32(s))) for s in seeds]
+    one jit of the vmapped initialiser hung XLA:CPU with jax 0.10.2 on this machine), with
+    LAPACK on one thread, so that a seed's initial parameters do not depend on the
+    machine's core count (infra.machine.one_blas_thread)."""
+    with one_blas_thread():
+        states = [jax.device_get(init(jnp.int32(s))) for s in seeds]
     return jax.tree_util.tree_map(lambda *xs: jnp.asarray(np.stack(xs)), *states)
 
 

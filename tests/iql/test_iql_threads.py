@@ -131,3 +131,25 @@ def test_nothing_starts_jax_before_train_sets_its_threads():
                          capture_output=True, env={"PATH": "/usr/bin:/bin",
                                                    "PYTHONPATH": str(ROOT)})
     assert out.stdout.strip() == "False"
+
+
+def test_initial_parameters_do_not_depend_on_the_blas_thread_count():
+    """The orthogonal initialisers' QR runs in LAPACK, whose last bits depend on OpenBLAS's
+    thread count (the machine's cores by default); stack_seeds pins it to one."""
+    import jax
+    import numpy as np
+    from threadpoolctl import threadpool_limits
+
+    from iql import learner
+    from iql.config import IQLConfig
+
+    with machine.one_blas_thread():  # loads the LAPACK that jaxlib calls
+        pass
+    setup = learner.Setup(IQLConfig(hidden_dims=(256, 256)), 100, fast_compile=True)
+
+    def digest(blas_threads: int) -> bytes:
+        with threadpool_limits(limits=blas_threads, user_api="blas"):
+            state = learner.init_states(setup, [0], 10, 5)
+        return b"".join(np.asarray(x).tobytes() for x in jax.tree_util.tree_leaves(state))
+
+    assert digest(2) == digest(1)
