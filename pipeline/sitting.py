@@ -29,11 +29,12 @@ from pathlib import Path
 
 from infra.cli import InputError, OneLineParser, UsageError, bounded_int, entry_point
 from infra.paths import ROOT
-from pipeline.experiments import GridError, load_grid
+from pipeline.experiments import load_grid
 from pipeline.profiles import load_profile
 from pipeline.status import DONE, StageState, ready, stage_states, stage_threads
 
 POLL_SECONDS = 20
+STAGE_NICE = 15  # the niceness of every stage a sitting starts (and of its session)
 
 
 def pick(states: Sequence[StageState], running: set[str], minutes_left: float, slots: int,
@@ -75,11 +76,20 @@ def commit(run_dir: str, message: str) -> str:
 
 
 def start_stage(argv: Sequence[str], log: Path) -> subprocess.Popen:
-    """Start one stage's command in a process group of its own (so that stop_stages reaches
-    every process it starts), its output to `log`."""
+    """Start one stage's command at niceness STAGE_NICE in a session of its own (so that
+    stop_stages reaches every process it starts), its output to `log`. Where Linux shares
+    CPU time between sessions first (autogroup), a process's niceness only ranks it within
+    its session, so the new session gets STAGE_NICE too; else a stage would take as much
+    CPU as the whole interactive session beside it."""
     with log.open("w") as handle:
-        return subprocess.Popen(list(argv), cwd=ROOT, stdout=handle, stderr=subprocess.STDOUT,
-                                env=make_env(), start_new_session=True)
+        process = subprocess.Popen(["nice", "-n", str(STAGE_NICE), *argv], cwd=ROOT,
+                                   stdout=handle, stderr=subprocess.STDOUT, env=make_env(),
+                                   start_new_session=True)
+    try:
+        Path(f"/proc/{process.pid}/autogroup").write_text(str(STAGE_NICE))
+    except OSError:
+        pass  # no autogroup here: the niceness alone applies
+    return process
 
 
 def stop_stages(running: dict, grace_s: float = 30.0) -> None:
@@ -131,13 +141,7 @@ def main(argv: Sequence[str] | None) -> int:
     args = parser.parse_args(argv)
     if not 0 < args.pace <= 10:
         raise UsageError("--pace must be in (0, 10]")
-    try:
-        profile = load_profile(args.profile)
-        grid = load_grid()
-    except KeyError as error:
-        raise InputError(error.args[0]) from None
-    except GridError as error:
-        raise InputError(str(error)) from None
+    profile, grid = load_profile(args.profile), load_grid()
     if not profile.get("resumable", False):
         raise UsageError(f"profile {args.profile} is not resumable: run make reproduce")
     end = deadline(args.until, dt.datetime.now())
@@ -192,9 +196,8 @@ def sit(args, grid, profile, end: dt.datetime, logs, running: dict, failed: list
             for state in pick(stage_states(grid, profile), set(running), left,
                               args.jobs - busy, args.pace, need):
                 process = start_stage(
-                    ["nice", "-n", "15", "make", "--no-print-directory",
-                     f"PROFILE={args.profile}", state.stage.targets[0]],
-                    logs / f"{state.stage.key}.log")
+                    ["make", "--no-print-directory", f"PROFILE={args.profile}",
+                     state.stage.targets[0]], logs / f"{state.stage.key}.log")
                 running[state.stage.key] = (process, state)
                 print(f"started {state.stage.key} (estimate "
                       f"{state.seconds_left * args.pace / 60:.0f} min)", flush=True)

@@ -1,6 +1,8 @@
 """A sitting's choice of stages: those that can start, longest first, that end in time."""
 
 import datetime as dt
+import time
+from pathlib import Path
 
 import pytest
 
@@ -96,3 +98,24 @@ def test_the_status_wall_clock_counts_each_stages_threads():
     width = {"iql": 2, "sac": 1, "ddpg": 1}
     text = status.report([iql, sac, ddpg], "p", 45, 2, threads_of=lambda s: width[s.stage.key])
     assert "180 min of stage time, about 120 min on 2 threads (2.0 h;" in text
+
+
+def test_a_stage_runs_niced_in_a_session_that_is_niced_too(tmp_path):
+    """A stage's own niceness ranks it only within its session where Linux shares CPU time
+    between sessions first (autogroup), so its new session is given the niceness as well."""
+    import os
+    import sys
+
+    process = sitting.start_stage([sys.executable, "-c", "import time; time.sleep(30)"],
+                                  tmp_path / "log")
+    try:
+        for _ in range(100):  # until nice has exec'd the child
+            if Path(f"/proc/{process.pid}/comm").read_text().strip() != "nice":
+                break
+            time.sleep(0.05)
+        assert os.getpriority(os.PRIO_PROCESS, process.pid) == sitting.STAGE_NICE
+        autogroup = Path(f"/proc/{process.pid}/autogroup")
+        if autogroup.exists():
+            assert autogroup.read_text().split()[-1] == str(sitting.STAGE_NICE)
+    finally:
+        sitting.stop_stages({"x": (process, None)})
