@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
+
+from infra.cli import InputError
 
 
 def temporary_beside(target: str | Path) -> Path:
@@ -52,11 +54,32 @@ def atomic_open(path: str | Path, mode: str = "wb") -> Iterator[IO[Any]]:
         raise
 
 
+def save_text(path: str | Path, text: str) -> None:
+    """Write `text` atomically."""
+    with atomic_open(path, "w") as handle:
+        handle.write(text)
+
+
+def json_text(data: Any) -> str:
+    """`data` as save_json writes it: sorted keys, indented, a final newline."""
+    return json.dumps(data, indent=2, sort_keys=True) + "\n"
+
+
 def save_json(path: str | Path, data: Any) -> None:
     """Write JSON (sorted keys, indented) atomically."""
-    with atomic_open(path, "w") as handle:
-        json.dump(data, handle, indent=2, sort_keys=True)
-        handle.write("\n")
+    save_text(path, json_text(data))
+
+
+def check_texts(files: Mapping[Path, str], command: str) -> None:
+    """The output check of a command with --check: InputError naming the files of `files`
+    (path -> the text the command would write) that are missing or hold another text
+    ("<folder> is out of date: <names> (run <command>)"); nothing otherwise."""
+    stale = [path for path, text in files.items()
+             if not path.is_file() or path.read_text() != text]
+    if stale:
+        folder = os.path.commonpath([path.parent for path in stale])
+        raise InputError(f"{folder} is out of date: {', '.join(p.name for p in stale)} "
+                         f"(run {command})")
 
 
 def check_writable(path: str | Path, what: str = "output") -> None:

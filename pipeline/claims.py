@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from infra.atomic import atomic_open, save_json
+from infra.atomic import save_json, save_text
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import ROOT, results_dir
 from pipeline.aggregate import final_units, group_score
 from pipeline.experiments import Variant, load_grid
 from pipeline.kinds import group_kind
+from pipeline.rows import profile_list
 from pipeline.stats import (
     at_confidence,
     binomial_interval,
@@ -585,11 +586,7 @@ def load_claims(path: Path = CLAIMS_FILE) -> tuple[list[dict], dict]:
         if k is not None and (isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 100):
             raise InputError(f"{path}: claim {c['id']!r}: last_evaluations must be an integer "
                              f"in [1, 100], got {k!r}")
-        profiles = c.get("profiles")
-        if profiles is not None and not (isinstance(profiles, list) and profiles and all(
-                isinstance(p, str) for p in profiles)):
-            raise InputError(f"{path}: claim {c['id']!r}: profiles must be a non-empty list "
-                             "of profile names")
+        profile_list(c.get("profiles"), f"{path}: claim {c['id']!r}", InputError)
     settings = {k: data.get(k, v) for k, v in DEFAULTS.items()}
     declared = grid.regimes
     out = []
@@ -680,14 +677,27 @@ def expand_regimes(claim: dict, declared: Sequence[str]) -> list[dict]:
     return out
 
 
+def read_results(profile: str) -> list[dict]:
+    """The judged claims of a profile (results/<profile>/claims.json); InputError naming the
+    file if it is missing or is not a list of judged claims."""
+    path = results_dir(profile) / "claims.json"
+    if not path.is_file():
+        raise InputError(f"{path} does not exist (run make reproduce PROFILE={profile})")
+    try:
+        results = json.loads(path.read_text())
+        if not isinstance(results, list) or not all(isinstance(r, dict) and "id" in r
+                                                    and "verdict" in r for r in results):
+            raise ValueError("expected a list of judged claims")
+    except ValueError as error:
+        raise InputError(f"{path}: {error}") from None
+    return results
+
+
 def check_stored(results: list[dict], profile: str) -> int:
     """0 if the stored claims.json and claims.md equal `results` (the verdicts re-derived
     from summary.json); otherwise 1, naming the first claims that differ."""
     res = results_dir(profile)
-    try:
-        stored = json.loads((res / "claims.json").read_text())
-    except (OSError, ValueError) as error:
-        raise InputError(f"{res / 'claims.json'}: cannot read ({error})") from None
+    stored = read_results(profile)
     fresh = json.loads(json.dumps(results))
     if stored != fresh:
         ids = {c.get("id") for c in stored} ^ {c["id"] for c in fresh}
@@ -718,10 +728,10 @@ def main(argv: list[str] | None) -> int:
                    summary["groups"], settings)
     if args.check:
         return check_stored(results, args.profile)
+    markdown = claims_markdown(results, args.profile)
     save_json(results_dir(args.profile) / "claims.json", results)
-    with atomic_open(results_dir(args.profile) / "claims.md", "w") as handle:
-        handle.write(claims_markdown(results, args.profile))
-    print(claims_markdown(results, args.profile))
+    save_text(results_dir(args.profile) / "claims.md", markdown)
+    print(markdown)
     return 0
 
 

@@ -25,10 +25,7 @@ def main(argv: list[str] | None) -> int:
     parser.add_argument("--task", default="authors", help="a task of experiments.toml "
                         "(default: authors, the scale of the paper's numbers)")
     args = parser.parse_args(argv)
-    try:
-        profile = load_profile(args.profile)
-    except KeyError as error:
-        raise InputError(error.args[0]) from None
+    profile = load_profile(args.profile)
     grid = load_grid().for_profile(profile)
     if args.task not in grid.tasks:
         raise InputError(f"experiments.toml has no task {args.task!r}")

@@ -16,13 +16,12 @@ that holds 0, reads "no change shown".
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import sys
 
 import numpy as np
 
-from infra.atomic import atomic_open, save_json
+from infra.atomic import check_texts, json_text, save_text
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import results_dir, stored_dir
 from pipeline.experiments import Grid, GridError, budget, load_grid
@@ -242,15 +241,12 @@ def main(argv: list[str] | None) -> int:
     parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if the "
                         "stored curves.md or curves.json differs from what would be written")
     args = parser.parse_args(argv)
-    try:
-        profile = load_profile(args.profile)
-        against = args.against or profile.get("curves_against")
-        if not against:
-            raise InputError(f"profile {args.profile!r} names no curves_against profile "
-                             "(give --against)")
-        short = load_profile(against)
-    except KeyError as error:
-        raise InputError(error.args[0]) from None
+    profile = load_profile(args.profile)
+    against = args.against or profile.get("curves_against")
+    if not against:
+        raise InputError(f"profile {args.profile!r} names no curves_against profile "
+                         "(give --against)")
+    short = load_profile(against)
     path = results_dir(args.profile) / "summary.json"
     if not path.is_file():
         raise InputError(f"{path} does not exist (run make reproduce PROFILE={args.profile})")
@@ -275,25 +271,17 @@ def main(argv: list[str] | None) -> int:
                       "OTR + IQL minus each control trained on the same dataset replicates, at "
                       f"the {against} budget and at the last evaluation (mean [95 % paired t "
                       "CI over the units])."]) + "\n"
+    files = {tables / "curves.md": text, tables / "curves.json": json_text(record)}
     if args.check:
-        stale = [name for name, ok in (
-            ("curves.md", (tables / "curves.md").is_file()
-             and (tables / "curves.md").read_text() == text),
-            ("curves.json", (tables / "curves.json").is_file()
-             and json.loads((tables / "curves.json").read_text()) == json.loads(
-                 json.dumps(record)))) if not ok]
-        if stale:
-            raise InputError(f"{tables} is out of date: {', '.join(stale)} (run python -m "
-                             f"pipeline.curves --profile {args.profile})")
+        check_texts(files, f"python -m pipeline.curves --profile {args.profile}")
         print(f"{tables}: curves.md and curves.json match the summary")
         return 0
     if not args.no_figure:
         _draw(rows, summary, grid, args.profile)
-    save_json(tables / "curves.json", record)
     save_table(TABLE_HEADER, [table_cells(r) for r in rows], args.profile, "curves")
     save_table(DIFFERENCE_HEADER, diff_cells, args.profile, "curves_differences")
-    with atomic_open(tables / "curves.md", "w") as handle:  # the table with its caption
-        handle.write(text)
+    for path, content in files.items():  # curves.md: the table with its caption
+        save_text(path, content)
     print(text, end="")
     return 0
 

@@ -37,6 +37,7 @@ from pipeline.rows import (  # noqa: F401 - re-exported: the grid's vocabulary
     parse_learner,
     parse_method,
     parse_task,
+    profile_list,
     require,
 )
 
@@ -393,10 +394,7 @@ def parse_group(row: dict, i: int, tasks: Mapping[str, Task], datasets: Mapping[
         task = str(require(row, "task", where))
         if task not in tasks:
             raise GridError(f"{where}: unknown task {task!r}")
-    profiles = row.get("profiles")
-    if profiles is not None and not (isinstance(profiles, list) and profiles and all(
-            isinstance(x, str) for x in profiles)):
-        raise GridError(f"{where}: profiles must be a non-empty list of profile names")
+    profiles = profile_list(row.get("profiles"), where)
     hyperparameters = _hyperparameters(row.get("hyperparameters"), where)
     if hyperparameters and not learner.learner_kind.trains:
         raise GridError(f"{where}: a reference policy has no hyperparameters")
@@ -410,7 +408,7 @@ def parse_group(row: dict, i: int, tasks: Mapping[str, Task], datasets: Mapping[
     return Group(name=name, label=str(row.get("label", name)), learner=learner_name,
                  kind=learner.kind, task=task, budget=str(require(row, "budget", where)),
                  dataset=dataset, labeller=labeller,
-                 profiles=None if profiles is None else tuple(profiles), rewards=rewards,
+                 profiles=profiles, rewards=rewards,
                  hyperparameters=hyperparameters, method=row.get("_method"),
                  regime=row.get("_regime"), paper=paper,
                  paper_value=None if paper_value is None else float(paper_value))

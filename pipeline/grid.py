@@ -18,7 +18,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from infra.atomic import atomic_open
+from infra.atomic import save_text
 from infra.paths import ROOT, results_dir
 from pipeline.experiments import EXPERIMENTS_FILE, Grid, GridError, budget, load_grid
 from pipeline.kinds import LEARNER_KINDS
@@ -38,10 +38,8 @@ def spec_file(profile: str, key: str, folder: str | None = None) -> str:
 
 def write_if_changed(path: Path, text: str) -> None:
     """Write `text` (atomically) unless the file already holds it (keeps its mtime for make)."""
-    if path.is_file() and path.read_text() == text:
-        return
-    with atomic_open(path, "w") as handle:
-        handle.write(text)
+    if not (path.is_file() and path.read_text() == text):
+        save_text(path, text)
 
 
 def makefile(grid: Grid, profile: dict, timing: dict | None = None,

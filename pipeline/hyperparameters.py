@@ -87,8 +87,6 @@ def main(argv: Sequence[str] | None) -> int:
         n = check_grid(grid)
     except KeyError as error:
         raise InputError(error.args[0]) from None
-    except GridError as error:
-        raise InputError(str(error)) from None
     print(f"hyper-parameters of {n} group(s) of profile {args.profile}: within their "
           "learners' bounds")
     return 0

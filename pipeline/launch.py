@@ -300,11 +300,7 @@ def main(argv: Sequence[str] | None) -> int:
                          "in [0, 1]")
     if args.num_cpus is not None and args.num_cpus < 1:
         raise UsageError("--num-cpus must be >= 1")
-    try:
-        profile = load_profile(args.profile)
-        grid = load_grid()
-    except (KeyError, GridError) as error:
-        raise InputError(error.args[0] if isinstance(error, KeyError) else str(error)) from None
+    profile, grid = load_profile(args.profile), load_grid()
     if not args.dry_run:
         try:
             import ray  # noqa: F401

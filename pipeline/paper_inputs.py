@@ -24,19 +24,19 @@ from pathlib import Path
 
 import numpy as np
 
-from infra.atomic import atomic_open
+from infra.atomic import check_texts, save_text
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.jsonl import read_jsonl
 from infra.paths import ROOT, results_dir
 from infra.seeds import parse_seed_list
 from pipeline.aggregate import group_score
+from pipeline.claims import read_results
 from pipeline.experiments import Grid, Group, load_grid
 from pipeline.profiles import PROFILES_FILE, load_profile
 from pipeline.report import latex_escape, latex_tabular
 from pipeline.summary_schema import read_summary
 from pipeline.tables import PAPER_TABLE2, regime_control_differences
 
-GROUP_FIELDS = ("mean", "std", "ci", "iqm", "seeds", "steps", "full", "length")
 VERDICT_MACROS = {"holds": r"\holds", "does not hold": r"\fails", "inconclusive": r"\unsure",
                   "not comparable": r"\apart", "equivalent": r"\equivalent"}
 
@@ -417,11 +417,10 @@ def long_profile_snippets(name: str, res: Path) -> tuple[list[str], dict[str, st
     its runs' records add up to, and `<name>`{hours} for all; its claims under their ids with
     counts under `claims-<name>`, `<name>curves-<group>` for its curves read at the standard
     budget) and its claims table `<name>_claims.tex`; nothing where it has not been run."""
-    claims_path = res / "claims.json"
-    if not claims_path.is_file():
+    if not (res / "claims.json").is_file():
         return [], {}
     summary = read_summary(res / "summary.json")
-    claims = json.loads(claims_path.read_text())
+    claims = read_results(name)
     values = []
     for group in sorted(summary["groups"]):
         values += group_values(f"{name}-{group}", summary["groups"][group])
@@ -454,25 +453,10 @@ def task_modes_table(path: Path = TASK_MODES_FILE) -> str:
                     "length"], rows)
 
 
-def write(path: Path, text: str) -> None:
-    with atomic_open(path, "w") as handle:
-        handle.write(text)
-
-
-def generate(profile_name: str) -> list[Path]:
-    """Write every snippet of `profile_name` under results/<profile>/paper/."""
+def snippet_files(profile_name: str) -> dict[Path, str]:
+    """Every snippet of `profile_name`: its path under results/<profile>/paper/ -> its text."""
     out = results_dir(profile_name) / "paper"
-    files = snippets(profile_name)
-    for name, text in files.items():
-        write(out / name, text)
-    return [out / name for name in files]
-
-
-def stale(profile_name: str) -> list[str]:
-    """Snippets whose file under results/<profile>/paper/ differs from what would be written."""
-    out = results_dir(profile_name) / "paper"
-    return [name for name, text in snippets(profile_name).items()
-            if not (out / name).is_file() or (out / name).read_text() != text]
+    return {out / name: text for name, text in snippets(profile_name).items()}
 
 
 def snippets(profile_name: str) -> dict[str, str]:
@@ -490,7 +474,7 @@ def snippets(profile_name: str) -> dict[str, str]:
     if missing:
         raise FileNotFoundError(f"missing results (run make reproduce first): {missing[0]}")
     summary = read_summary(res / "summary.json")
-    claims = json.loads((res / "claims.json").read_text())
+    claims = read_results(profile_name)
     otr10 = json.loads(needed[2].read_text())  # the headline's labels (10 demos)
     otr1 = json.loads(needed[3].read_text())  # the one-demonstration labels
     experts = json.loads((data / "experts.json").read_text())
@@ -535,14 +519,14 @@ def main(argv: list[str] | None) -> int:
                         help="write nothing; exit 1 if a stored snippet differs")
     args = parser.parse_args(argv)
     try:
+        files = snippet_files(args.profile)
         if args.check:
-            differ = stale(args.profile)
-            if differ:
-                raise InputError(f"results/{args.profile}/paper/ is out of date: "
-                                 f"{', '.join(differ)} (run python -m pipeline.paper_inputs)")
+            check_texts(files, f"python -m pipeline.paper_inputs --profile {args.profile}")
             print(f"results/{args.profile}/paper/: every snippet matches the results")
             return 0
-        paths = generate(args.profile)
+        for path, text in files.items():
+            save_text(path, text)
+        paths = list(files)
     except KeyError as exc:
         raise InputError(f"a results file of {args.profile} lacks the field {exc}") from None
     except (OSError, ValueError, ZeroDivisionError) as exc:  # JSONDecodeError is a ValueError

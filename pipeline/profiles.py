@@ -8,6 +8,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+from infra.cli import InputError
 from infra.paths import ROOT
 
 PROFILES_FILE = ROOT / "profiles.toml"
@@ -38,8 +39,9 @@ def check_name(name: str, what: str) -> str:
     return name
 
 
-class ConfigError(KeyError):
-    """A malformed or unknown entry in a configuration file (one line: file, table, key)."""
+class ConfigError(InputError, KeyError):
+    """A malformed or unknown entry in a configuration file (one line: file, table, key): an
+    input error to a command line (infra.cli), a KeyError to a lookup."""
 
     def __str__(self) -> str:
         return str(self.args[0])
@@ -69,12 +71,12 @@ def read_toml(path: Path) -> dict:
 
 
 def load_profile(name: str, path: Path = PROFILES_FILE) -> dict:
-    """The settings of profile `name`; a KeyError names the known profiles, a ConfigError
-    (also a KeyError) an unknown key of the profile or of one of its budgets."""
+    """The settings of profile `name`; ConfigError (also a KeyError) naming the known
+    profiles, or an unknown key of the profile or of one of its budgets."""
     check_name(name, "profile")
     profiles = read_toml(path)
     if name not in profiles:
-        raise KeyError(f"unknown profile {name!r}; known: {', '.join(profiles)}")
+        raise ConfigError(f"unknown profile {name!r}; known: {', '.join(profiles)}")
     table = profiles[name]
     if not isinstance(table, dict):
         raise ConfigError(f"{path}: [{name}] is not a table")

@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from infra.atomic import atomic_open
+from infra.atomic import check_texts, save_text
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import ROOT, results_dir
 
@@ -91,13 +91,10 @@ def main(argv: list[str] | None) -> int:
     except ValueError as error:
         raise InputError(f"{args.readme}: {error}") from None
     if args.check:
-        if new != text:
-            raise InputError(f"{args.readme} is out of date with {claims} "
-                             "(run python -m pipeline.readme)")
+        check_texts({args.readme: new}, f"python -m pipeline.readme --profile {args.profile}")
         print(f"{args.readme.name}: results block matches {claims.relative_to(ROOT)}")
         return 0
-    with atomic_open(args.readme, "w") as handle:
-        handle.write(new)
+    save_text(args.readme, new)
     print(f"{args.readme.name}: results block rewritten from {claims.relative_to(ROOT)}")
     return 0
 

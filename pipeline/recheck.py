@@ -105,10 +105,7 @@ def main(argv: Sequence[str] | None) -> int:
     parser.add_argument("--jobs", type=bounded_int(1, 64, "--jobs"), default=usable_cores(),
                         help="stages run at once (default: the usable cores)")
     args = parser.parse_args(argv)
-    try:
-        load_profile(args.profile)
-    except KeyError as error:
-        raise InputError(error.args[0]) from None
+    load_profile(args.profile)  # ConfigError naming the known profiles
     stored = read_json(stored_dir(args.profile) / "summary.json")
     scratch = f"build/recheck/{args.profile}"
     grid = load_grid()

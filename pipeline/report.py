@@ -6,7 +6,7 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
-from infra.atomic import atomic_open
+from infra.atomic import atomic_open, save_text
 from infra.paths import results_dir
 from pipeline.notebook_inputs import check_declared_output
 
@@ -104,7 +104,6 @@ def save_table(
     paths = []
     for ext, text in table_texts(header, rows).items():
         path = out / f"{name}.{ext}"
-        with atomic_open(path, "w") as handle:
-            handle.write(text)
+        save_text(path, text)
         paths.append(path)
     return paths

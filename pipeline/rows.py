@@ -272,13 +272,19 @@ class Method:
     description: str = ""
 
 
+def profile_list(value: object, where: str, error: type[Exception] = GridError
+                 ) -> tuple[str, ...] | None:
+    """A row's `profiles` (None: every profile); `error` naming the row unless it is a
+    non-empty list of names."""
+    if value is None:
+        return None
+    if not (isinstance(value, list) and value and all(isinstance(x, str) for x in value)):
+        raise error(f"{where}: profiles must be a non-empty list of profile names")
+    return tuple(value)
+
+
 def parse_method(name: str, row: object) -> Method:
     row, where = _opened("methods", name, row)
-    profiles = row.get("profiles")
-    if profiles is not None and not (isinstance(profiles, list) and profiles
-                                     and all(isinstance(x, str) for x in profiles)):
-        raise GridError(f"{where}: profiles must be a non-empty list of profile names")
     return Method(name, str(require(row, "label", where)), str(require(row, "learner", where)),
                   str(require(row, "labeller", where)), row.get("hyperparameters"),
-                  None if profiles is None else tuple(profiles),
-                  str(row.get("description", "")))
+                  profile_list(row.get("profiles"), where), str(row.get("description", "")))

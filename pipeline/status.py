@@ -28,7 +28,7 @@ from infra.jsonl import RecordError, read_jsonl
 from infra.machine import vectorised_threads
 from infra.paths import FINAL_SUFFIX, ROOT
 from pipeline.estimate import Rates, load_rates
-from pipeline.experiments import Grid, GridError, budget, load_grid
+from pipeline.experiments import Grid, budget, load_grid
 from pipeline.kinds import LearnerKind, threads
 from pipeline.profiles import load_profile
 from pipeline.stage_spec import StageSpec
@@ -319,8 +319,6 @@ def main(argv: Sequence[str] | None) -> int:
         left_over = left_over_chunks([s.stage for s in states], ROOT)
     except KeyError as error:
         raise InputError(error.args[0]) from None
-    except GridError as error:
-        raise InputError(str(error)) from None
     if args.next is not None:
         print(" ".join(s.stage.targets[0] for s in ready(states)[:args.next]))
         return 0

@@ -122,10 +122,7 @@ def main(argv: Sequence[str] | None) -> int:
                              "not match their budget (listed under 'missing' and "
                              "'incomplete', not summarised)")
     args = parser.parse_args(argv)
-    try:
-        load_profile(args.profile)
-    except KeyError as error:
-        raise InputError(error.args[0]) from None
+    load_profile(args.profile)  # ConfigError naming the known profiles
     if not results_dir(args.profile).is_dir():
         raise InputError(f"{results_dir(args.profile)} does not exist (run the pipeline first)")
     summary, timing = build_summary(args.profile)

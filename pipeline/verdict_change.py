@@ -14,10 +14,10 @@ import json
 import sys
 from collections.abc import Sequence
 
-from infra.atomic import atomic_open
+from infra.atomic import check_texts, save_text
 from infra.cli import InputError, OneLineParser, entry_point
 from infra.paths import results_dir
-from pipeline.claims import claims_of, load_claims
+from pipeline.claims import claims_of, load_claims, read_results
 from pipeline.profiles import load_profile
 from pipeline.report import table_texts
 
@@ -74,20 +74,6 @@ def table_rows(rows: Sequence[dict]) -> list[list[str]]:
             for r in rows]
 
 
-def read_results(profile: str) -> list[dict]:
-    path = results_dir(profile) / "claims.json"
-    if not path.is_file():
-        raise InputError(f"{path} does not exist (run make reproduce PROFILE={profile})")
-    try:
-        results = json.loads(path.read_text())
-        if not isinstance(results, list) or not all("id" in r and "verdict" in r
-                                                    for r in results):
-            raise ValueError("expected a list of judged claims")
-    except ValueError as error:
-        raise InputError(f"{path}: {error}") from None
-    return results
-
-
 @entry_point
 def main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog="python -m pipeline.verdict_change")
@@ -97,38 +83,31 @@ def main(argv: list[str] | None) -> int:
     parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if the "
                         "stored table differs from what would be written")
     args = parser.parse_args(argv)
-    try:
-        against = args.against or load_profile(args.profile).get("curves_against")
-    except KeyError as error:
-        raise InputError(error.args[0]) from None
+    against = args.against or load_profile(args.profile).get("curves_against")
     if not against:
         raise InputError(f"profile {args.profile!r} names no curves_against profile; "
                          "pass --against")
     rules, _ = load_claims()
+    long, short = read_results(args.profile), read_results(against)
     try:
-        rows = pair_rows(claims_of(rules, args.profile), read_results(args.profile),
-                         claims_of(rules, against), read_results(against))
+        rows = pair_rows(claims_of(rules, args.profile), long, claims_of(rules, against), short)
     except ValueError as error:
         raise InputError(f"results/{args.profile}/claims.json: {error}") from None
     name = f"verdicts_against_{against}"
     out = results_dir(args.profile) / "tables"
     header = [h.format(short=against, long=args.profile) for h in HEADER]
-    files = {f"{name}.{ext}": text for ext, text in table_texts(header, table_rows(rows)).items()}
-    files[f"{name}.json"] = json.dumps({"profile": args.profile, "against": against, "rows": [
+    files = {out / f"{name}.{ext}": text
+             for ext, text in table_texts(header, table_rows(rows)).items()}
+    files[out / f"{name}.json"] = json.dumps({"profile": args.profile, "against": against, "rows": [
         {"id": r["id"], "against_id": r["short_id"], "verdict": r["long"]["verdict"],
          "against_verdict": None if r["short"] is None else r["short"]["verdict"],
          "changed": r["changed"]} for r in rows]}, indent=1) + "\n"
     if args.check:
-        stale = [f for f, text in files.items()
-                 if not (out / f).is_file() or (out / f).read_text() != text]
-        if stale:
-            raise InputError(f"{out / stale[0]} differs from the claims it is made from "
-                             f"(run python -m pipeline.verdict_change --profile {args.profile})")
+        check_texts(files, f"python -m pipeline.verdict_change --profile {args.profile}")
         print(f"{out / name}.*: match the claims of {args.profile} and {against}")
         return 0
-    for f, text in files.items():
-        with atomic_open(out / f, "w") as handle:
-            handle.write(text)
+    for path, text in files.items():
+        save_text(path, text)
     changed = sum(bool(r["changed"]) for r in rows)
     print(f"wrote {out}/{name}.{{md,tex,json}}: {len(rows)} claims, {changed} verdicts "
           f"changed from {against}")
