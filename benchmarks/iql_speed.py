@@ -5,7 +5,7 @@ Same synthetic data and sizes everywhere: obs 15, action 3, 50k transitions, bat
 (256, 256), twin Q + V + Gaussian actor, Adam. Prints a Markdown table of medians.
 
     PYTHONPATH=. .venv/bin/python benchmarks/iql_speed.py [--repeats 5] [--seconds 4] [--json F]
-        [--layouts 1x2x2 2x1x1 2x2x1] [--pairs 2 10] [--rates]
+        [--layouts 1x2x2 2x1x1 2x2x1] [--pairs 2 10] [--learners] [--rates]
 
 `--layouts` also times seed layouts side by side: PxSxT is P processes at once, each
 vmapping S seeds on T XLA threads pinned to T cores of its own (with T = 1, XLA runs
@@ -18,6 +18,11 @@ core), chosen by `choose_layout`: single-threaded processes only where they beat
 on every core, each vmapping as many seeds, by `LAYOUT_MARGIN` or more. The thread count
 does not change a run's numbers (tests/iql/test_iql_threads.py); how many seeds a process
 vmaps does, so it stays the profile's (its stages' seeds).
+
+`--learners` times every learner of iql.registry (default hyper-parameters, 2 seeds, each
+in a fresh process) in the order IQL, the others, IQL again, and with `--rates` stores each
+one's median rate over IQL's as `vectorised_rate_ratios`, by which pipeline.estimate and
+make status time those learners instead of at IQL's rate.
 """
 
 from __future__ import annotations
@@ -164,15 +169,20 @@ def store_layout(rates: dict[str, float], cores: int, path: Path = RATES_FILE) -
     chosen = choose_layout(rates, cores)
     if chosen is None:
         raise ValueError(f"--rates needs a layout timed both as 1xSx{cores} and {cores}xSx1")
+    store_entry({**chosen, "iql_layouts": {k: round(v, 2) for k, v in sorted(rates.items())},
+                 "iql_layouts_measured": time.strftime("%Y-%m-%d")}, path)
+    return chosen
+
+
+def store_entry(fields: dict, path: Path = RATES_FILE) -> None:
+    """Update this machine's entry of `path` (which benchmarks/paper_slice.py made) with
+    `fields`; ValueError if it has none."""
     stored = json.loads(path.read_text()) if path.is_file() else {}
     if machine_kind() not in stored:
         raise ValueError(f"{path}: no entry {machine_kind()!r}; run benchmarks/paper_slice.py "
                          "first")
-    stored[machine_kind()].update(
-        chosen, iql_layouts={k: round(v, 2) for k, v in sorted(rates.items())},
-        iql_layouts_measured=time.strftime("%Y-%m-%d"))
+    stored[machine_kind()].update(fields)
     save_json(path, stored)
-    return chosen
 
 
 def bench_layout(layout: Layout, repeats: int, seconds: float) -> dict:
@@ -218,6 +228,41 @@ def bench_ours(arrays, n_seeds: int, repeats: int, seconds: float) -> tuple[floa
         return k * n_seeds
 
     return timed(run, repeats, seconds)
+
+
+def bench_learner(arrays, name: str, n_seeds: int, repeats: int, seconds: float
+                  ) -> tuple[float, list[float]]:
+    """Seed-steps/s of one learner of iql.registry (its default hyper-parameters) through
+    its OfflineLearner interface, on the same data and seeds as `bench_ours`."""
+    import jax
+    import jax.numpy as jnp
+
+    from iql import learner
+    from iql.registry import learner_spec, make_learner
+
+    fit = make_learner(name, learner_spec(name).config(), 1_000_000)
+    data = learner.Batch(
+        jnp.asarray(arrays["observations"]), jnp.asarray(arrays["actions"]),
+        jnp.asarray(arrays["rewards"]), jnp.asarray(1.0 - arrays["terminals"], jnp.float32),
+        jnp.asarray(arrays["next_observations"]))
+    k = max(10, 200 // n_seeds)
+    box = [fit.init(list(range(n_seeds)), OBS, ACT)]
+
+    def run() -> int:
+        box[0], _ = fit.train(box[0], data, k)
+        jax.block_until_ready(box[0])
+        return k * n_seeds
+
+    return timed(run, repeats, seconds)
+
+
+def learner_ratios(rates: dict[str, list[float]]) -> dict[str, float]:
+    """Each learner's median rate over IQL's, from rates timed as IQL, the others, IQL again
+    (`rates["iql"]` holds both IQL windows), so that a load that drifts during the run
+    shifts both sides alike."""
+    iql = statistics.median(rates["iql"])
+    return {name: round(statistics.median(r) / iql, 4) for name, r in rates.items()
+            if name != "iql"}
 
 
 # ----------------------------------------------------------------------------- d3rlpy
@@ -341,6 +386,10 @@ def bench_matmul(repeats: int) -> dict[str, float]:
 def run_one(what: str, repeats: int, seconds: float) -> dict:
     """Time one contender in this process: 'ours:<seeds>', 'd3rlpy', 'torch' or 'matmul'."""
     arrays = synthetic()
+    if what.startswith("learner:"):
+        _, name, seeds = what.split(":")
+        med, rates = bench_learner(arrays, name, int(seeds), repeats, seconds)
+        return {"per_s": rates, "per_cpu_s": CPU_RATES["last"]}
     if what.startswith("ours:"):
         med, rates = bench_ours(arrays, int(what.split(":")[1]), repeats, seconds)
         return {"per_s": rates, "per_cpu_s": CPU_RATES["last"]}
@@ -381,9 +430,11 @@ def main() -> None:
     ap.add_argument("--json", default=None, help="also write the results here")
     ap.add_argument("--pairs", type=int, nargs="*", default=[], metavar="S",
                     help="also time 1xSxC and CxSx1 for each S, C this machine's cores")
+    ap.add_argument("--learners", action="store_true",
+                    help="also time every learner of iql.registry against IQL (2 seeds)")
     ap.add_argument("--rates", action="store_true",
-                    help="store the chosen layout in this machine's entry of "
-                         "benchmarks/rates.json (see the docstring)")
+                    help="store the chosen layout and the learners' rates over IQL's in "
+                         "this machine's entry of benchmarks/rates.json (see the docstring)")
     ap.add_argument("--only", default=None, help=argparse.SUPPRESS)  # internal: one contender
     args = ap.parse_args()
     if args.only:
@@ -397,8 +448,10 @@ def main() -> None:
                     for p, t in ((1, cores), (cores, 1))]
     except ValueError as error:
         ap.error(str(error))
-    if args.rates and choose_layout({x.name: 1.0 for x in layouts}, cores) is None:
-        ap.error(f"--rates needs a layout timed both as 1xSx{cores} and {cores}xSx1")
+    if args.rates and not args.learners and choose_layout({x.name: 1.0 for x in layouts},
+                                                          cores) is None:
+        ap.error(f"--rates needs --learners or a layout timed both as 1xSx{cores} and "
+                 f"{cores}xSx1")
     import jax
     import torch
 
@@ -435,6 +488,19 @@ def main() -> None:
                      f"{'es' * (layout.processes > 1)} x {layout.seeds} seeds x "
                      f"{layout.threads} thread{'s' * (layout.threads > 1)})",
                      r["seed_steps_per_s"], float("nan"), "seed-steps"))
+    if args.learners:
+        from iql.registry import LEARNERS
+
+        order = ["iql", *(n for n in LEARNERS if n != "iql"), "iql"]
+        timed_rates: dict[str, list[float]] = {}
+        for name in order:
+            r = in_subprocess(f"learner:{name}:2", args.repeats, args.seconds)
+            timed_rates.setdefault(name, []).extend(r["per_s"])
+        res["learners_2_seeds"] = timed_rates
+        res["vectorised_rate_ratios"] = learner_ratios(timed_rates)
+        for name, r in timed_rates.items():
+            rows.append((f"learner {name} (iql.registry), 2 seeds", med(r), float("nan"),
+                         "seed-steps"))
     res["loadavg_after"] = os.getloadavg()
 
     print(f"\nOne IQL update = {gf:.3f} GFLOP of matmuls (fwd+bwd of V, actor, twin Q "
@@ -456,11 +522,16 @@ def main() -> None:
     if args.json:
         with open(args.json, "w") as f:
             json.dump(res, f, indent=1)
-    if args.rates:
+    if args.rates and layouts:
         chosen = store_layout({x.name: res[f"layout_{x.name}"]["seed_steps_per_s"]
                                for x in layouts}, cores)
         print(f"stored in {RATES_FILE.name} for {machine_kind()!r}: iql_threads "
               f"{chosen['iql_threads']} ({chosen['iql_layout_gains']})")
+    if args.rates and args.learners:
+        store_entry({"vectorised_rate_ratios": res["vectorised_rate_ratios"],
+                     "vectorised_rate_ratios_measured": time.strftime("%Y-%m-%d")})
+        print(f"stored in {RATES_FILE.name} for {machine_kind()!r}: vectorised_rate_ratios "
+              f"{res['vectorised_rate_ratios']}")
 
 
 if __name__ == "__main__":

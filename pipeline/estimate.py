@@ -50,17 +50,21 @@ class Rates:
     # process's rate in that layout over `iql_seed_steps_per_s` (one process alone)
     iql_threads: int = 0
     iql_process_share: float = 1.0
+    # each other vectorised learner's rate over IQL's, measured side by side
+    # (benchmarks/iql_speed.py --learners --rates)
+    vectorised_rate_ratios: dict[str, float] = field(default_factory=dict)
 
     def steps_per_s(self, kind: LearnerKind, learner: str,
                     hyperparameters: Mapping[str, object] | None = None) -> float | None:
         """The measured speed of `learner` with a group's `hyperparameters`: seed-steps per
         second of its one vectorised program, or env steps per second of one of its processes
         on its `library` (None where none was measured; an sbx learner not measured on sbx
-        is timed at its SB3 rate, see `stand_in`). Only IQL's vectorised rate is measured;
-        the other vectorised learners are timed at it (BC's update is a part of IQL's, so
-        its time is overstated)."""
+        is timed at its SB3 rate, see `stand_in`). A vectorised learner other than IQL runs
+        at IQL's rate times its measured ratio (`vectorised_rate_ratios`), or at IQL's rate
+        where none was measured."""
         if kind.vectorised_seeds:
-            return self.iql_seed_steps_per_s * self.iql_process_share
+            return (self.iql_seed_steps_per_s * self.iql_process_share
+                    * self.vectorised_rate_ratios.get(learner, 1.0))
         if library(hyperparameters) == "sbx" and learner in self.sbx_env_steps_per_s:
             return self.sbx_env_steps_per_s[learner]
         return self.sb3_env_steps_per_s.get(learner)
@@ -70,7 +74,8 @@ class Rates:
         """What `steps_per_s` times this learner at where its own rate was not measured
         ("sac on sbx, at SB3's rate"), else None."""
         if kind.vectorised_seeds:
-            return None if learner == MEASURED_OFFLINE else f"{learner}, at IQL's rate"
+            measured = learner == MEASURED_OFFLINE or learner in self.vectorised_rate_ratios
+            return None if measured else f"{learner}, at IQL's rate"
         if library(hyperparameters) == "sbx" and learner not in self.sbx_env_steps_per_s:
             return f"{learner} on sbx, at SB3's rate"
         return None
@@ -82,7 +87,8 @@ class Rates:
                    {k: float(v) for k, v in d["sb3_env_steps_per_s"].items()},
                    str(d.get("measured", "")), int(d.get("cores", 0)),
                    {k: float(v) for k, v in d.get("sbx_env_steps_per_s", {}).items()},
-                   int(d.get("iql_threads", 0)), float(d.get("iql_process_share", 1.0)))
+                   int(d.get("iql_threads", 0)), float(d.get("iql_process_share", 1.0)),
+                   {k: float(v) for k, v in d.get("vectorised_rate_ratios", {}).items()})
 
     def side_by_side(self, cores: int) -> int:
         """Vectorised programs that train at once on `cores` cores in this layout."""

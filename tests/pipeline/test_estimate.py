@@ -127,3 +127,22 @@ def test_the_estimate_is_compared_with_runs_of_this_cpu_model_only(tmp_path):
     provenance(cpu_model(), 220.0)
     (row,) = estimate.against_runs("libraries", rates, tmp_path)
     assert "within" in estimate.against_runs_report("libraries", [row])[1]
+
+
+def test_a_measured_ratio_times_another_offline_learner():
+    """benchmarks/iql_speed.py --learners stores each learner's rate over IQL's; with it BC
+    is timed at that multiple of IQL's rate and no longer listed as timed at IQL's."""
+    from pipeline.kinds import OFFLINE
+
+    rates = estimate.Rates("cpu", "cpu", 100.0, 0.01, False, {"sac": 50.0, "ddpg": 50.0},
+                           "test", 2, vectorised_rate_ratios={"bc": 5.0})
+    assert rates.steps_per_s(OFFLINE, "bc") == pytest.approx(500.0)
+    assert rates.steps_per_s(OFFLINE, "iql") == pytest.approx(100.0)
+    assert rates.stand_in(OFFLINE, "bc") is None
+    assert rates.stand_in(OFFLINE, "td3bc") == "td3bc, at IQL's rate"
+    entry = {"device": "cpu", "device_kind": "cpu", "iql_seed_steps_per_s": 100.0,
+             "eval_s_per_seed_episode": 0.01, "overlap": False, "sb3_env_steps_per_s": {},
+             "vectorised_rate_ratios": {"bc": 5.0}}
+    assert estimate.Rates.from_dict(entry).vectorised_rate_ratios == {"bc": 5.0}
+    paper = estimate.workload("paper", rates, rates)
+    assert "bc, at IQL's rate" not in paper.unmeasured
