@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from infra.cli import InputError
-from infra.jsonl import read_json
+from infra.jsonl import non_finite_fields, read_json
 from pipeline.kinds import LEARNER_KINDS
 
 Check = Callable[[object], bool]
@@ -63,14 +63,6 @@ WHAT = {"profile": "a string", "label": "a string", "dir": "a string", "kind":
         "dataset_lengths": "a table"}
 
 
-def _non_finite(value: object) -> bool:
-    if isinstance(value, float):
-        return not math.isfinite(value)
-    if isinstance(value, list):
-        return any(_non_finite(v) for v in value)
-    return False
-
-
 def _check(table: object, fields: dict[str, Check], where: str, path: Path) -> None:
     if not isinstance(table, dict):
         raise InputError(f"{path}: {where or 'the summary'} must be a JSON object")
@@ -79,7 +71,7 @@ def _check(table: object, fields: dict[str, Check], where: str, path: Path) -> N
         if key not in table:
             raise InputError(f"{path}: {name} is missing")
         if not ok(table[key]):
-            if _non_finite(table[key]):
+            if non_finite_fields(table[key]):
                 raise InputError(f"{path}: {name} holds NaN or an infinite value")
             what = WHAT.get(key, "numbers" if key.endswith(("seed", "steps", "per_seed"))
                             else "a number or list of the kind pipeline.summary writes")

@@ -76,9 +76,9 @@ def test_the_chosen_layout_is_stored_in_this_machines_entry(tmp_path):
         iql_speed.store_layout({"1x10x2": 1.0}, 2, path)
 
 
-def test_learners_are_timed_against_iql_and_stored(tmp_path, monkeypatch):
+def test_learners_are_timed_against_iql_and_stored(tmp_path):
     """Each learner's median over IQL's (both IQL windows pooled), stored beside the rest of
-    this machine's entry; one learner of the registry timed end to end (no speed asserted)."""
+    this machine's entry (a slow test times one learner end to end; no speed asserted)."""
     ratios = iql_speed.learner_ratios({"iql": [10.0, 12.0, 11.0, 9.0], "bc": [50.0, 60.0]})
     assert ratios == {"bc": pytest.approx(55.0 / 10.5, abs=1e-4)}
     path = tmp_path / "rates.json"
@@ -86,5 +86,9 @@ def test_learners_are_timed_against_iql_and_stored(tmp_path, monkeypatch):
     iql_speed.store_entry({"vectorised_rate_ratios": ratios}, path)
     entry = json.loads(path.read_text())[machine.machine_kind()]
     assert entry == {"iql_seed_steps_per_s": 50.0, "vectorised_rate_ratios": ratios}
+
+
+@pytest.mark.slow
+def test_a_learner_of_the_registry_is_timed_end_to_end():
     timed = iql_speed.in_subprocess("learner:bc:1", 1, 0.2)
     assert len(timed["per_s"]) == 1 and timed["per_s"][0] > 0
