@@ -17,7 +17,7 @@ from env.batched import BatchedActiveTrack
 from env.expert import ExpertConfig, expert_action
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig, reward, surrol_reward
-from infra.atomic import atomic_open, save_json
+from infra.atomic import save_json, save_text
 
 SURROL = dict(reward="surrol", termination="surrol", expert="surrol", observation="surrol",
               roll="surrol")
@@ -113,6 +113,5 @@ def write_trivial_table(out: str | Path, episodes: int = 100) -> list[Path]:
     out = Path(out)
     table = trivial_table(episodes)
     save_json(out / "trivial.json", table)
-    with atomic_open(out / "trivial.md", "w") as handle:
-        handle.write(markdown(table))
+    save_text(out / "trivial.md", markdown(table))
     return [out / "trivial.json", out / "trivial.md"]
