@@ -25,7 +25,7 @@ CPU_KEY := $(shell grep -m2 -E '^(model name|flags)' /proc/cpuinfo 2>/dev/null |
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/build/jax-cache/$(CPU_KEY)
 P := $(PROFILE)
 # A profile's name becomes folders, targets and recipe words: letters, digits, _ and - only
-# (pipeline/profiles.py checks the same), refused here before any recipe sees it.
+# (pipeline/grid/profiles.py checks the same), refused here before any recipe sees it.
 SAFE_CHARS := a b c d e f g h i j k l m n o p q r s t u v w x y z A B C D E F G H I J K L M \
 	N O P Q R S T U V W X Y Z 0 1 2 3 4 5 6 7 8 9 _ -
 UNSAFE_IN_P := $(P)
@@ -35,9 +35,9 @@ $(error PROFILE '$(P)' is not a safe name (letters, digits, _ and -))
 endif
 D := data/$(P)
 R := results/$(P)
-# Profile settings (profiles.toml): $(call prof,KEY[,DEFAULT]); pipeline/profiles.py needs
+# Profile settings (profiles.toml): $(call prof,KEY[,DEFAULT]); pipeline/grid/profiles.py needs
 # only the standard library.
-prof = $(shell $(PYTHON_BASE) -m pipeline.profiles $(P) $(1) $(2))
+prof = $(shell $(PYTHON_BASE) -m pipeline.grid.profiles $(P) $(1) $(2))
 
 .PHONY: help setup setup-ray setup-gpu test test-full test-stored test-launch unit unit-fast lint data bench bench-scale \
 	task-modes clean reproduce reproduce-inputs reproduce-outputs check status sitting store recordings tex paper \
@@ -85,7 +85,7 @@ setup: $(STAMP)
 	@PY=$(PY) bash .ci/vulkan_setup.sh
 
 # Optional extras on top of the CPU lock (which stays the default): Ray for the launcher
-# (pipeline/launch.py) and the CUDA 12 build of jaxlib for IQL on an NVIDIA GPU. Each installs
+# (pipeline/run/launch.py) and the CUDA 12 build of jaxlib for IQL on an NVIDIA GPU. Each installs
 # its own pinned lock with environment.lock as constraints, so no pinned package moves.
 $(VENV)/.installed-ray: environment-ray.lock $(STAMP)
 	$(PY) -m pip install --quiet -r environment-ray.lock -c environment.lock
@@ -136,7 +136,7 @@ unit-fast: setup
 # follow from it); the report built from them, whose generated inputs must equal the
 # committed ones. The committed extended runs must give the stored extended summary and
 # curves table. The committed table2 runs (a resumable profile, run in sittings) must be
-# what today's commands would resume (pipeline/verify_runs.py); once all are done and stored,
+# what today's commands would resume (pipeline/run/verify_runs.py); once all are done and stored,
 # they must give the stored table2 summary, claims, curves, verdicts beside the standard
 # profile's and README block (where it has one); the same for every profile in
 # LONG_PROFILES (run in sittings, committed, included in the report where run), with its
@@ -144,31 +144,31 @@ unit-fast: setup
 LONG_PROFILES := table2 libraries confirm
 test-stored: tex
 	@if [ -f results/stored/standard/summary.json ]; then \
-		$(PY) -m pipeline.recheck --profile standard $(RECHECK) && \
-		$(PY) -m pipeline.summary --profile standard --out build/standard-summary.json && \
-		$(PY) -m pipeline.check --profile standard --summary build/standard-summary.json && \
-		$(PY) -m pipeline.claims --profile standard --check && \
-		$(PY) -m pipeline.paper_inputs --profile standard --check && \
+		$(PY) -m pipeline.run.recheck --profile standard $(RECHECK) && \
+		$(PY) -m pipeline.analysis.summary --profile standard --out build/standard-summary.json && \
+		$(PY) -m pipeline.analysis.check --profile standard --summary build/standard-summary.json && \
+		$(PY) -m pipeline.analysis.claims --profile standard --check && \
+		$(PY) -m pipeline.publish.paper_inputs --profile standard --check && \
 		$(MAKE) paper-build PROFILE=standard && \
-		$(PY) -m pipeline.readme --check; \
+		$(PY) -m pipeline.publish.readme --check; \
 	else echo "no stored standard results yet: skipping their checks"; fi
 	@if [ -f results/stored/extended/summary.json ]; then \
-		$(PY) -m pipeline.summary --profile extended --out build/extended-summary.json && \
-		$(PY) -m pipeline.check --profile extended --summary build/extended-summary.json && \
-		$(PY) -m pipeline.curves --profile extended --check; \
+		$(PY) -m pipeline.analysis.summary --profile extended --out build/extended-summary.json && \
+		$(PY) -m pipeline.analysis.check --profile extended --summary build/extended-summary.json && \
+		$(PY) -m pipeline.analysis.curves --profile extended --check; \
 	else echo "no stored extended results: skipping their checks"; fi
 	@for p in $(LONG_PROFILES); do \
-		if [ -d results/$$p/runs ]; then $(PY) -m pipeline.verify_runs --profile $$p || exit 1; \
+		if [ -d results/$$p/runs ]; then $(PY) -m pipeline.run.verify_runs --profile $$p || exit 1; \
 		else echo "no committed $$p runs: nothing to verify"; fi; done
 	@for p in $(LONG_PROFILES); do \
 		if [ -f results/stored/$$p/summary.json ]; then \
-		$(PY) -m pipeline.summary --profile $$p --out build/$$p-summary.json && \
-		$(PY) -m pipeline.check --profile $$p --summary build/$$p-summary.json && \
-		$(PY) -m pipeline.claims --profile $$p --check && \
-		{ [ "$$($(PYTHON_BASE) -m pipeline.profiles $$p curves_against none)" = none ] || \
-			{ $(PY) -m pipeline.curves --profile $$p --check && \
-			$(PY) -m pipeline.verdict_change --profile $$p --check; }; } && \
-		$(PY) -m pipeline.readme --profile $$p --check --if-block || exit 1; \
+		$(PY) -m pipeline.analysis.summary --profile $$p --out build/$$p-summary.json && \
+		$(PY) -m pipeline.analysis.check --profile $$p --summary build/$$p-summary.json && \
+		$(PY) -m pipeline.analysis.claims --profile $$p --check && \
+		{ [ "$$($(PYTHON_BASE) -m pipeline.grid.profiles $$p curves_against none)" = none ] || \
+			{ $(PY) -m pipeline.analysis.curves --profile $$p --check && \
+			$(PY) -m pipeline.analysis.verdict_change --profile $$p --check; }; } && \
+		$(PY) -m pipeline.publish.readme --profile $$p --check --if-block || exit 1; \
 		else echo "no stored $$p results (its stages are not all done): skipping their checks"; \
 		fi; done
 
@@ -182,7 +182,7 @@ test-stored: tex
 # --atol 0.05 there).
 LAUNCH_TEST := build/launch-test
 LAUNCH_PROFILE ?= tiny
-LAUNCH_GROUPS ?= $(shell $(PYTHON_BASE) -m pipeline.grid groups --profile $(LAUNCH_PROFILE) \
+LAUNCH_GROUPS ?= $(shell $(PYTHON_BASE) -m pipeline.run.makefile groups --profile $(LAUNCH_PROFILE) \
 	--one-per-kind)
 LAUNCH_ONLY = $(if $(LAUNCH_GROUPS),--groups $(LAUNCH_GROUPS))
 test-launch: setup-ray
@@ -197,11 +197,11 @@ test-launch: setup-ray
 	cp -a build/grid/$(LAUNCH_PROFILE) build/grid/$(LAUNCH_PROFILE).mk $(LAUNCH_TEST)/build/grid/
 	cp -a results/$(LAUNCH_PROFILE)/datasets results/$(LAUNCH_PROFILE)/labels \
 		$(LAUNCH_TEST)/results/$(LAUNCH_PROFILE)/
-	cd $(LAUNCH_TEST) && $(PY) -m pipeline.launch --profile $(LAUNCH_PROFILE) \
+	cd $(LAUNCH_TEST) && $(PY) -m pipeline.run.launch --profile $(LAUNCH_PROFILE) \
 		--seeds-per-task 1 $(LAUNCH_ONLY)
-	cd $(LAUNCH_TEST) && $(PY) -m pipeline.summary --profile $(LAUNCH_PROFILE) --partial \
+	cd $(LAUNCH_TEST) && $(PY) -m pipeline.analysis.summary --profile $(LAUNCH_PROFILE) --partial \
 		> /dev/null
-	$(PY) -m pipeline.check --profile $(LAUNCH_PROFILE) \
+	$(PY) -m pipeline.analysis.check --profile $(LAUNCH_PROFILE) \
 		--summary $(LAUNCH_TEST)/results/$(LAUNCH_PROFILE)/summary.json \
 		--against results/$(LAUNCH_PROFILE)/summary.json --atol 0.05 $(LAUNCH_ONLY)
 
@@ -229,10 +229,10 @@ clean:
 # ---------------------------------------------------------------------------------------
 # The pipeline: data -> OTR labels -> runs -> summary -> notebooks -> claims.
 # Its stages follow from experiments.toml (the grid) and profiles.toml (budgets):
-# pipeline/stages.py resolves each into a spec, which pipeline/grid.py writes to a file under
+# pipeline/grid/stages.py resolves each into a spec, which pipeline/run/makefile.py writes to a file under
 # build/grid/$(P)/ (rewritten only when that stage changes), beside build/grid/$(P).mk,
 # whose rules hold only each stage's dependencies (inputs, the project files its command
-# loads, its spec) and one command, `python -m pipeline.stage <spec>`. Run stages finish with an untracked stamp
+# loads, its spec) and one command, `python -m pipeline.run.stage <spec>`. Run stages finish with an untracked stamp
 # under build/stamps/$(P)/, so a fresh clone reruns every stage; a run interrupted in this
 # checkout resumes from its checkpoint.
 
@@ -241,8 +241,8 @@ GRID_MK := build/grid/$(P).mk
 # stage's command imports, and a spec file changes only when its stage does (the rules file
 # is touched even when unchanged, so make does not regenerate it again).
 $(GRID_MK): experiments.toml profiles.toml notebooks/inputs.toml $(wildcard $(R)/timing.json) \
-	$(wildcard infra/*.py contract/*.py env/*.py otr/*.py iql/*.py baselines/*.py pipeline/*.py)
-	$(PYTHON_BASE) -m pipeline.grid makefile --profile $(P) --out $@
+	$(wildcard infra/*.py contract/*.py env/*.py otr/*.py iql/*.py baselines/*.py pipeline/*.py pipeline/*/*.py)
+	$(PYTHON_BASE) -m pipeline.run.makefile makefile --profile $(P) --out $@
 	@touch $@
 ifeq ($(filter help setup setup-ray setup-gpu unit unit-fast lint clean tex,$(MAKECMDGOALS)),)
 ifneq ($(MAKECMDGOALS),)
@@ -252,21 +252,21 @@ endif
 
 NOTEBOOKS = $(sort $(wildcard notebooks/[0-9][0-9]_*.py))
 NOTEBOOK_OUTPUTS = $(patsubst notebooks/%.py,$(R)/notebooks/%.ipynb,$(NOTEBOOKS))
-SUMMARY_SOURCES = pipeline/summary.py pipeline/aggregate.py pipeline/stats.py pipeline/experiments.py \
+SUMMARY_SOURCES = pipeline/analysis/summary.py pipeline/analysis/aggregate.py pipeline/analysis/stats.py pipeline/grid/experiments.py \
 	$(wildcard infra/*.py)
 
 ifneq ($(filter reproduce,$(MAKECMDGOALS)),)
 $(info profile $(P): $(call prof,description))
 ifeq ($(P),paper)
-# From the rates benchmarks/paper_slice.py stored in benchmarks/rates.json (pipeline/estimate.py).
-ESTIMATE := $(shell $(PYTHON_BASE) -m pipeline.estimate --profile $(P) 1>&2)
+# From the rates benchmarks/paper_slice.py stored in benchmarks/rates.json (pipeline/run/estimate.py).
+ESTIMATE := $(shell $(PYTHON_BASE) -m pipeline.run.estimate --profile $(P) 1>&2)
 else
 $(info expected duration on 2 CPU cores: about $(call prof,expected_minutes) minutes)
 endif
 endif
 
 # A curves-only profile (profiles.toml `curves_only`) stops at its summary and its learning
-# curves read against another profile's budgets (pipeline/curves.py).
+# curves read against another profile's budgets (pipeline/analysis/curves.py).
 # A profile with `notebooks = false` (table2) writes the authors' comparison table instead
 # of the notebooks; one with `curves_against` also its curves read at that profile's budget
 # and its verdicts beside that profile's for the same rules.
@@ -286,55 +286,55 @@ REPRODUCE_OUTPUTS = $(R)/claims.md $(GRID_EXPORTS) \
 endif
 
 # The groups' hyper-parameters are checked against their learners first
-# (pipeline/hyperparameters.py). Then two passes of make: first every input of the runs
+# (pipeline/grid/hyperparameters.py). Then two passes of make: first every input of the runs
 # (datasets, labels) and the Minari exports, then the runs, longest first (GRID_RUN_STAMPS,
-# pipeline/grid.py), and what follows them. In one pass make would reach a run whose label
+# pipeline/run/makefile.py), and what follows them. In one pass make would reach a run whose label
 # was still being made only after starting every other ready stage, so the longest runs
 # started last.
 reproduce: | setup
-	$(PY) -m pipeline.hyperparameters --profile $(P)
+	$(PY) -m pipeline.grid.hyperparameters --profile $(P)
 	$(MAKE) --no-print-directory reproduce-inputs
 	$(MAKE) --no-print-directory reproduce-outputs
 	@echo
 	@echo "figures: $(R)/figures/   tables: $(R)/tables/   notebooks: $(R)/notebooks/"
 	@cat $(if $(filter True,$(CURVES_ONLY)),$(R)/tables/curves.md,$(R)/claims.md)
-	@if [ -f results/stored/$(P)/summary.json ]; then $(PY) -m pipeline.check --profile $(P); \
+	@if [ -f results/stored/$(P)/summary.json ]; then $(PY) -m pipeline.analysis.check --profile $(P); \
 	else echo "no stored results for profile $(P): nothing to check against"; fi
 
 reproduce-inputs: $(REPRODUCE_INPUTS)
 reproduce-outputs: $(REPRODUCE_OUTPUTS)
 
 $(R)/summary.json: $(GRID_RUN_STAMPS) $(GRID_GROUPS_FILE) $(SUMMARY_SOURCES)
-	$(PY) -m pipeline.summary --profile $(P)
+	$(PY) -m pipeline.analysis.summary --profile $(P)
 
-$(R)/claims.md: $(R)/summary.json paper/claims.toml pipeline/claims.py pipeline/stats.py
-	$(PY) -m pipeline.claims --profile $(P) > /dev/null
+$(R)/claims.md: $(R)/summary.json paper/claims.toml pipeline/analysis/claims.py pipeline/analysis/stats.py
+	$(PY) -m pipeline.analysis.claims --profile $(P) > /dev/null
 
 # The curves read the shorter profile's stored summary too (its own final per group).
-$(R)/tables/curves.md: $(R)/summary.json pipeline/curves.py pipeline/stats.py profiles.toml \
+$(R)/tables/curves.md: $(R)/summary.json pipeline/analysis/curves.py pipeline/analysis/stats.py profiles.toml \
 	$(if $(CURVES_AGAINST),$(wildcard results/stored/$(CURVES_AGAINST)/summary.json))
-	$(PY) -m pipeline.curves --profile $(P)
+	$(PY) -m pipeline.analysis.curves --profile $(P)
 
-$(R)/tables/comparison_authors.md: $(R)/summary.json pipeline/comparison.py pipeline/tables.py
-	$(PY) -m pipeline.comparison --profile $(P) --task authors
+$(R)/tables/comparison_authors.md: $(R)/summary.json pipeline/analysis/comparison.py pipeline/analysis/tables.py
+	$(PY) -m pipeline.analysis.comparison --profile $(P) --task authors
 
 # Each claim beside the same rule's verdict on the shorter profile's claims (curves_against).
-$(R)/tables/verdicts_against_%.md: $(R)/claims.md results/%/claims.json pipeline/verdict_change.py
-	$(PY) -m pipeline.verdict_change --profile $(P) --against $*
+$(R)/tables/verdicts_against_%.md: $(R)/claims.md results/%/claims.json pipeline/analysis/verdict_change.py
+	$(PY) -m pipeline.analysis.verdict_change --profile $(P) --against $*
 
-$(R)/notebooks/%.ipynb: notebooks/%.py $(R)/summary.json notebooks/inputs.toml pipeline/report.py \
-	pipeline/notebook_inputs.py
-	$(PY) -m pipeline.notebooks $< --profile $(P)
+$(R)/notebooks/%.ipynb: notebooks/%.py $(R)/summary.json notebooks/inputs.toml pipeline/publish/report.py \
+	pipeline/publish/notebook_inputs.py
+	$(PY) -m pipeline.publish.notebooks $< --profile $(P)
 
 check: setup
-	$(PY) -m pipeline.check --profile $(P)
+	$(PY) -m pipeline.analysis.check --profile $(P)
 
 # Which run stages of a profile are done, partial or to run (from the records on disk, so a
 # fresh clone of committed runs counts them), and the time left at the measured rates.
 status: setup
-	$(PY) -m pipeline.status --profile $(P)
+	$(PY) -m pipeline.run.status --profile $(P)
 
-# One sitting of a resumable profile (pipeline/sitting.py): its stages on JOBS CPU threads
+# One sitting of a resumable profile (pipeline/run/sitting.py): its stages on JOBS CPU threads
 # (an IQL stage takes them all, an online stage one per seed), each committed as it
 # finishes; UNTIL (HH:MM) is when the last one should end.
 # UNTIL and JOBS (threads, default 2) reach the sitting through the environment,
@@ -343,18 +343,18 @@ sitting: export SITTING_UNTIL = $(value UNTIL)
 sitting: export SITTING_JOBS = $(value JOBS)
 sitting: | setup
 	@test -n "$$SITTING_UNTIL" || { echo "error: make sitting needs UNTIL=HH:MM" >&2; exit 2; }
-	$(PY) -m pipeline.sitting --profile $(P) --until "$$SITTING_UNTIL" \
+	$(PY) -m pipeline.run.sitting --profile $(P) --until "$$SITTING_UNTIL" \
 		--jobs "$${SITTING_JOBS:-2}" --commit
 
 store: setup
 	mkdir -p results/stored/$(P) && cp $(R)/summary.json results/stored/$(P)/summary.json
-	$(PY) -m pipeline.readme --profile $(P) --if-block
+	$(PY) -m pipeline.publish.readme --profile $(P) --if-block
 
 # Rerun recordings (not committed): the expert and the headline group (OTR+IQL, 10 demos,
 # seed 0; the `headline` role of experiments.toml) at the first, middle and last
 # evaluation, on the first three evaluation episodes of seed 0.
 REC_EPISODES = 0 1 2
-HEADLINE = $(shell $(PYTHON_BASE) -m pipeline.grid role headline)
+HEADLINE = $(shell $(PYTHON_BASE) -m pipeline.run.makefile role headline)
 recordings: build/stamps/$(P)/$(HEADLINE).done | setup
 	for j in $(REC_EPISODES); do \
 		$(PY) -m env record --policy expert --run-seed 0 --eval-episode $$j \
@@ -367,7 +367,7 @@ recordings: build/stamps/$(P)/$(HEADLINE).done | setup
 # `paper` first brings the pipeline's outputs up to date; `paper-build` uses them as they are.
 PAPER_BUILD = build/paper/$(P)
 # -g: always run (latexmk does not track figures found through \graphicspath);
-# max_print_line: unwrapped log lines, so pipeline.paper_check reads every warning whole.
+# max_print_line: unwrapped log lines, so pipeline.publish.paper_check reads every warning whole.
 LATEXMK = SOURCE_DATE_EPOCH=0 FORCE_SOURCE_DATE=1 max_print_line=100000 latexmk -pdf -g \
 	-interaction=nonstopmode -halt-on-error -file-line-error -output-directory=$(PAPER_BUILD)
 
@@ -383,10 +383,10 @@ paper: tex
 	@echo "report: $(R)/paper/report.pdf"
 
 paper-build: tex
-	$(PY) -m pipeline.paper_inputs --profile $(P)
+	$(PY) -m pipeline.publish.paper_inputs --profile $(P)
 	mkdir -p $(PAPER_BUILD)
 	$(LATEXMK) -pdflatex='pdflatex %O "\def\resultsdir{$(R)}\input{%S}"' paper/report.tex \
 		> $(PAPER_BUILD)/latexmk.out 2>&1 || \
-		{ $(PY) -m pipeline.paper_check --profile $(P) --build $(PAPER_BUILD) || true; \
+		{ $(PY) -m pipeline.publish.paper_check --profile $(P) --build $(PAPER_BUILD) || true; \
 		  echo "error: latexmk failed (log: $(PAPER_BUILD)/report.log)" >&2; exit 1; }
-	$(PY) -m pipeline.paper_check --profile $(P) --build $(PAPER_BUILD)
+	$(PY) -m pipeline.publish.paper_check --profile $(P) --build $(PAPER_BUILD)

@@ -21,7 +21,7 @@ vmaps does, so it stays the profile's (its stages' seeds).
 
 `--learners` times every learner of iql.registry (default hyper-parameters, 2 seeds, each
 in a fresh process) in the order IQL, the others, IQL again, and with `--rates` stores each
-one's median rate over IQL's as `vectorised_rate_ratios`, by which pipeline.estimate and
+one's median rate over IQL's as `vectorised_rate_ratios`, by which pipeline.run.estimate and
 make status time those learners instead of at IQL's rate.
 """
 

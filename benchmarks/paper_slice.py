@@ -7,7 +7,7 @@ real lifecycle (iql.train: checkpoints, records, evaluation beside training on a
 accelerator), reads the time it spent training and evaluating from the run's provenance,
 times SAC and DDPG on SB3 and on sbx for a few hundred env steps (one process, one thread,
 each), stores the rates under this machine's kind in benchmarks/rates.json and prints the
-paper profile's expected duration (pipeline.estimate).
+paper profile's expected duration (pipeline.run.estimate).
 
     .venv/bin/python benchmarks/paper_slice.py [--group otr10] [--seeds 0-9] [--steps 20000]
         [--eval-every 10000] [--sb3-steps 500] [--online-only] [--no-store]
@@ -32,10 +32,10 @@ from baselines.config import LIBRARIES  # noqa: E402
 from infra.atomic import save_json  # noqa: E402
 from infra.machine import machine_kind, usable_cores  # noqa: E402
 from infra.seeds import parse_seed_list  # noqa: E402
-from pipeline import estimate  # noqa: E402
-from pipeline.experiments import load_grid  # noqa: E402
-from pipeline.profiles import load_profile  # noqa: E402
-from pipeline.stages import labelled_file  # noqa: E402
+from pipeline.grid.experiments import load_grid  # noqa: E402
+from pipeline.grid.profiles import load_profile  # noqa: E402
+from pipeline.grid.stages import labelled_file  # noqa: E402
+from pipeline.run import estimate  # noqa: E402
 
 
 def dataset_for(group: str, profile: str) -> Path:

@@ -39,7 +39,7 @@ SURROL_OBS_LOW = np.array([-1, -1, -1, -np.pi, -np.pi, -np.pi, 0, -10, -10, -100
 SURROL_OBS_HIGH = -SURROL_OBS_LOW
 SURROL_OBS_HIGH[6] = 1.0
 
-# Every task option, its values and (first) today's default. The grid (pipeline/experiments.py)
+# Every task option, its values and (first) today's default. The grid (pipeline/grid/experiments.py)
 # reads this literal from the source, as it may not import env: keep it a literal.
 TASK_OPTIONS: dict[str, tuple[str, ...]] = {
     "trajectory": ("square", "spline", "authors_square"),

@@ -20,9 +20,9 @@ from env.batched import BatchedActiveTrack
 from env.scene import SceneRenderer
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig, reward
-from pipeline.experiments import load_grid
-from pipeline.notebook_inputs import notebook_inputs
-from pipeline.report import save_figure, save_table
+from pipeline.grid.experiments import load_grid
+from pipeline.publish.notebook_inputs import notebook_inputs
+from pipeline.publish.report import save_figure, save_table
 
 task = TaskConfig()
 seed = int(evaluation_seeds(0, 1)[0])

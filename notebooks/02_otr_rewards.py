@@ -18,8 +18,8 @@ from scipy import stats
 
 from otr.config import OTRConfig
 from otr.labelling import pair_coupling
-from pipeline.notebook_inputs import notebook_inputs
-from pipeline.report import save_figure, save_table
+from pipeline.publish.notebook_inputs import notebook_inputs
+from pipeline.publish.report import save_figure, save_table
 
 files = notebook_inputs(profile, "02_otr_rewards")  # notebooks/inputs.toml
 data = np.load(files["headline.labels"])
@@ -94,7 +94,7 @@ rows
 # to the same return range (0: no information beyond survival).
 
 # %%
-from pipeline.tables import DIAGNOSTICS_HEADER, diagnostics_rows
+from pipeline.analysis.tables import DIAGNOSTICS_HEADER, diagnostics_rows
 
 summary = json.loads(files["summary"].read_text())
 diagnostics = diagnostics_rows(summary)

@@ -17,9 +17,9 @@ import numpy as np
 from scipy import stats
 
 from infra.paths import results_dir
-from pipeline.experiments import load_grid
-from pipeline.report import save_figure, save_table
-from pipeline.stats import summarise
+from pipeline.analysis.stats import summarise
+from pipeline.grid.experiments import load_grid
+from pipeline.publish.report import save_figure, save_table
 
 summary = json.loads((results_dir(profile) / "summary.json").read_text())
 group = summary["groups"][load_grid().roles["headline"]]

@@ -20,8 +20,8 @@ from env.expert import ExpertConfig, expert_action
 from env.seeds import evaluation_seeds
 from env.task import TaskConfig
 from infra.jsonl import read_jsonl
-from pipeline.notebook_inputs import notebook_inputs
-from pipeline.report import save_figure
+from pipeline.publish.notebook_inputs import notebook_inputs
+from pipeline.publish.report import save_figure
 
 files = notebook_inputs(profile, "04_tracking_evolution")  # notebooks/inputs.toml
 run_dir = files["headline.run"]

@@ -14,9 +14,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from infra.paths import results_dir
-from pipeline.experiments import load_grid
-from pipeline.report import save_figure, save_table
-from pipeline.stats import difference_ci
+from pipeline.analysis.stats import difference_ci
+from pipeline.grid.experiments import load_grid
+from pipeline.publish.report import save_figure, save_table
 
 summary = json.loads((results_dir(profile) / "summary.json").read_text())
 roles = load_grid().roles

@@ -11,9 +11,9 @@ profile = "smoke"
 import json
 
 from infra.paths import results_dir
-from pipeline.experiments import load_grid
-from pipeline.report import save_table
-from pipeline.tables import COMPARISON_HEADER, comparison_rows
+from pipeline.analysis.tables import COMPARISON_HEADER, comparison_rows
+from pipeline.grid.experiments import load_grid
+from pipeline.publish.report import save_table
 
 summary = json.loads((results_dir(profile) / "summary.json").read_text())
 rows = comparison_rows(summary, load_grid())
@@ -41,7 +41,7 @@ authors_rows
 # Pairs on different units are not compared.
 
 # %%
-from pipeline.tables import CONTROLS_HEADER, regime_control_rows
+from pipeline.analysis.tables import CONTROLS_HEADER, regime_control_rows
 
 controls = regime_control_rows(summary, load_grid())
 save_table(["dataset", *CONTROLS_HEADER], controls, profile, "otr_vs_controls")
@@ -55,8 +55,8 @@ controls
 # %%
 import matplotlib.pyplot as plt
 
-from pipeline.report import save_figure
-from pipeline.tables import regime_control_differences
+from pipeline.analysis.tables import regime_control_differences
+from pipeline.publish.report import save_figure
 
 differences = [d for d in regime_control_differences(summary, load_grid())
                if d["points"] is not None]

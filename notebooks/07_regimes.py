@@ -15,15 +15,15 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from infra.paths import results_dir
-from pipeline.experiments import load_grid
-from pipeline.report import save_figure, save_table
-from pipeline.tables import (
+from pipeline.analysis.tables import (
     DATASET_HEADER,
     dataset_rows,
     regime_cells,
     regime_datasets,
     regime_rows,
 )
+from pipeline.grid.experiments import load_grid
+from pipeline.publish.report import save_figure, save_table
 
 summary = json.loads((results_dir(profile) / "summary.json").read_text())
 grid = load_grid()

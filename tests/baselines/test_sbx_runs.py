@@ -108,9 +108,9 @@ def test_the_grid_runs_the_dex_groups_on_sbx_and_its_cross_check_on_both():
     from baselines.cli import build_parser
     from baselines.config import default_hyperparameters
     from infra.cli import dataclass_from_args
-    from pipeline.experiments import load_grid
-    from pipeline.profiles import load_profile
-    from pipeline.stages import run_stage
+    from pipeline.grid.experiments import load_grid
+    from pipeline.grid.profiles import load_profile
+    from pipeline.grid.stages import run_stage
 
     grid = load_grid()
     names = {"sb3": "SB3", "sbx": "sbx"}  # how a label names each library

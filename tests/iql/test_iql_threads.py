@@ -11,8 +11,8 @@ import pytest
 
 from infra import machine
 from infra.paths import ROOT
-from pipeline import estimate
-from pipeline.kinds import OFFLINE, ONLINE, threads
+from pipeline.grid.kinds import OFFLINE, ONLINE, threads
+from pipeline.run import estimate
 
 TRAIN = """
 import hashlib, sys, numpy as np, jax, jax.numpy as jnp

@@ -4,8 +4,17 @@ curve) must not pass it, and a clear-cut case must."""
 import numpy as np
 import pytest
 
-from pipeline.claims import APART, EQUIV, FAILS, HOLDS, UNSURE, judge, load_claims
-from pipeline.stats import difference_ci, t_interval
+from pipeline.analysis.claims import (
+    APART,
+    EQUIV,
+    FAILS,
+    HOLDS,
+    UNSURE,
+    claims_markdown,
+    judge,
+    load_claims,
+)
+from pipeline.analysis.stats import difference_ci, t_interval
 
 STEPS = [0, 1000, 2000, 3000, 4000, 5000]
 RNG = np.random.default_rng(0)
@@ -368,7 +377,7 @@ TABLE2 = {"otr_vs_sac_table2": "otr_vs_sac_authors", "sac_vs_ddpg_table2": "sac_
 
 
 def test_table2_claims_judge_the_table2_profile_only():
-    from pipeline.claims import claims_of
+    from pipeline.analysis.claims import claims_of
 
     claims = list(CLAIMS.values())
     assert {c["id"] for c in claims_of(claims, "table2")} == set(TABLE2)
@@ -404,13 +413,13 @@ def test_table2_rules_fail_trivial_policies(refs):
 
 
 def test_stored_standard_verdicts_follow_from_the_stored_summary():
-    """`pipeline.claims --check` (make test): the committed claims.json and claims.md are what
-    the rules give from summary.json, and a changed verdict is caught."""
+    """`pipeline.analysis.claims --check` (make test): the committed claims.json and claims.md
+    are what the rules give from summary.json, and a changed verdict is caught."""
     import json
 
     from infra.cli import InputError
     from infra.paths import results_dir
-    from pipeline import claims
+    from pipeline.analysis import claims
 
     assert claims.main(["--profile", "standard", "--check"]) == 0
     stored = json.loads((results_dir("standard") / "claims.json").read_text())
@@ -422,7 +431,7 @@ def test_stored_standard_verdicts_follow_from_the_stored_summary():
 def test_the_same_rule_is_judged_with_each_control_in_the_methods_place(refs):
     """Specificity: `substitutes` put a control where the claimed method stands; the table
     shows which controls pass too."""
-    from pipeline.claims import claims_markdown
+    from pipeline.analysis.claims import claims_markdown
 
     good = group(spread(0.93), full=1.0)
     result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": good})
@@ -444,14 +453,13 @@ def test_a_verdict_resting_on_a_group_still_climbing_is_flagged(refs):
                                                         seeds=list(range(5)))
     result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": flat, "bc": rising})
     assert result["climbing"] == ["bc (climbing)"]
-    assert "not plateaued: bc" in __import__("pipeline.claims").claims.claims_markdown(
-        [result], "test")
+    assert "not plateaued: bc" in claims_markdown([result], "test")
     result = judge(CLAIMS["reaches_500_steps"], {**refs, "otr10": flat})
     assert result["climbing"] == []
 
 
 def test_holm_keeps_a_clear_verdict_and_drops_a_borderline_one(refs):
-    from pipeline.claims import holm
+    from pipeline.analysis.claims import holm
 
     sac_finals = np.array([0.85, 0.86, 0.84, 0.85, 0.87])
     sac = group(sac_finals, noise=0.0)
@@ -473,8 +481,8 @@ def test_holm_keeps_a_clear_verdict_and_drops_a_borderline_one(refs):
 def test_a_variant_claim_is_its_claim_on_the_variants_groups(tmp_path):
     """`of` + `variant`: the claim again with every group moved to the variant's, its text
     prefixed, scale_task dropped on its own task, and keys it sets replacing the inherited."""
-    from pipeline.claims import variant_claim
-    from pipeline.experiments import load_grid
+    from pipeline.analysis.claims import variant_claim
+    from pipeline.grid.experiments import load_grid
 
     variants = load_grid().variants
     claims, _ = load_claims()

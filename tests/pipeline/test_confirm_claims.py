@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from infra.paths import ROOT
-from pipeline.claims import (
+from pipeline.analysis.claims import (
     CLIMBING,
     DECLINING,
     FAILS,
@@ -24,7 +24,7 @@ from pipeline.claims import (
     plateau_state,
     units,
 )
-from pipeline.stats import detectable_difference, mann_whitney_p, welch_power, wilcoxon_p
+from pipeline.analysis.stats import detectable_difference, mann_whitney_p, welch_power, wilcoxon_p
 
 STEPS = list(range(0, 110_000, 10_000))
 CLAIMS = {c["id"]: c for c in load_claims()[0]}

@@ -1,4 +1,4 @@
-"""Learning curves read against a shorter profile's budget (pipeline/curves.py)."""
+"""Learning curves read against a shorter profile's budget (pipeline/analysis/curves.py)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from infra.cli import InputError
-from pipeline import curves
-from pipeline.aggregate import group_summary, load_group
-from pipeline.experiments import load_grid
+from pipeline.analysis import curves
+from pipeline.analysis.aggregate import group_summary, load_group
+from pipeline.grid.experiments import load_grid
 
 STEPS = (0, 1000, 2000, 3000)
 
@@ -110,7 +110,7 @@ def test_cli_refuses_a_missing_summary(tmp_path, monkeypatch, capsys):
 def test_cli_writes_the_table_and_its_json(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(curves, "results_dir", lambda profile: tmp_path / profile)
     monkeypatch.setattr(curves, "stored_dir", lambda profile: tmp_path / "stored" / profile)
-    import pipeline.report as report
+    import pipeline.publish.report as report
 
     monkeypatch.setattr(report, "results_dir", lambda profile: tmp_path / profile)
     g = _group(tmp_path, "otr10_low", [(0.1, 0.7, 0.8, 0.78), (0.1, 0.72, 0.79, 0.77)],

@@ -16,21 +16,21 @@ from env.evaluation import eval_record
 from infra.jsonl import append_jsonl
 from infra.paths import ROOT
 from iql.registry import LEARNERS
-from pipeline import hyperparameters
-from pipeline.claims import expand_regimes, judge
-from pipeline.experiments import (
+from pipeline.analysis.claims import expand_regimes, judge
+from pipeline.analysis.summary import build_summary
+from pipeline.analysis.tables import regime_cells, regime_control_rows
+from pipeline.grid import hyperparameters
+from pipeline.grid.experiments import (
     EXPERIMENTS_FILE,
     GridError,
     load_grid,
     parse_grid,
 )
-from pipeline.experiments import REWARD_SOURCES as GRID_REWARD_SOURCES
-from pipeline.grid import makefile, write_specs
-from pipeline.profiles import load_profile
-from pipeline.stage_spec import spec_from_json
-from pipeline.stages import stages
-from pipeline.summary import build_summary
-from pipeline.tables import regime_cells, regime_control_rows
+from pipeline.grid.experiments import REWARD_SOURCES as GRID_REWARD_SOURCES
+from pipeline.grid.profiles import load_profile
+from pipeline.grid.stage_spec import spec_from_json
+from pipeline.grid.stages import stages
+from pipeline.run.makefile import makefile, write_specs
 from tests.pipeline.test_grid import EXTRA as GRID_EXTRA
 
 # test_grid's learner of its own package (cqltest) and dataset, with hyper-parameters, run as a
@@ -120,8 +120,8 @@ def test_a_new_learner_and_regime_flow_through_specs_make_summary_tables_and_cla
     wrapper.write_text(f"PY = python\nsetup:\ninclude {rules}\n")
     dry = subprocess.run(["make", "-n", "-f", str(wrapper), run.targets[0]], cwd=ROOT,
                          capture_output=True, text=True)
-    assert f"python -m pipeline.stage {folder}/{run.key}.json" in dry.stdout, dry.stderr
-    assert f"python -m pipeline.stage {folder}/data-square-tiny-v0-r1.json" in dry.stdout
+    assert f"python -m pipeline.run.stage {folder}/{run.key}.json" in dry.stdout, dry.stderr
+    assert f"python -m pipeline.run.stage {folder}/data-square-tiny-v0-r1.json" in dry.stdout
     # the hyper-parameters are within the learner's bounds; a regime without a methods
     # list runs every method, so CQL runs on the four regimes of the repository too (and
     # the repository's three online groups as DEX configures them are checked as well)

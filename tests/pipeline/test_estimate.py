@@ -1,12 +1,12 @@
-"""Expected durations from measured rates (pipeline.estimate)."""
+"""Expected durations from measured rates (pipeline.run.estimate)."""
 
 import json
 
 import pytest
 
-from pipeline import estimate
-from pipeline.experiments import budget, load_grid
-from pipeline.profiles import load_profile
+from pipeline.grid.experiments import budget, load_grid
+from pipeline.grid.profiles import load_profile
+from pipeline.run import estimate
 
 
 def _rates(device="cpu", seed_steps=100.0, overlap=False) -> estimate.Rates:
@@ -132,7 +132,7 @@ def test_the_estimate_is_compared_with_runs_of_this_cpu_model_only(tmp_path):
 def test_a_measured_ratio_times_another_offline_learner():
     """benchmarks/iql_speed.py --learners stores each learner's rate over IQL's; with it BC
     is timed at that multiple of IQL's rate and no longer listed as timed at IQL's."""
-    from pipeline.kinds import OFFLINE
+    from pipeline.grid.kinds import OFFLINE
 
     rates = estimate.Rates("cpu", "cpu", 100.0, 0.01, False, {"sac": 50.0, "ddpg": 50.0},
                            "test", 2, vectorised_rate_ratios={"bc": 5.0})

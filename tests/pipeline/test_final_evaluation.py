@@ -6,8 +6,8 @@ import json
 import pytest
 
 from infra.jsonl import dumps
-from pipeline.aggregate import group_summary, load_group
-from pipeline.summary_schema import validate_summary
+from pipeline.analysis.aggregate import group_summary, load_group
+from pipeline.analysis.summary_schema import validate_summary
 
 
 def record(seed, step, returns, lengths, method="iql"):
@@ -71,7 +71,7 @@ def test_final_records_that_do_not_fit_are_refused(run_dir, case, message):
 
 
 def test_a_trained_run_without_its_final_evaluation_is_not_done(run_dir):
-    from pipeline.status import final_evaluated, reached_steps
+    from pipeline.run.status import final_evaluated, reached_steps
 
     assert reached_steps(run_dir, [100, 101])[0] == {100: 10, 101: 10}
     assert not final_evaluated(run_dir, [100, 101])

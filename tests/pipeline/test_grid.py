@@ -11,14 +11,14 @@ import pytest
 from env.evaluation import eval_record
 from infra.jsonl import append_jsonl, read_json
 from infra.paths import ROOT
-from pipeline.check import TOLERANCES, compare
-from pipeline.experiments import EXPERIMENTS_FILE, GridError, budget, load_grid, parse_grid
-from pipeline.grid import makefile, write_makefile
-from pipeline.profiles import load_profile
-from pipeline.schedule import run_costs
-from pipeline.stages import stages
-from pipeline.summary import build_summary
-from pipeline.tables import comparison_rows
+from pipeline.analysis.check import TOLERANCES, compare
+from pipeline.analysis.summary import build_summary
+from pipeline.analysis.tables import comparison_rows
+from pipeline.grid.experiments import EXPERIMENTS_FILE, GridError, budget, load_grid, parse_grid
+from pipeline.grid.profiles import load_profile
+from pipeline.grid.stages import stages
+from pipeline.run.makefile import makefile, write_makefile
+from pipeline.run.schedule import run_costs
 
 EXTRA = """
 [datasets.square-tiny-v0]
@@ -133,7 +133,7 @@ def test_replicated_groups_train_on_disjoint_dataset_replicates():
 
 
 def test_spec_files_change_only_with_their_own_stage(tmp_path, monkeypatch):
-    import pipeline.grid as grid_module
+    import pipeline.run.makefile as grid_module
 
     monkeypatch.setattr(grid_module, "ROOT", tmp_path)
     profiles = tmp_path / "profiles.toml"
@@ -198,7 +198,7 @@ def test_a_new_learner_and_dataset_flow_through_rules_summary_check_and_tables(t
 
 
 def test_recheck_by_role_takes_the_roles_datasets_and_labellers():
-    from pipeline.recheck import of_roles
+    from pipeline.run.recheck import of_roles
 
     grid = load_grid()
     headline, one_demo = grid.role("headline"), grid.role("one_demo")
@@ -209,7 +209,7 @@ def test_recheck_by_role_takes_the_roles_datasets_and_labellers():
 
 
 def test_recheck_stages_write_only_into_the_scratch_folder():
-    from pipeline.recheck import scratch_stages
+    from pipeline.run.recheck import scratch_stages
 
     moved = scratch_stages("standard", "build/recheck/standard")
     text = " ".join(" ".join([s.command, *s.targets, *s.clear, *(b for _, b in s.copies)])
@@ -285,7 +285,7 @@ def test_constant_and_ablation_labellers_have_stages():
 
 
 def test_control_rows_use_paired_or_welch_intervals():
-    from pipeline.tables import control_rows
+    from pipeline.analysis.tables import control_rows
 
     def g(label, finals, seeds):
         return {"label": label, "final_per_seed": finals, "seeds": seeds,
@@ -302,7 +302,7 @@ def test_control_rows_use_paired_or_welch_intervals():
 
 
 def test_regimes_have_disjoint_seeds_and_their_own_controls():
-    from pipeline.tables import regime_control_rows
+    from pipeline.analysis.tables import regime_control_rows
 
     grid = load_grid()
     text = rules_and_commands(grid, load_profile("standard"))
@@ -327,7 +327,7 @@ def test_regimes_have_disjoint_seeds_and_their_own_controls():
 
 def test_grid_task_options_are_the_environments():
     from env.task import TASK_OPTIONS
-    from pipeline.experiments import TASK_OPTIONS as GRID_OPTIONS
+    from pipeline.grid.experiments import TASK_OPTIONS as GRID_OPTIONS
 
     assert GRID_OPTIONS == TASK_OPTIONS
 
@@ -399,8 +399,8 @@ def test_the_extended_profile_reaches_past_every_standard_budget():
 
 
 def test_recheck_selects_datasets_and_labellers():
-    from pipeline.recheck import scratch_stages
-    from pipeline.stage_graph import stage_needs
+    from pipeline.run.recheck import scratch_stages
+    from pipeline.run.stage_graph import stage_needs
 
     keys = [s.key for s in scratch_stages("standard", "build/recheck/x", ["square-mixed-v1"],
                                           ["otr10", "otr1"])]
@@ -416,8 +416,8 @@ def test_the_grids_copies_of_env_names_agree():
     must equal env's."""
     from env.behaviour import MIXTURES
     from env.seeds import BLOCK
-    from pipeline.experiments import MIXTURE_NAMES
-    from pipeline.profiles import EPISODE_BLOCK
+    from pipeline.grid.experiments import MIXTURE_NAMES
+    from pipeline.grid.profiles import EPISODE_BLOCK
 
     assert MIXTURE_NAMES == tuple(MIXTURES) and EPISODE_BLOCK == BLOCK
 
@@ -427,7 +427,7 @@ def test_otr_label_options_of_the_grid_are_otrs():
     """The grid's copy of `otr label`'s options equals otr's parser (less the ones the label
     stage sets itself), and a labeller with an unknown option is refused when read."""
     from otr.cli import build_parser
-    from pipeline.experiments import OTR_LABEL_OPTIONS
+    from pipeline.grid.experiments import OTR_LABEL_OPTIONS
 
     label = next(a for a in build_parser()._subparsers._group_actions[0].choices.values()
                  if any("--experts" in x.option_strings for x in a._actions))
@@ -458,7 +458,7 @@ def test_distinct_seeds_give_each_dataset_replicate_seeds_of_its_own():
 
 
 def test_grid_rows_are_typed_and_frozen():
-    from pipeline.rows import Dataset, Labeller, Learner, Method, Task
+    from pipeline.grid.rows import Dataset, Labeller, Learner, Method, Task
 
     grid = load_grid()
     kinds = ((grid.tasks, Task), (grid.datasets, Dataset), (grid.labellers, Labeller),
@@ -478,7 +478,7 @@ def test_the_papers_numbers_are_declared_with_their_groups():
     grid = load_grid()
     assert grid.group("otr10_authors").paper_value == 0.81
     assert grid.group("otr10").paper and grid.group("otr10").paper_value is None
-    lines = (ROOT / "pipeline" / "tables.py").read_text().splitlines()
+    lines = (ROOT / "pipeline" / "analysis" / "tables.py").read_text().splitlines()
     code = "\n".join(line for line in lines if not line.startswith("PAPER_TABLE2 = "))
     assert not any(f'"{g.name}"' in code for g in grid.groups)  # no group typed there
     for bad, message in (({"paper_value": 0.5}, "beside paper"),
@@ -492,7 +492,7 @@ def test_the_papers_numbers_are_declared_with_their_groups():
 
 
 def test_the_score_anchors_are_declared_reference_policies():
-    from pipeline.aggregate import group_score
+    from pipeline.analysis.aggregate import group_score
 
     grid = load_grid()
     assert grid.score_anchors() == ("zero", "expert")
@@ -511,7 +511,7 @@ def test_the_score_anchors_are_declared_reference_policies():
 
 
 def test_a_methods_profiles_limit_where_its_regime_groups_run():
-    from pipeline.tables import regime_rows
+    from pipeline.analysis.tables import regime_rows
 
     grid = load_grid()
     td3bc = [g for g in grid.groups if g.learner == "td3bc"]
@@ -538,7 +538,7 @@ def test_a_methods_profiles_limit_where_its_regime_groups_run():
 
 
 def test_the_launcher_test_takes_the_first_group_of_each_kind(capsys):
-    from pipeline.grid import main, one_per_kind
+    from pipeline.run.makefile import main, one_per_kind
 
     tiny = load_grid().for_profile(load_profile("tiny"))
     picked = one_per_kind(tiny)

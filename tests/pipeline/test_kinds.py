@@ -1,4 +1,4 @@
-"""What a learner or labeller kind means lives in pipeline.kinds and nowhere else."""
+"""What a learner or labeller kind means lives in pipeline.grid.kinds and nowhere else."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import re
 import pytest
 
 from infra.paths import ROOT
-from pipeline.experiments import load_grid
-from pipeline.kinds import (
+from pipeline.grid.experiments import load_grid
+from pipeline.grid.kinds import (
     LABELLER_KINDS,
     LEARNER_KINDS,
     OFFLINE,
@@ -31,7 +31,7 @@ def test_every_kind_of_the_grid_is_in_the_table():
 
 
 def test_no_module_tests_a_kind_by_its_name():
-    sources = [*ROOT.glob("pipeline/*.py"), *ROOT.glob("benchmarks/*.py")]
+    sources = [*ROOT.glob("pipeline/**/*.py"), *ROOT.glob("benchmarks/*.py")]
     found = [f"{path.relative_to(ROOT)}:{number}: {line.strip()}"
              for path in sources if path.name != "kinds.py"
              for number, line in enumerate(path.read_text().splitlines(), 1)
@@ -64,8 +64,8 @@ def test_a_second_offline_learner_gets_its_own_controls_not_iqls():
     control, and IQL's is not the other learner's."""
     import copy
 
-    from pipeline.experiments import parse_grid
-    from pipeline.tables import regime_controls
+    from pipeline.analysis.tables import regime_controls
+    from pipeline.grid.experiments import parse_grid
     from tests.pipeline.test_grid import grid_data
 
     data = copy.deepcopy(grid_data())

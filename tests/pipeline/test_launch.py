@@ -4,12 +4,12 @@ dependencies, resources and the chunk stages' make rules."""
 import pytest
 
 from infra.paths import ROOT
-from pipeline import launch
-from pipeline.experiments import GridError, budget, load_grid
-from pipeline.grid import spec_file
-from pipeline.profiles import load_profile
-from pipeline.stage_spec import read_spec
-from pipeline.stages import chunk_name, run_stage, run_stages, seed_chunks, stages
+from pipeline.grid.experiments import GridError, budget, load_grid
+from pipeline.grid.profiles import load_profile
+from pipeline.grid.stage_spec import read_spec
+from pipeline.grid.stages import chunk_name, run_stage, run_stages, seed_chunks, stages
+from pipeline.run import launch
+from pipeline.run.makefile import spec_file
 
 
 def test_seed_chunks_and_their_folder_names():
@@ -103,7 +103,7 @@ def test_chunk_stages_are_specs_the_stage_runner_reads(tmp_path, monkeypatch):
     path = tmp_path / spec_file("smoke", stage.key)
     assert read_spec(path) == stage
     argv = launch.stage_argv("smoke", stage.key)
-    assert argv[1:] == ["-m", "pipeline.stage", "--if-stale", spec_file("smoke", stage.key)]
+    assert argv[1:] == ["-m", "pipeline.run.stage", "--if-stale", spec_file("smoke", stage.key)]
     assert "--seeds 1 " in stage.command and stage.run_dir.endswith("runs/otr10/seeds-1")
 
 
@@ -132,7 +132,7 @@ def _stored_smoke() -> dict:
 def test_the_launch_comparison_fails_on_any_difference_but_offline_rounding():
     import copy
 
-    from pipeline.check import compare_same_runs, load_tolerances
+    from pipeline.analysis.check import compare_same_runs, load_tolerances
 
     tol = load_tolerances()
     make = _stored_smoke()
@@ -172,7 +172,7 @@ def test_groups_limit_the_plan_to_their_stages_and_inputs():
 def test_the_launch_comparison_of_some_groups(tmp_path, capsys):
     import json
 
-    from pipeline import check
+    from pipeline.analysis import check
 
     make = _stored_smoke()
     ours = {**make, "groups": {k: make["groups"][k] for k in ("otr10", "sac", "zero")},

@@ -6,7 +6,7 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from pipeline import launch  # noqa: E402
+from pipeline.run import launch  # noqa: E402
 
 # Ray starts its processes by fork from a test process in which other tests imported JAX; the
 # forked children exec at once, so JAX's warning about threads does not apply.

@@ -5,7 +5,7 @@ cannot resolve, and fails for a collapsed sbx or a trivial policy in its place."
 
 import numpy as np
 
-from pipeline.claims import FAILS, HOLDS, UNSURE, claims_of, judge, load_claims
+from pipeline.analysis.claims import FAILS, HOLDS, UNSURE, claims_of, judge, load_claims
 from tests.pipeline.test_confirm_claims import curve_group, reference
 
 STEPS = list(range(0, 35_000, 5_000))

@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 
 from infra.paths import ROOT
-from pipeline.experiments import EXPERIMENTS_FILE, GridError, load_grid, parse_grid
-from pipeline.grid import makefile
-from pipeline.notebook_inputs import declarations, notebook_rules, resolve
-from pipeline.profiles import load_profile
+from pipeline.grid.experiments import EXPERIMENTS_FILE, GridError, load_grid, parse_grid
+from pipeline.grid.profiles import load_profile
+from pipeline.publish.notebook_inputs import declarations, notebook_rules, resolve
+from pipeline.run.makefile import makefile
 
 NOTEBOOKS = sorted(p.stem for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.py"))
 
@@ -87,7 +87,7 @@ def test_a_bad_declaration_is_one_error_naming_the_file(tmp_path: Path):
 
 
 def test_a_notebook_may_write_only_what_it_declares(monkeypatch):
-    from pipeline.notebook_inputs import NOTEBOOK_ENV, check_declared_output
+    from pipeline.publish.notebook_inputs import NOTEBOOK_ENV, check_declared_output
 
     check_declared_output("figures", "anything")  # outside a notebook: not checked
     monkeypatch.setenv(NOTEBOOK_ENV, "05_demo_count")

@@ -3,7 +3,7 @@ once (make -j2) cannot collide on a TCP port or on shared socket names."""
 
 from pathlib import Path
 
-from pipeline.notebooks import _ipc_kernel_manager
+from pipeline.publish.notebooks import _ipc_kernel_manager
 
 
 def test_kernels_use_ipc_sockets_in_their_own_folder(tmp_path: Path) -> None:

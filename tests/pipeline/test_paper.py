@@ -5,9 +5,9 @@ import re
 import pytest
 
 from infra.paths import ROOT
-from pipeline import paper_check, paper_inputs
-from pipeline.paper_check import REPORT_TEX, named_files, problems, strip_comments
-from pipeline.report import latex_escape
+from pipeline.publish import paper_check, paper_inputs
+from pipeline.publish.paper_check import REPORT_TEX, named_files, problems, strip_comments
+from pipeline.publish.report import latex_escape
 
 
 def test_entry_defines_a_lookup_value():
@@ -61,19 +61,21 @@ def test_named_files_ignores_comments(tmp_path):
 def test_every_file_the_report_includes_is_produced_by_one_stage():
     """Each figure/table the report names is declared by exactly one notebook's `makes`
     (notebooks/inputs.toml), or, for the extended profile's curves, saved by
-    pipeline/curves.py; each generated input is written by pipeline/paper_inputs.py."""
-    from pipeline.notebook_inputs import outputs
+    pipeline/analysis/curves.py; each generated input is written by
+    pipeline/publish/paper_inputs.py."""
+    from pipeline.publish.notebook_inputs import outputs
 
     made: dict[str, list[str]] = {}
     for notebook, names in outputs().items():
         for name in names:
             made.setdefault(name, []).append(notebook)
-    curves = (ROOT / "pipeline" / "curves.py").read_text()
+    curves = (ROOT / "pipeline" / "analysis" / "curves.py").read_text()
     for kind in ("figure", "table"):
         for name in re.findall(rf'save_{kind}\(.*?profile,\s*"(\w+)"', curves, re.S):
-            made.setdefault(f"{kind}s/{name}", []).append("pipeline.curves")
+            made.setdefault(f"{kind}s/{name}", []).append("pipeline.analysis.curves")
     assert sum(n.startswith("figures/") for n in made) >= 8
-    generated = set(re.findall(r'"(\w+\.tex)":', (ROOT / "pipeline/paper_inputs.py").read_text()))
+    inputs_module = (ROOT / "pipeline/publish/paper_inputs.py").read_text()
+    generated = set(re.findall(r'"(\w+\.tex)":', inputs_module))
     generated |= {f"{name}_claims.tex" for name in paper_inputs.LONG_PROFILES}
     for path in named_files(REPORT_TEX.read_text(), ROOT / "results" / "x", every_branch=True):
         kind, name = path.parent.name, path.stem
@@ -138,7 +140,7 @@ def test_a_failed_build_is_reported(built):
 
 
 def test_readme_block_is_replaced_and_checked(tmp_path, monkeypatch):
-    from pipeline import readme
+    from pipeline.publish import readme
 
     claims = "# Claims (profile `p`)\n\n| claim | verdict |\n|---|---|\n| x | **holds** |\n"
     begin, end = readme.markers("p")
@@ -246,11 +248,12 @@ def test_paper_inputs_fail_on_one_line_without_results(tmp_path, monkeypatch, ca
 
 def test_the_comparison_stage_writes_the_authors_table_with_the_papers_scores(tmp_path,
                                                                               monkeypatch):
-    """pipeline.comparison (profiles without notebooks, such as table2): the authors' rows,
+    """pipeline.analysis.comparison (profiles without notebooks, such as table2): the authors' rows,
     the paper's Table 2 number beside ours and on the same score scale."""
     import json
 
-    from pipeline import comparison, report
+    from pipeline.analysis import comparison
+    from pipeline.publish import report
 
     stored = json.loads((ROOT / "results/stored/standard/summary.json").read_text())
     (tmp_path / "summary.json").write_text(json.dumps(stored))
@@ -273,8 +276,8 @@ def test_score_places_are_worded_from_the_number():
 
 
 def test_regime_values_count_the_regimes_each_difference_clears():
-    from pipeline.experiments import load_grid
-    from pipeline.summary_schema import read_summary
+    from pipeline.analysis.summary_schema import read_summary
+    from pipeline.grid.experiments import load_grid
 
     grid = load_grid()
     summary = read_summary(ROOT / "results" / "standard" / "summary.json")
@@ -302,9 +305,9 @@ def test_each_long_profile_section_quotes_only_values_its_snippets_write():
     exist) names a group of that profile with a field group_values writes, one of its
     claims with a field claim_values writes, or its total hours: so a section written
     before its runs (confirm) builds once they are done."""
-    from pipeline.claims import claims_of, load_claims
-    from pipeline.experiments import load_grid
-    from pipeline.profiles import load_profile
+    from pipeline.analysis.claims import claims_of, load_claims
+    from pipeline.grid.experiments import load_grid
+    from pipeline.grid.profiles import load_profile
 
     tex = strip_comments(REPORT_TEX.read_text())
     final = {"mean": 0.5, "std": 0.1, "mean_ci_low": 0.4, "mean_ci_high": 0.6, "iqm": 0.5,

@@ -10,11 +10,11 @@ import pytest
 from env.evaluation import eval_record
 from infra.jsonl import append_jsonl
 from infra.seeds import parse_seed_list
-from pipeline.aggregate import group_summary, load_group
-from pipeline.check import TOLERANCES, compare
-from pipeline.experiments import budget
-from pipeline.profiles import load_profile
-from pipeline.stats import iqm, summarise
+from pipeline.analysis.aggregate import group_summary, load_group
+from pipeline.analysis.check import TOLERANCES, compare
+from pipeline.analysis.stats import iqm, summarise
+from pipeline.grid.experiments import budget
+from pipeline.grid.profiles import load_profile
 
 
 def write_group(directory, finals, steps=(0, 100, 200), method="m"):
@@ -117,8 +117,8 @@ def test_replay_datasets_are_compared_like_training(summary):
     """A replay dataset (SAC's training history) need not repeat across machines: its
     demonstrations must, its unlabeled mean return within the training allowance, its labels
     by presence only; a mixture dataset stays exact."""
-    from pipeline.check import trained_datasets
-    from pipeline.experiments import load_grid
+    from pipeline.analysis.check import trained_datasets
+    from pipeline.grid.experiments import load_grid
 
     rng = np.random.default_rng(0)
     unlabeled = (0.5 + 0.1 * rng.standard_normal(12)).tolist()
@@ -165,7 +165,7 @@ def test_a_reversed_small_effect_passes_the_numbers_but_fails_the_verdicts():
     verdict check catches it."""
     from infra.jsonl import read_json
     from infra.paths import stored_dir
-    from pipeline.check import verdict_failures
+    from pipeline.analysis.check import verdict_failures
 
     stored = read_json(stored_dir("standard") / "summary.json")
     ours = copy.deepcopy(stored)

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from pipeline.aggregate import final_units, group_summary, load_group
-from pipeline.stats import difference_ci
+from pipeline.analysis.aggregate import final_units, group_summary, load_group
+from pipeline.analysis.stats import difference_ci
 
 
 def _write(path, seeds, final, steps=(0, 1000)):

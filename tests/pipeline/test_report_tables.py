@@ -5,7 +5,7 @@ word), and the report scales none down."""
 import re
 
 from infra.paths import ROOT
-from pipeline.report import LINE_CHARACTERS, latex_escape, latex_tabular
+from pipeline.publish.report import LINE_CHARACTERS, latex_escape, latex_tabular
 
 
 def test_a_narrow_table_keeps_its_natural_width():

@@ -14,10 +14,10 @@ from pathlib import Path
 import pytest
 
 from infra.paths import ROOT
-from pipeline.experiments import GridError, budget, load_grid
-from pipeline.profiles import load_profile
-from pipeline.stages import stages
-from pipeline.status import DONE, PARTIAL, TO_RUN, stage_states
+from pipeline.grid.experiments import GridError, budget, load_grid
+from pipeline.grid.profiles import load_profile
+from pipeline.grid.stages import stages
+from pipeline.run.status import DONE, PARTIAL, TO_RUN, stage_states
 
 SIZES = """expected_minutes = 1
 data_seed = 0
@@ -230,7 +230,7 @@ def test_every_resumable_profile_commits_its_checkpoints():
 
 
 def test_the_next_stages_are_those_whose_earlier_stages_are_done(tmp_path):
-    from pipeline.status import ready
+    from pipeline.run.status import ready
 
     (tmp_path / "profiles.toml").write_text(PROFILE)
     profile = load_profile("resume", tmp_path / "profiles.toml")
@@ -245,7 +245,7 @@ def test_the_next_stages_are_those_whose_earlier_stages_are_done(tmp_path):
 
 
 def test_verify_runs_checks_each_committed_run_once_with_its_full_budget_command():
-    from pipeline.verify_runs import runs_to_verify
+    from pipeline.run.verify_runs import runs_to_verify
 
     todo = runs_to_verify("table2")
     assert todo, "table2 has committed runs"

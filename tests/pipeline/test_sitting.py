@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 
 from infra.cli import UsageError
-from pipeline import sitting, status
-from pipeline.stage_spec import StageSpec
-from pipeline.status import StageState
+from pipeline.grid.stage_spec import StageSpec
+from pipeline.run import sitting, status
+from pipeline.run.status import StageState
 
 
 def _state(key, seeds, start, end, state, minutes):
@@ -34,8 +34,8 @@ def test_stages_take_the_threads_their_learner_keeps_busy():
     """An IQL stage (one vectorised program on every thread) runs alone on the sitting's
     threads; online stages (one process per seed) run side by side; a long stage that does
     not fit is waited for, not overtaken by a shorter one."""
-    from pipeline.experiments import load_grid
-    from pipeline.kinds import OFFLINE, ONLINE, REFERENCE, threads
+    from pipeline.grid.experiments import load_grid
+    from pipeline.grid.kinds import OFFLINE, ONLINE, REFERENCE, threads
 
     assert [threads(OFFLINE, 2, 2), threads(ONLINE, 1, 2), threads(ONLINE, 3, 2),
             threads(REFERENCE, 10, 2), threads(None, 0, 2)] == [2, 1, 2, 1, 1]

@@ -9,13 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import stage as stage_module
-from pipeline.experiments import load_grid
-from pipeline.profiles import load_profile
-from pipeline.sources import import_closure
-from pipeline.stage import execute, is_fresh
-from pipeline.stage_spec import SpecError, StageSpec, read_spec, spec_from_json
-from pipeline.stages import stages
+from pipeline.grid.experiments import load_grid
+from pipeline.grid.profiles import load_profile
+from pipeline.grid.sources import import_closure
+from pipeline.grid.stage_spec import SpecError, StageSpec, read_spec, spec_from_json
+from pipeline.grid.stages import stages
+from pipeline.run import stage as stage_module
+from pipeline.run.stage import execute, is_fresh
 
 
 def _spec(**fields) -> StageSpec:
@@ -145,7 +145,7 @@ def test_the_import_closure_follows_imports_at_any_depth(tmp_path):
     }.items():
         (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / path).write_text(text)
-    from pipeline import sources
+    from pipeline.grid import sources
 
     sources.project_packages.cache_clear()
     try:
@@ -158,21 +158,22 @@ def test_the_import_closure_follows_imports_at_any_depth(tmp_path):
 
 
 def test_no_pipeline_module_parses_shell():
-    pipeline = Path(stage_module.__file__).parent
-    for path in pipeline.glob("*.py"):
+    pipeline = Path(stage_module.__file__).parents[1]
+    assert len(list(pipeline.glob("*/*.py"))) > 30
+    for path in pipeline.glob("**/*.py"):
         assert "shlex" not in path.read_text(), path.name
     assert sys.executable  # the runner starts commands with this interpreter
 
 
 def test_a_module_constant_is_read_from_its_source_without_importing_it(tmp_path):
     from env.task import TASK_OPTIONS
-    from pipeline.sources import module_constant
+    from pipeline.grid.sources import module_constant
 
     assert module_constant("env.task", "TASK_OPTIONS") == TASK_OPTIONS
     (tmp_path / "pkg").mkdir()
     (tmp_path / "pkg" / "__init__.py").write_text("")
     (tmp_path / "pkg" / "mod.py").write_text("A = {'x': (1, 2)}\nB = make()\n")
-    from pipeline import sources
+    from pipeline.grid import sources
 
     sources.project_packages.cache_clear()
     try:
@@ -201,3 +202,17 @@ def test_a_second_start_of_a_running_stage_is_refused_and_touches_nothing(tmp_pa
         os.close(held)
     assert execute(spec, root=tmp_path) == 0  # the lock went with its holder
     assert (tmp_path / "stamps/x.done").is_file()
+
+
+def test_the_grid_loads_no_other_part_of_the_pipeline():
+    """pipeline.grid is what the rest reads: none of its modules loads run, analysis or
+    publish code (so the system Python that writes the make rules needs only the grid)."""
+    from infra.paths import ROOT
+
+    modules = [f"pipeline.grid.{p.stem}" for p in (ROOT / "pipeline" / "grid").glob("*.py")
+               if p.stem != "__init__"]
+    assert len(modules) >= 8
+    loaded = {m: [f for f in import_closure(m) if f.startswith("pipeline/")
+                  and not f.startswith(("pipeline/grid/", "pipeline/__init__"))]
+              for m in modules}
+    assert loaded == {m: [] for m in modules}

@@ -1,4 +1,4 @@
-"""pipeline.stage_graph: needs from inputs and targets, prerequisites, staleness, and running
+"""pipeline.run.stage_graph: needs from inputs and targets, prerequisites, staleness, and running
 stages once what they need is done."""
 
 from __future__ import annotations
@@ -7,14 +7,14 @@ import threading
 
 import pytest
 
-from pipeline.stage_graph import (
+from pipeline.grid.stage_spec import StageSpec
+from pipeline.run.stage_graph import (
     GraphError,
     run_when_ready,
     stage_needs,
     stale_keys,
     with_prerequisites,
 )
-from pipeline.stage_spec import StageSpec
 
 
 def spec(key: str, inputs: tuple[str, ...] = (), targets: tuple[str, ...] = ()) -> StageSpec:

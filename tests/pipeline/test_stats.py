@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from pipeline.stats import MIN_BOOTSTRAP_N, bootstrap_ci, iqm, summarise
+from pipeline.analysis.stats import MIN_BOOTSTRAP_N, bootstrap_ci, iqm, summarise
 
 
 def _coverage(n: int, trials: int = 200) -> float:

@@ -2,7 +2,7 @@
 
 import pytest
 
-from pipeline.verdict_change import pair_rows, signature, table_rows
+from pipeline.analysis.verdict_change import pair_rows, signature, table_rows
 
 SHORT_RULES = [
     {"id": "vs_short", "kind": "greater", "a": "otr", "b": "sac", "text": "OTR above SAC"},

@@ -9,8 +9,8 @@ import pytest
 
 from env.evaluation import eval_record
 from infra.jsonl import append_jsonl
-from pipeline import summary as summary_cli
-from pipeline.summary import build_summary
+from pipeline.analysis import summary as summary_cli
+from pipeline.analysis.summary import build_summary
 
 STEPS = (0, 100, 200)  # the tiny profile's headline budget: seeds 0-1, 200 steps, every 100
 

@@ -40,7 +40,7 @@ def test_a_deleted_iql_checkpoint_is_refused_not_retrained(tmp_path, dataset, fa
 
 @pytest.mark.parametrize("name", ["../../..", "a/b", "", ".hidden", "x y", "..", "ok;rm"])
 def test_profile_names_must_be_safe_path_components(tmp_path, name):
-    from pipeline.profiles import ConfigError, load_profile
+    from pipeline.grid.profiles import ConfigError, load_profile
 
     path = tmp_path / "profiles.toml"
     path.write_text(f'["{name}"]\ndescription = "x"\n')
@@ -66,7 +66,7 @@ def test_until_is_never_pasted_into_a_shell(tmp_path):
 def test_a_terminated_sitting_stops_its_stages(tmp_path):
     """SIGTERM to a sitting ends the stages it started (each in its own process group) before
     it exits, instead of leaving them to train unsupervised."""
-    from pipeline import sitting
+    from pipeline.run import sitting
 
     child = tmp_path / "child.pid"
     code = ("import os, sys, time\n"
@@ -95,7 +95,7 @@ def test_a_group_without_records_fails_the_summary_unless_partial(tmp_path, caps
 
     from env.evaluation import eval_record
     from infra.jsonl import append_jsonl
-    from pipeline import summary
+    from pipeline.analysis import summary
 
     results = tmp_path / "results"
     for seed in (0, 1):  # the tiny profile's headline budget: seeds 0-1, 200 steps, 4 episodes
@@ -118,8 +118,8 @@ def test_a_seed_or_step_of_the_wrong_type_is_named(tmp_path, field, value):
     import json
 
     from infra.cli import InputError
-    from pipeline.aggregate import load_group
-    from pipeline.status import reached_steps
+    from pipeline.analysis.aggregate import load_group
+    from pipeline.run.status import reached_steps
 
     record = {"seed": 1, "step": 0, "normalized_returns": [0.5], "lengths": [500],
               field: value}
@@ -138,7 +138,7 @@ def test_partial_summary_between_sittings_lists_a_group_as_incomplete(tmp_path, 
 
     from env.evaluation import eval_record
     from infra.jsonl import append_jsonl
-    from pipeline import summary
+    from pipeline.analysis import summary
 
     results = tmp_path / "results"
     for seed, steps in ((0, (0, 100, 200)), (1, (0, 100))):
@@ -154,7 +154,7 @@ def test_a_curve_shorter_than_its_steps_is_named(tmp_path):
     import json
 
     from infra.cli import InputError
-    from pipeline.summary_schema import read_summary
+    from pipeline.analysis.summary_schema import read_summary
 
     stored = json.loads((ROOT / "results/stored/tiny/summary.json").read_text())
     name = next(iter(stored["groups"]))
@@ -247,8 +247,8 @@ def test_an_edited_record_of_a_partial_sb3_run_is_refused_on_resume(tmp_path):
 def test_labeller_option_values_are_checked_with_the_grid(options, message):
     import dataclasses
 
-    from pipeline.experiments import GridError, load_grid
-    from pipeline.hyperparameters import check_grid
+    from pipeline.grid.experiments import GridError, load_grid
+    from pipeline.grid.hyperparameters import check_grid
 
     grid = load_grid()
     assert check_grid(grid) >= 0  # the repository's own options pass
@@ -271,7 +271,7 @@ def test_a_trajectory_beside_a_task_that_has_another_is_refused():
 
 
 def _resume_profile(tmp_path: Path) -> dict:
-    from pipeline.profiles import load_profile
+    from pipeline.grid.profiles import load_profile
     from tests.pipeline.test_resume_profile import PROFILE
 
     (tmp_path / "profiles.toml").write_text(PROFILE)
@@ -294,8 +294,8 @@ def _iql_run_folder(folder: Path, steps: int, records: list[int]) -> None:
 def test_a_run_of_another_budget_is_refused_in_status_not_estimated(tmp_path):
     """After a budget change every start of a committed run refuses it: status says so (no
     time left, not ready to start) instead of reporting it partial."""
-    from pipeline.experiments import load_grid
-    from pipeline.status import REFUSED, TO_RUN, ready, report, stage_states
+    from pipeline.grid.experiments import load_grid
+    from pipeline.run.status import REFUSED, TO_RUN, ready, report, stage_states
 
     profile = _resume_profile(tmp_path)
     folder = tmp_path / "results/resume/runs/otr10/seeds-0"
@@ -313,9 +313,9 @@ def test_a_run_of_another_budget_is_refused_in_status_not_estimated(tmp_path):
 
 
 def test_chunk_folders_of_another_chunking_are_listed(tmp_path):
-    from pipeline.experiments import load_grid
-    from pipeline.stages import stages
-    from pipeline.status import left_over_chunks
+    from pipeline.grid.experiments import load_grid
+    from pipeline.grid.stages import stages
+    from pipeline.run.status import left_over_chunks
 
     profile = _resume_profile(tmp_path)  # one seed per stage: seeds-0, seeds-1
     stray = tmp_path / "results/resume/runs/otr10/seeds-0-1"  # two seeds per stage

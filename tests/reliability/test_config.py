@@ -9,9 +9,9 @@ import sys
 import pytest
 
 from infra.paths import ROOT
-from pipeline.experiments import GridError, load_grid
-from pipeline.profiles import load_profile
-from pipeline.stages import stages
+from pipeline.grid.experiments import GridError, load_grid
+from pipeline.grid.profiles import load_profile
+from pipeline.grid.stages import stages
 
 EXPERIMENTS = (ROOT / "experiments.toml").read_text()
 PROFILES = (ROOT / "profiles.toml").read_text()
@@ -62,7 +62,7 @@ def test_a_duplicate_table_is_one_line_from_the_makefile_helpers(tmp_path):
     with pytest.raises(KeyError) as error:
         load_profile("tiny", path)
     assert str(path) in str(error.value) and "\n" not in str(error.value)
-    run = subprocess.run([sys.executable, "-m", "pipeline.profiles", "nope", "description"],
+    run = subprocess.run([sys.executable, "-m", "pipeline.grid.profiles", "nope", "description"],
                          cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 1 and run.stderr.startswith("error: unknown profile 'nope'")
 
@@ -103,7 +103,7 @@ def test_rules_written_elsewhere_keep_their_spec_files_beside_them(tmp_path):
     """--out elsewhere: the spec files go beside the rules (not into build/grid/), the rules
     name them there, and spec files of stages the profile no longer has are removed
     (seed-chunk ones, which the launcher writes, are kept)."""
-    from pipeline.grid import write_makefile
+    from pipeline.run.makefile import write_makefile
 
     out = tmp_path / "rules" / "tiny.mk"
     folder = tmp_path / "rules" / "tiny"

@@ -293,9 +293,9 @@ def test_labels_of_re_collected_data_are_refused(good, tmp_path, constant):
 def test_a_resumable_profiles_data_stage_keeps_the_committed_labels(tmp_path):
     """Deleting one committed input reruns its data stage, which must not empty the folder
     holding the committed labels (they are never remade from other data unnoticed)."""
-    from pipeline.experiments import load_grid
-    from pipeline.profiles import load_profile
-    from pipeline.stages import stages
+    from pipeline.grid.experiments import load_grid
+    from pipeline.grid.profiles import load_profile
+    from pipeline.grid.stages import stages
 
     profile = {**load_profile("tiny"), "resumable": True, "unlabeled": 2}
     once = [s for s in stages(load_grid(), profile) if s.kind in ("data", "subset", "label")]
@@ -306,10 +306,10 @@ def test_a_resumable_profiles_data_stage_keeps_the_committed_labels(tmp_path):
 @pytest.mark.slow
 def test_a_rerun_data_stage_writes_beside_the_committed_labels(tmp_path):
     """The same, end to end: the data stage, rerun for its deleted file, keeps the labels."""
-    from pipeline.experiments import load_grid
-    from pipeline.profiles import load_profile
-    from pipeline.stage import execute
-    from pipeline.stages import stages
+    from pipeline.grid.experiments import load_grid
+    from pipeline.grid.profiles import load_profile
+    from pipeline.grid.stages import stages
+    from pipeline.run.stage import execute
 
     profile = {**load_profile("tiny"), "resumable": True, "unlabeled": 2}
     data = next(s for s in stages(load_grid(), profile) if s.kind == "data")

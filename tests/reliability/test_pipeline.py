@@ -13,8 +13,8 @@ import pytest
 from env.evaluation import eval_record
 from infra.jsonl import append_jsonl
 from infra.paths import ROOT
-from pipeline import check, claims, summary
-from pipeline.aggregate import group_summary, load_group
+from pipeline.analysis import check, claims, summary
+from pipeline.analysis.aggregate import group_summary, load_group
 
 
 def one_line_error(capsys) -> str:
@@ -160,8 +160,9 @@ def test_bad_arguments_are_usage_errors(capsys):
 
 @pytest.mark.parametrize("modules", [
     # the pipeline
-    "pipeline.summary, pipeline.check, pipeline.claims, pipeline.grid, pipeline.paper_inputs, "
-    "pipeline.tables, pipeline.readme",
+    "pipeline.analysis.summary, pipeline.analysis.check, pipeline.analysis.claims, "
+    "pipeline.run.makefile, pipeline.publish.paper_inputs, pipeline.analysis.tables, "
+    "pipeline.publish.readme",
     # OTR labelling and IQL's learner read datasets through `contract`, not the simulator
     "otr, otr.cli, otr.labelling, otr.io, iql.learner, iql.data, contract.dataset, "
     "contract.labels",

@@ -42,7 +42,7 @@ def test_a_malformed_summary_is_one_line_in_check(tmp_path, spoil, key):
     spoil(summary)
     path = tmp_path / "summary.json"
     path.write_text(json.dumps(summary))
-    run = subprocess.run([sys.executable, "-m", "pipeline.check", "--profile", "standard",
+    run = subprocess.run([sys.executable, "-m", "pipeline.analysis.check", "--profile", "standard",
                           "--summary", str(path)], cwd=ROOT, capture_output=True, text=True)
     err = run.stderr.strip()
     assert run.returncode == 1 and err.startswith("error: ") and "\n" not in err, err
@@ -51,7 +51,7 @@ def test_a_malformed_summary_is_one_line_in_check(tmp_path, spoil, key):
 
 def test_claims_and_report_inputs_validate_the_summary_they_read(tmp_path, monkeypatch,
                                                                   capsys):
-    from pipeline import claims
+    from pipeline.analysis import claims
 
     summary = copy.deepcopy(STORED)
     _null(summary)
@@ -60,7 +60,7 @@ def test_claims_and_report_inputs_validate_the_summary_they_read(tmp_path, monke
     assert claims.main(["--profile", "standard"]) == 1
     err = capsys.readouterr().err.strip()
     assert "groups.otr10.final.mean must be" in err and "\n" not in err
-    from pipeline.summary_schema import read_summary
+    from pipeline.analysis.summary_schema import read_summary
 
     with pytest.raises(Exception, match="groups.otr10.final.mean"):
         read_summary(tmp_path / "summary.json")
@@ -79,7 +79,7 @@ def _write(tmp_path, name, summary):
 ])
 def test_check_fails_on_a_stored_summary_it_cannot_compare_whole(tmp_path, monkeypatch,
                                                                  capsys, spoil, words):
-    from pipeline import check
+    from pipeline.analysis import check
 
     stored = copy.deepcopy(STORED)
     spoil(stored)
@@ -92,7 +92,7 @@ def test_check_fails_on_a_stored_summary_it_cannot_compare_whole(tmp_path, monke
 
 
 def test_check_fails_on_changed_dataset_lengths():
-    from pipeline.check import compare, load_tolerances
+    from pipeline.analysis.check import compare, load_tolerances
 
     stored = copy.deepcopy(STORED)
     name = next(iter(stored["dataset_lengths"]))
@@ -142,7 +142,7 @@ def test_a_derived_number_its_seeds_contradict_is_refused(tmp_path, spoil, messa
     """A summary is read only if its finals, curve statistics and lengths are the ones its
     per-seed values give: a hand-edited statistic never reaches a claim."""
     from infra.cli import InputError
-    from pipeline.summary_schema import validate_summary
+    from pipeline.analysis.summary_schema import validate_summary
 
     validate_summary(copy.deepcopy(STORED), tmp_path / "summary.json")  # as stored: fine
     summary = copy.deepcopy(STORED)
