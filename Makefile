@@ -74,19 +74,26 @@ help:
 	@echo "make tex     - the LaTeX packages the report needs"
 	@echo "make clean   - remove data/, build/ and the tool caches"
 
+# pip compiles each installed file to bytecode on one thread (about 100 s of the 180 s the
+# lock takes on 2 cores); compileall does it on every core afterwards (121 s in all,
+# measured). A file this Python cannot compile is skipped, as pip skips it (torch ships one
+# written for Python 3.12).
 $(STAMP): environment.lock pyproject.toml
 	@test -x $(PY) || $(PYTHON_BASE) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade "pip>=24"
-	$(PY) -m pip install --quiet -r environment.lock
+	$(PY) -m pip install --quiet --no-compile -r environment.lock
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(PY) -c "import compileall, sysconfig; \
+		compileall.compile_dir(sysconfig.get_paths()['purelib'], quiet=2, workers=0)"
 	@touch $@
 
 setup: $(STAMP)
 	@PY=$(PY) bash .ci/vulkan_setup.sh
 
 # Optional extras on top of the CPU lock (which stays the default): Ray for the launcher
-# (pipeline/run/launch.py) and the CUDA 12 build of jaxlib for IQL on an NVIDIA GPU. Each installs
-# its own pinned lock with environment.lock as constraints, so no pinned package moves.
+# (pipeline/run/launch.py) and the CUDA 12 build of jaxlib for IQL on an NVIDIA GPU. Each
+# installs its own pinned lock with environment.lock as constraints, so no pinned package
+# moves.
 $(VENV)/.installed-ray: environment-ray.lock $(STAMP)
 	$(PY) -m pip install --quiet -r environment-ray.lock -c environment.lock
 	@touch $@
@@ -229,10 +236,11 @@ clean:
 # ---------------------------------------------------------------------------------------
 # The pipeline: data -> OTR labels -> runs -> summary -> notebooks -> claims.
 # Its stages follow from experiments.toml (the grid) and profiles.toml (budgets):
-# pipeline/grid/stages.py resolves each into a spec, which pipeline/run/makefile.py writes to a file under
-# build/grid/$(P)/ (rewritten only when that stage changes), beside build/grid/$(P).mk,
-# whose rules hold only each stage's dependencies (inputs, the project files its command
-# loads, its spec) and one command, `python -m pipeline.run.stage <spec>`. Run stages finish with an untracked stamp
+# pipeline/grid/stages.py resolves each into a spec, which pipeline/run/makefile.py writes
+# to a file under build/grid/$(P)/ (rewritten only when that stage changes), beside
+# build/grid/$(P).mk, whose rules hold only each stage's dependencies (inputs, the project
+# files its command loads, its spec) and one command, `python -m pipeline.run.stage <spec>`.
+# Run stages finish with an untracked stamp
 # under build/stamps/$(P)/, so a fresh clone reruns every stage; a run interrupted in this
 # checkout resumes from its checkpoint.
 
