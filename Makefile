@@ -16,13 +16,17 @@ PROFILE ?= standard
 # JAX takes GPU memory as it needs it, so that `make -j` can run several IQL groups on one
 # GPU (by default each process would reserve 75 % of it). No effect on the CPU.
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
-# JAX keeps compiled programs (longer than a second to compile) in build/jax-cache, so a
+# JAX keeps compiled programs (those taking over 0.1 s to compile) in build/jax-cache, so a
 # stage whose update another stage compiled already loads it: a tiny IQL stage then takes
 # 24 s instead of 34 (measured); the trained bits are the same (tests/iql/test_iql_threads.py).
-# JAX's cache key holds its version, the backend and the XLA flags; the folder is per CPU
-# model and instruction set (a checkout moved to another machine compiles afresh).
+# Below JAX's default of a second it also keeps the small programs that sbx and the tests
+# compile again for every new model (the baselines' unit tests: 73 s -> 67 s from an empty
+# cache, measured side by side). JAX's cache key holds its version, the backend and the XLA
+# flags; the folder is per CPU model and instruction set (a checkout moved to another
+# machine compiles afresh).
 CPU_KEY := $(shell grep -m2 -E '^(model name|flags)' /proc/cpuinfo 2>/dev/null | md5sum | cut -c1-12)
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/build/jax-cache/$(CPU_KEY)
+export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS ?= 0.1
 P := $(PROFILE)
 # A profile's name becomes folders, targets and recipe words: letters, digits, _ and - only
 # (pipeline/grid/profiles.py checks the same), refused here before any recipe sees it.
