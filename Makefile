@@ -244,9 +244,8 @@ clean:
 # to a file under build/grid/$(P)/ (rewritten only when that stage changes), beside
 # build/grid/$(P).mk, whose rules hold only each stage's dependencies (inputs, the project
 # files its command loads, its spec) and one command, `python -m pipeline.run.stage <spec>`.
-# Run stages finish with an untracked stamp
-# under build/stamps/$(P)/, so a fresh clone reruns every stage; a run interrupted in this
-# checkout resumes from its checkpoint.
+# Run stages finish with an untracked stamp under build/stamps/$(P)/, so a fresh clone
+# reruns every stage; a run interrupted in this checkout resumes from its checkpoint.
 
 GRID_MK := build/grid/$(P).mk
 # Regenerated on any edit of the project's code (cheap): the specs list the files each
